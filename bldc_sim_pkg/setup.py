@@ -1,0 +1,29 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'bldc_sim_pkg'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    package_data={package_name: ['config/*.yaml']},
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('bldc_sim_pkg/config/*.yaml')),
+    ],
+    install_requires=['setuptools', 'numpy', 'numba', 'PyYAML'],
+    zip_safe=True,
+    maintainer='BLDC simulator maintainers',
+    maintainer_email='maintainers@bldc-sim.invalid',
+    description=(
+        'BLDC drive plant: motor, six-switch bridge with diodes, Hall sensors'
+    ),
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+        ],
+    },
+)
