@@ -1,0 +1,264 @@
+"""Rotor sector from the Hall code, with the fault rules and the 6-Hall degraded mode.
+
+Per update the tracker turns the code into a sector and reports the edges it saw (for the speed
+estimate) and any fault:
+- an invalid code (000/111 with 3 Halls, not one of the 12 codes with 6) or a jump of more than
+  one sector: gates off; once the code has been valid for `recovery_hold` they come back on, and
+  the recovery is counted;
+- back-and-forth steps across one boundary under a steady command (the signature of two
+  swapped sensors: torque changes sign there, which correct wiring never does): gates off,
+  latched until reset;
+- 6 Halls: an invalid code that one non-toggling sensor explains (the sensor missed its edge,
+  the next one came) marks that sensor failed. The tracker then runs on the other five; where
+  the missing bit leaves two sectors alike it synthesises the lost edge 30 deg (at the estimated
+  speed) after the edge that entered the pair. If the failed sensor toggles later the signals
+  are inconsistent (e.g. swapped wires): a latched wiring fault.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from . import tables
+from .faults import Fault, FaultKind
+from .hall_geometry import SENSOR_NAMES, HallLayout, format_code, sector_bit, sector_codes
+
+
+@dataclass
+class TrackerUpdate:
+    sector: int | None                   # None: position unknown (gates must stay off)
+    edges: list[tuple[float, float]] = field(default_factory=list)  # (t, unwrapped boundary deg)
+    faults: list[Fault] = field(default_factory=list)
+    recovered: bool = False
+    wake_time: float = math.inf
+
+
+class HallTracker:
+    def __init__(self, *, hall_count: int, inputs: int, layout: HallLayout,
+                 recovery_hold: float, chatter_edges: int):
+        self.hall_count = hall_count
+        self.inputs = inputs
+        self.recovery_hold = recovery_hold
+        self.chatter_edges = chatter_edges
+        self.codes = sector_codes(layout, hall_count)
+        self.sectors = len(self.codes)
+        self.width = tables.sector_width_deg(hall_count)
+        self.reset()
+
+    def reset(self) -> None:
+        self.sector: int | None = None
+        self.turns = 0                  # unwrapped sector count = sector + turns * sectors
+        self.last_code: int | None = None
+        self.fault: Fault | None = None  # active gates-off fault
+        self.recovery_at = math.inf
+        self.recoveries = 0
+        self.failed_sensor: int | None = None
+        self.faults: list[Fault] = []
+        self._map = {c: (k,) for k, c in enumerate(self.codes)}
+        self._last_step = 0
+        self._alternations = 0
+        self._synth_at = math.inf
+        self._synth_step = 0
+
+    @property
+    def gates_enabled(self) -> bool:
+        return self.sector is not None and self.fault is None
+
+    # -- main entry ---------------------------------------------------------------------------
+
+    def update(self, t: float, raw_code, command: int, omega_e: float) -> TrackerUpdate:
+        code = self._mode_code(t, raw_code)
+        out = TrackerUpdate(sector=self.sector)
+        if self.fault is not None and self.fault.kind.latched:
+            self.last_code = code
+            out.sector = None
+            return out
+        if code != self.last_code:
+            self._on_change(t, code, command, omega_e, out)
+        elif t >= self._synth_at and self.sector is not None:
+            self._synth_at = math.inf      # the lost edge is due: step into the pair's twin
+            self._move(self._synth_step)
+        if (self.fault is not None and not self.fault.kind.latched
+                and self.sector is not None and t >= self.recovery_at):
+            self.fault = None
+            self.recovery_at = math.inf
+            self.recoveries += 1
+            out.recovered = True
+        out.sector = self.sector if self.gates_enabled else None
+        out.wake_time = min(self._synth_at, self.recovery_at if self.fault else math.inf)
+        return out
+
+    # -- steps --------------------------------------------------------------------------------
+
+    def _on_change(self, t, code, command, omega_e, out: TrackerUpdate) -> None:
+        toggled = 0 if self.last_code is None else code ^ self.last_code
+        self.last_code = code
+        self._synth_at = math.inf
+        if self.failed_sensor is not None and toggled & self._bit(self.failed_sensor):
+            name = SENSOR_NAMES[self.failed_sensor]
+            self._raise(out, FaultKind.WIRING, t, code, self.failed_sensor,
+                        f'{name} was taken as failed but toggled: the Hall signals are '
+                        f'inconsistent (swapped or intermittent sensor); check the wiring')
+            return
+        candidates = self._map.get(self._masked(code), ())
+        if not candidates:
+            if self._diagnose_stuck(t, code, toggled, out):
+                return
+            self._invalid(t, code, out)
+            return
+        if self.sector is None:                 # start-up or resynchronising after a fault
+            self._resync(t, candidates, command, out)
+            return
+        move, distance = self._step_to(candidates)
+        if distance > 1:
+            self._raise(out, FaultKind.SECTOR_JUMP, t, code, None,
+                        f'Hall code {format_code(code, self.hall_count)} is sector '
+                        f'{self._target(move)}, {distance} sectors from sector {self.sector}')
+            self._move(move)
+            self.recovery_at = t + self.recovery_hold
+            return
+        if move == 0:
+            return
+        self._edge(t, move, out)
+        self._check_chatter(t, code, move, command, out)
+        self._schedule_synth(t, move, omega_e)
+
+    def _edge(self, t: float, step: int, out: TrackerUpdate) -> None:
+        """A real edge moving the rotor by `step` sectors: tell the speed estimate which
+        boundary it marks (the last one crossed)."""
+        self._move(step)
+        boundary = (self._unwrapped() + (0 if step > 0 else 1)) * self.width
+        out.edges.append((t, boundary + tables.SECTOR_START_DEG))
+
+    def _move(self, step: int) -> None:
+        total = self.sector + step
+        self.turns += total // self.sectors
+        self.sector = total % self.sectors
+
+    def _unwrapped(self) -> int:
+        return self.sector + self.turns * self.sectors
+
+    def _target(self, step: int) -> int:
+        return (self.sector + step) % self.sectors
+
+    def _step_to(self, candidates: tuple[int, ...]) -> tuple[int, int]:
+        """(move from the current sector, sectors skipped) to the nearest candidate.
+
+        In the degraded mode the current sector may be one of a pair whose synthesised edge has
+        not come yet, so the distance is measured from the nearer member of the pair.
+        """
+        best = None
+        for c in candidates:
+            for origin in self._pair_of(self.sector):
+                d = self._signed(c - origin)
+                if d != 0 and (best is None or abs(d) < abs(best[1])):
+                    best = (c, d)
+        if best is None:
+            return 0, 0
+        return self._signed(best[0] - self.sector), abs(best[1])
+
+    def _signed(self, d: int) -> int:
+        d %= self.sectors
+        return d - self.sectors if d > self.sectors // 2 else d
+
+    def _resync(self, t, candidates, command, out: TrackerUpdate) -> None:
+        # An ambiguous pair: assume the rotor just entered it in the commanded direction.
+        self.sector = candidates[0] if command >= 0 or len(candidates) == 1 else candidates[-1]
+        self._last_step = 0
+        self._alternations = 0
+        if self.fault is not None:
+            self.recovery_at = t + self.recovery_hold
+
+    def _invalid(self, t, code, out: TrackerUpdate) -> None:
+        rule = ('000 and 111 are never valid with 3 Halls' if self.hall_count == 3
+                else 'not one of the 12 valid 6-Hall codes')
+        self._raise(out, FaultKind.INVALID_CODE, t, code, None,
+                    f'invalid Hall code {format_code(code, self.hall_count)} ({rule})')
+        self.sector = None
+
+    def _raise(self, out, kind, t, code, sensor, message) -> None:
+        fault = Fault(kind=kind, t=t, code=code, sensor=sensor, message=message)
+        self.faults.append(fault)
+        out.faults.append(fault)
+        if kind.gates_off:
+            self.fault = fault
+            self.recovery_at = math.inf
+            self._synth_at = math.inf
+
+    # -- miswiring ----------------------------------------------------------------------------
+
+    def _check_chatter(self, t, code, step, command, out) -> None:
+        if command == 0:
+            self._alternations = 0
+        elif step == -self._last_step:
+            self._alternations += 1
+        else:
+            self._alternations = 0
+        self._last_step = step
+        if self._alternations >= self.chatter_edges:
+            self._raise(out, FaultKind.WIRING, t, code, None,
+                        f'rotor rocks across the boundary of sector {self.sector} '
+                        f'({self._alternations} reversals) under a steady '
+                        f'{"forward" if command > 0 else "reverse"} command: the torque changes '
+                        f'sign there, so the Hall sensors are miswired (e.g. two swapped)')
+
+    # -- 6-Hall redundancy --------------------------------------------------------------------
+
+    def _bit(self, sensor: int) -> int:
+        return sector_bit(sensor, self.hall_count)
+
+    def _masked(self, code: int) -> int:
+        return code if self.failed_sensor is None else code & ~self._bit(self.failed_sensor)
+
+    def _pair_of(self, sector: int) -> tuple[int, ...]:
+        """The sectors the degraded code cannot tell from `sector` (itself included)."""
+        return self._map[self._masked(self.codes[sector])]
+
+    def _diagnose_stuck(self, t, code, toggled, out: TrackerUpdate) -> bool:
+        if self.hall_count != 6 or self.failed_sensor is not None or self.sector is None:
+            return False
+        explanations = []
+        for sensor in range(6):
+            bit = self._bit(sensor)
+            if toggled & bit:
+                continue                       # it just moved, so it is not stuck
+            sector = {c: k for k, c in enumerate(self.codes)}.get(code ^ bit)
+            if sector is not None and abs(self._signed(sector - self.sector)) == 2:
+                explanations.append((sensor, sector))
+        if len(explanations) != 1:
+            return False
+        sensor, sector = explanations[0]
+        level = (code >> (5 - sensor)) & 1
+        self.failed_sensor = sensor
+        masked: dict[int, tuple[int, ...]] = {}
+        for k, c in enumerate(self.codes):
+            masked[self._masked(c)] = masked.get(self._masked(c), ()) + (k,)
+        self._map = masked
+        self._raise(out, FaultKind.SENSOR_FAILED, t, code, sensor,
+                    f'{SENSOR_NAMES[sensor]} stuck at {level}: it missed its edge before '
+                    f'sector {sector}; commutating on the other five sensors')
+        step = self._signed(sector - self.sector)
+        self._edge(t, step, out)
+        self._last_step = step
+        return True
+
+    def _schedule_synth(self, t: float, step: int, omega_e: float) -> None:
+        """Entering an ambiguous pair at its near end: the edge between the two is lost, so
+        expect it one sector width later at the estimated speed."""
+        pair = self._pair_of(self.sector)
+        direction = 1 if step > 0 else -1
+        if len(pair) < 2 or omega_e == 0.0 or self._target(direction) not in pair:
+            return
+        self._synth_step = direction
+        self._synth_at = t + math.radians(self.width) / abs(omega_e)
+
+    # -- input --------------------------------------------------------------------------------
+
+    def _mode_code(self, t: float, raw_code) -> int:
+        if isinstance(raw_code, bool) or int(raw_code) != raw_code or not (
+                0 <= raw_code < (1 << self.inputs)):
+            raise ValueError(f'Hall code {raw_code!r} at t={t!r} s is not a {self.inputs}-sensor '
+                             f'code (an integer in [0, {(1 << self.inputs) - 1}])')
+        code = int(raw_code)
+        return code >> (self.inputs - self.hall_count)   # a 6-Hall set in 3-Hall mode

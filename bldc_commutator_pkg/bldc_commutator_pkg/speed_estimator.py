@@ -1,0 +1,60 @@
+"""Speed from Hall edge times: angle travelled over the last N edges divided by their time span.
+
+Edges are fed with the (unwrapped) electrical angle of the sector boundary they mark, so a
+window of one electrical revolution cancels sensor mounting errors, and a missing sensor (the
+6-Hall degraded mode) simply makes some steps 60 deg instead of 30.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+
+class SpeedEstimator:
+    def __init__(self, *, edges: int, standstill_timeout: float, pole_pairs: int):
+        if edges < 1:
+            raise ValueError(f'edges must be >= 1, got {edges!r}')
+        self.edges = edges
+        self.standstill_timeout = standstill_timeout
+        self.pole_pairs = pole_pairs
+        self.reset()
+
+    def reset(self) -> None:
+        self._history: deque[tuple[float, float]] = deque(maxlen=self.edges + 1)
+
+    def edge(self, t: float, boundary_deg: float) -> None:
+        """Record a Hall edge at time t marking the boundary at boundary_deg (unwrapped)."""
+        if len(self._history) >= 2:
+            (_, a0), (_, a1) = self._history[-2], self._history[-1]
+            if (a1 - a0) * (boundary_deg - a1) <= 0.0:
+                # The rotor turned back: older edges belong to the other direction.
+                self._history = deque([self._history[-1]], maxlen=self.edges + 1)
+        self._history.append((t, boundary_deg))
+
+    def direction(self) -> int:
+        """+1 forward, -1 reverse, 0 unknown, from the last two edges."""
+        if len(self._history) < 2:
+            return 0
+        return 1 if self._history[-1][1] > self._history[-2][1] else -1
+
+    def omega_e(self, t: float) -> float:
+        """Electrical speed [rad/s], signed, at time t (>= the last edge)."""
+        if len(self._history) < 2:
+            return 0.0
+        t_first, a_first = self._history[0]
+        t_last, a_last = self._history[-1]
+        since = t - t_last
+        if since > self.standstill_timeout:
+            return 0.0
+        omega = math.radians(a_last - a_first) / (t_last - t_first)
+        # Slowing down shows as a late edge: the rotor cannot be faster than "the next edge is
+        # due now", so bound the estimate by the step size over the time waited.
+        step = abs(math.radians(a_last - self._history[-2][1]))
+        if since > 0.0 and step / since < abs(omega):
+            omega = math.copysign(step / since, omega)
+        return omega
+
+    def omega_m(self, t: float) -> float:
+        """Mechanical speed [rad/s], signed."""
+        return self.omega_e(t) / self.pole_pairs
