@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 from . import tables
 from .faults import Fault, FaultKind
-from .hall_geometry import SENSOR_NAMES, HallLayout, format_code, sector_bit, sector_codes
+from .hall_geometry import SENSOR_NAMES, HallLayout, format_code, sensor_bit, sector_codes
 
 
 @dataclass
@@ -60,6 +60,7 @@ class HallTracker:
         self._alternations = 0
         self._synth_at = math.inf
         self._synth_step = 0
+        self._t_edge = -math.inf
 
     @property
     def gates_enabled(self) -> bool:
@@ -103,7 +104,7 @@ class HallTracker:
             return
         candidates = self._map.get(self._masked(code), ())
         if not candidates:
-            if self._diagnose_stuck(t, code, toggled, out):
+            if self._diagnose_stuck(t, code, toggled, omega_e, out):
                 return
             self._invalid(t, code, out)
             return
@@ -128,6 +129,7 @@ class HallTracker:
         """A real edge moving the rotor by `step` sectors: tell the speed estimate which
         boundary it marks (the last one crossed)."""
         self._move(step)
+        self._t_edge = t
         boundary = (self._unwrapped() + (0 if step > 0 else 1)) * self.width
         out.edges.append((t, boundary + tables.SECTOR_START_DEG))
 
@@ -167,6 +169,7 @@ class HallTracker:
         self.sector = candidates[0] if command >= 0 or len(candidates) == 1 else candidates[-1]
         self._last_step = 0
         self._alternations = 0
+        self._t_edge = t
         if self.fault is not None:
             self.recovery_at = t + self.recovery_hold
 
@@ -206,7 +209,7 @@ class HallTracker:
     # -- 6-Hall redundancy --------------------------------------------------------------------
 
     def _bit(self, sensor: int) -> int:
-        return sector_bit(sensor, self.hall_count)
+        return sensor_bit(sensor, self.hall_count)
 
     def _masked(self, code: int) -> int:
         return code if self.failed_sensor is None else code & ~self._bit(self.failed_sensor)
@@ -215,17 +218,31 @@ class HallTracker:
         """The sectors the degraded code cannot tell from `sector` (itself included)."""
         return self._map[self._masked(self.codes[sector])]
 
-    def _diagnose_stuck(self, t, code, toggled, out: TrackerUpdate) -> bool:
-        if self.hall_count != 6 or self.failed_sensor is not None or self.sector is None:
+    def _diagnose_stuck(self, t, code, toggled, omega_e, out: TrackerUpdate) -> bool:
+        """A sensor that misses its edge shows, one sector later, as the code two sectors on
+        with that sensor's bit wrong, the edge seen being the one that starts the arrival
+        sector, about two sector widths of travel after the last edge. Only that pattern, in
+        the direction of travel, names a sensor (a sensor dropping out elsewhere than at its
+        edge is first an invalid code, and is named at its next missed edge)."""
+        if self.hall_count != 6 or self.failed_sensor is not None or self.sector is None \
+                or self._last_step == 0:
             return False
+        travelled = abs(omega_e) * (t - self._t_edge)
+        if travelled < 1.5 * math.radians(self.width):
+            return False
+        direction = 1 if self._last_step > 0 else -1
+        arrival = self._target(2 * direction)
+        # The boundary crossed last: start of the arrival sector going up, of the sector in
+        # between going down.
+        crossed = arrival if direction > 0 else self._target(direction)
+        edge_bit = self.codes[crossed] ^ self.codes[crossed - 1]
         explanations = []
         for sensor in range(6):
             bit = self._bit(sensor)
-            if toggled & bit:
-                continue                       # it just moved, so it is not stuck
-            sector = {c: k for k, c in enumerate(self.codes)}.get(code ^ bit)
-            if sector is not None and abs(self._signed(sector - self.sector)) == 2:
-                explanations.append((sensor, sector))
+            if toggled != edge_bit or toggled & bit:
+                continue                       # not the expected edge, or it just moved
+            if code ^ bit == self.codes[arrival]:
+                explanations.append((sensor, arrival))
         if len(explanations) != 1:
             return False
         sensor, sector = explanations[0]
