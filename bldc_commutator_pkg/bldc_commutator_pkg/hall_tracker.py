@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 from . import tables
 from .faults import Fault, FaultKind
-from .hall_geometry import SENSOR_NAMES, HallLayout, format_code, sensor_bit, sector_codes
+from .hall_geometry import SENSOR_NAMES, HallLayout, format_code, sector_codes, sensor_bit
 
 
 @dataclass

@@ -3,12 +3,12 @@
 import math
 
 import pytest
-from commutator_signals import hall_events
-
-from bldc_commutator_pkg import tables
 from bldc_commutator_pkg.faults import FaultKind
 from bldc_commutator_pkg.hall_geometry import HallLayout
 from bldc_commutator_pkg.hall_tracker import HallTracker
+from commutator_signals import hall_events
+
+from bldc_commutator_pkg import tables
 
 
 def tracker(hall_count=6, inputs=None, hold=1e-4, chatter=4):
@@ -118,7 +118,8 @@ def test_stuck_sensor_is_named_and_the_other_five_keep_the_sector(sensor, omega_
         up = tr.update(t, code, 1 if omega_e > 0 else -1, omega_e)
         wake, code_before = up.wake_time, code
         faults += up.faults
-        if tr.failed_sensor is not None and up.sector != true_sector(theta + math.copysign(1e-6, omega_e), 6):
+        truth = true_sector(theta + math.copysign(1e-6, omega_e), 6)
+        if tr.failed_sensor is not None and up.sector != truth:
             wrong_deg += deg_per_tick
     kinds = [f.kind for f in faults]
     if level is None:       # frozen where it was: the first sign is the missed edge
