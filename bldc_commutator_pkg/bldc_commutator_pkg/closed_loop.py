@@ -1,0 +1,121 @@
+"""Plant and commutator in one process, Hall-driven.
+
+The loop is: m = plant.advance(min(t_end, wake)); out = commutator.update(m.t, code);
+plant.set_duties(out.duties). The plant stops at every Hall edge, so the commutator sees each
+edge at its exact time; `wake` is the commutator's next control tick, dead-time release,
+synthesised edge or recovery deadline, or a fault the harness injects.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from bldc_sim_pkg import Measurement, Plant, PlantOptions
+
+from .commutator import Commutator
+
+
+@dataclass
+class HallHarness:
+    """The wires from the plant's sensors to the commutator's inputs, with faults to inject.
+
+    wiring[i] is the plant sensor that input i (0 = HA) reads; None is straight through.
+    From stuck_at on, input stuck_sensor stays at stuck_level, or where it was if None.
+    """
+
+    sensors: int
+    wiring: tuple[int, ...] | None = None
+    stuck_sensor: int | None = None
+    stuck_at: float = math.inf
+    stuck_level: int | None = None
+    _frozen: int | None = field(default=None, init=False, repr=False)
+
+    def __post_init__(self):
+        if self.wiring is not None and sorted(self.wiring) != list(range(self.sensors)):
+            raise ValueError(f'wiring must be a permutation of 0..{self.sensors - 1}, '
+                             f'got {self.wiring!r}')
+        if self.stuck_sensor is not None and not 0 <= self.stuck_sensor < self.sensors:
+            raise ValueError(f'stuck_sensor must be in 0..{self.sensors - 1}, '
+                             f'got {self.stuck_sensor!r}')
+
+    def _bit(self, sensor: int) -> int:
+        return 1 << (self.sensors - 1 - sensor)
+
+    def apply(self, t: float, code: int) -> int:
+        if self.wiring is not None:
+            code = sum(self._bit(i) for i, s in enumerate(self.wiring) if code & self._bit(s))
+        if self.stuck_sensor is not None and t >= self.stuck_at:
+            bit = self._bit(self.stuck_sensor)
+            if self._frozen is None:
+                self._frozen = (self.stuck_level if self.stuck_level is not None
+                                else int(bool(code & bit)))
+            code = (code | bit) if self._frozen else (code & ~bit)
+        return code
+
+    def next_event(self, t: float) -> float:
+        return self.stuck_at if self._frozen is None and self.stuck_at > t else math.inf
+
+
+@dataclass
+class Trace:
+    """One row per commutator update: what the controller saw and did against the truth."""
+
+    t: list[float] = field(default_factory=list)
+    omega_m: list[float] = field(default_factory=list)          # true, rad/s
+    omega_estimate: list[float] = field(default_factory=list)   # rad/s
+    duty: list[float] = field(default_factory=list)             # signed
+    duties: list[np.ndarray] = field(default_factory=list)      # Q1..Q6 as commanded
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {name: np.asarray(getattr(self, name)) for name in
+                ('t', 'omega_m', 'omega_estimate', 'duty', 'duties')}
+
+
+class ClosedLoop:
+    def __init__(self, plant_params, commutator: Commutator, *, pwm: str = 'averaged',
+                 carrier_hz: float = 20e3, sample_rate_hz: float = 20e3,
+                 harness: HallHarness | None = None, trace: bool = False):
+        sensors = commutator.params.inputs
+        self.commutator = commutator
+        self.harness = harness if harness is not None else HallHarness(sensors)
+        if self.harness.sensors != sensors:
+            raise ValueError(f'harness has {self.harness.sensors} sensors, the commutator '
+                             f'reads {sensors}')
+        self.plant = Plant(plant_params, PlantOptions(
+            hall_count=sensors, pwm=pwm, carrier_hz=carrier_hz, sample_rate_hz=sample_rate_hz))
+        self.trace = Trace() if trace else None
+        self.updates = 0
+        self._wake = self._step(self.plant.measurement())
+
+    def _step(self, m: Measurement) -> float:
+        out = self.commutator.update(m.t, self.harness.apply(m.t, m.hall_code))
+        self.plant.set_duties(out.duties)
+        self.updates += 1
+        if self.trace is not None:
+            tr = self.trace
+            tr.t.append(m.t)
+            tr.omega_m.append(m.omega_m)
+            tr.omega_estimate.append(self.commutator.estimator.omega_m(m.t))
+            tr.duty.append(self.commutator.loop.duty)
+            tr.duties.append(out.duties)
+        return min(out.wake_time, self.harness.next_event(m.t))
+
+    def run_until(self, t_end: float) -> Measurement:
+        """Run the loop to t_end [s]; returns the last measurement."""
+        m = self.plant.measurement()
+        while self.plant.t < t_end:
+            m = self.plant.advance(min(t_end, self._wake))
+            self._wake = self._step(m)
+        return m
+
+
+def torque_figures(samples: dict[str, np.ndarray], t_from: float) -> dict[str, float]:
+    """Mean torque and peak-to-peak ripple [N*m] of the samples at t >= t_from."""
+    keep = samples['t'] >= t_from
+    if not np.any(keep):
+        raise ValueError(f'no samples at or after t_from={t_from!r} s')
+    torque = samples['torque'][keep]
+    return {'mean': float(torque.mean()), 'ripple_pp': float(torque.max() - torque.min()),
+            'omega_mean': float(samples['omega_m'][keep].mean())}
