@@ -1,0 +1,66 @@
+"""The six-switch bridge: switch numbering (the paper's), legs and the shoot-through rule."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+# Switch index in a duty vector (paper numbering Q1..Q6) -> (phase leg, side).
+SWITCHES = (
+    # name, leg, side
+    ('Q1', 'A', 'high'),
+    ('Q2', 'C', 'low'),
+    ('Q3', 'B', 'high'),
+    ('Q4', 'A', 'low'),
+    ('Q5', 'C', 'high'),
+    ('Q6', 'B', 'low'),
+)
+PHASES = ('A', 'B', 'C')
+
+
+def _switch_index(leg: str, side: str) -> int:
+    return next(i for i, (_, lg, sd) in enumerate(SWITCHES) if lg == leg and sd == side)
+
+
+# Engine order: high switches of A, B, C, then low switches of A, B, C.
+ENGINE_ORDER = tuple([_switch_index(p, 'high') for p in PHASES]
+                     + [_switch_index(p, 'low') for p in PHASES])
+
+
+class ShootThroughError(ValueError):
+    """Both switches of one leg commanded on at once; the bridge refuses it."""
+
+
+def switch_label(index: int) -> str:
+    name, leg, side = SWITCHES[index]
+    return f'{name} ({leg}{"+" if side == "high" else "-"})'
+
+
+def checked_duties(duties, t: float) -> np.ndarray:
+    """Validate a Q1..Q6 duty vector and return it in engine order.
+
+    A leg's two duties may sum to at most 1: the switches then take turns within the PWM
+    period (complementary switching); more than 1 would mean both on at once.
+    """
+    try:
+        values = [float(d) for d in duties]
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f'duties must be 6 numbers (Q1..Q6), got {duties!r}') from exc
+    if len(values) != 6:
+        raise ValueError(f'duties must be 6 numbers (Q1..Q6), got {len(values)}')
+    for i, d in enumerate(values):
+        if not (math.isfinite(d) and 0.0 <= d <= 1.0):
+            raise ValueError(f'duty of {switch_label(i)} at t={t:.9f} s must be in [0, 1], '
+                             f'got {d!r}')
+    ordered = [values[i] for i in ENGINE_ORDER]
+    for k, phase in enumerate(PHASES):
+        high, low = ordered[k], ordered[3 + k]
+        if high > 0.0 and low > 0.0 and high + low > 1.0 + 1e-12:
+            raise ShootThroughError(
+                f'shoot-through refused at t={t:.9f} s: leg {phase} has '
+                f'{switch_label(ENGINE_ORDER[k])} duty {high:g} and '
+                f'{switch_label(ENGINE_ORDER[3 + k])} duty {low:g} (sum > 1)')
+        if high + low > 1.0:                  # within rounding: trim so windows never overlap
+            ordered[3 + k] = 1.0 - high
+    return np.array(ordered)

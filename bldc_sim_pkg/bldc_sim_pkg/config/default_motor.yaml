@@ -1,0 +1,40 @@
+# Default motor: a 48 V, 4-pole-pair, 2 N*m BLDC servo motor.
+#
+# The paper (Hao, Yang, Tang 2019) gives only the rated load, 2 N*m, and states no motor data.
+# The numbers below are a documented synthetic motor of that class, chosen as follows:
+# - bus_voltage 48 V: the common low-voltage servo bus.
+# - ke 0.1 V*s/rad: with two phases conducting on the EMF flat top Te = 2*ke*I, so the rated
+#   2 N*m takes I = 10 A, a typical rating for a ~400 W, 48 V motor.
+# - rated_speed 188.5 rad/s (1800 rpm): E = ke*w = 18.85 V, so Ud/(4E) = 0.64: the high-speed
+#   region Ud < 4E where the paper says six Halls help. Full-duty line voltage needed there,
+#   2E + 2RI = 41.7 V, leaves the speed loop 13% headroom on 48 V. Rated power 377 W.
+# - resistance 0.2 ohm, inductance (L - M) 0.5 mH: electrical time constant 2.5 ms; copper loss
+#   at rated current 2*R*I^2 = 40 W (90% efficiency before switching losses). With these, the
+#   paper's eq. 9 predicts a commutation dip of -0.60 N*m at rated current and speed, the
+#   3-Hall ripple the paper reports.
+# - pole_pairs 4, inertia 3e-4 kg*m^2 (rotor plus a coupled load), friction 1e-4 N*m*s/rad
+#   (0.019 N*m at rated speed): catalogue-typical values for this size.
+# - diode_drop and switch_resistance 0: the ideal bridge of the paper's analysis.
+# - Hall offsets 0: sensors mounted exactly at their nominal angles.
+resistance: 0.2            # ohm
+inductance: 0.0005         # H, L - M
+ke: 0.1                    # V*s/rad
+pole_pairs: 4
+emf_shape: trapezoidal
+flat_top_deg: 120.0        # electrical degrees
+inertia: 0.0003            # kg*m^2
+friction: 0.0001           # N*m*s/rad
+bus_voltage: 48.0          # V
+diode_drop: 0.0            # V
+switch_resistance: 0.0     # ohm
+load_mode: constant
+load_torque: 2.0           # N*m
+load_step_torque: 2.0      # N*m
+load_step_time: 0.0        # s
+fan_coefficient: 0.0       # N*m*s^2/rad^2
+fixed_speed: 188.5         # rad/s
+hall_offsets_deg: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+initial_speed: 0.0         # rad/s
+initial_angle_deg: 0.0     # electrical degrees
+rated_torque: 2.0          # N*m
+rated_speed: 188.5         # rad/s (1800 rpm)

@@ -1,0 +1,282 @@
+"""The plant: motor, bridge and Hall sensors joined, for batch runs and controllers in the loop.
+
+    plant = Plant(load_params(), PlantOptions(hall_count=6))
+    plant.set_duties([1, 0, 0, 0, 0, 1])          # Q1..Q6
+    m = plant.advance(t_max)                       # to the next Hall edge, control tick or t_max
+
+Stopping at a Hall edge or a control tick costs no accuracy: the engine lands on the instant
+exactly and restarts from the same state.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import engine as eng
+from .bridge import checked_duties
+from .emf import PHASE_SHIFT, TWO_PI, shape_values, trapezoid_breakpoints
+from .hall_sensors import HALL_COUNTS, code_from_levels, levels, rising_angles
+from .params import LOAD_MODES, PlantParams
+
+PWM_MODES = ('averaged', 'switching')
+MERGE_RAD = 1e-9          # angle boundaries closer than this are one boundary
+
+
+class PlantError(RuntimeError):
+    """The integration could not go on (reported with the state where it stopped)."""
+
+
+@dataclass(frozen=True)
+class PlantOptions:
+    """How the plant is simulated (the physics is in PlantParams)."""
+
+    hall_count: int = 3                  # 3 or 6 sensors
+    pwm: str = 'averaged'                # 'averaged' or 'switching'
+    carrier_hz: float = 20e3             # PWM carrier (switching mode)
+    sample_rate_hz: float = 20e3         # output sample rate
+    control_rate_hz: float | None = None  # advance() also stops at ticks of this rate
+    stop_at_hall_edges: bool = True      # advance() stops at every Hall edge
+    max_step: float = 50e-6              # s, longest RK4 step (also <= 1 / sample_rate_hz)
+    event_tolerance: float = 1e-12       # s, event location accuracy
+
+    def __post_init__(self):
+        if self.hall_count not in HALL_COUNTS:
+            raise ValueError(f'option hall_count must be 3 or 6, got {self.hall_count!r}')
+        if self.pwm not in PWM_MODES:
+            raise ValueError(f'option pwm must be one of {", ".join(PWM_MODES)}, '
+                             f'got {self.pwm!r}')
+        for name in ('carrier_hz', 'sample_rate_hz', 'max_step', 'event_tolerance'):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f'option {name} must be a positive number, got {value!r}')
+        rate = self.control_rate_hz
+        if rate is not None and not (math.isfinite(rate) and rate > 0):
+            raise ValueError(f'option control_rate_hz must be positive or None, got {rate!r}')
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """What a controller sees when advance() returns."""
+
+    t: float
+    reason: str              # 'hall_edge', 'control_tick' or 't_max'
+    hall_code: int
+    ia: float
+    ib: float
+    ic: float
+    omega_m: float           # rad/s, mechanical
+    theta_e: float           # rad, electrical, unwrapped
+    theta_m: float           # rad, mechanical, unwrapped
+    torque: float            # N*m, electromagnetic
+
+
+SAMPLE_COLUMNS = ('t', 'ia', 'ib', 'ic', 'va', 'vb', 'vc', 'vn', 'torque', 'omega_m',
+                  'theta_e', 'hall_code')
+EDGE_COLUMNS = ('t', 'sensor', 'level', 'code', 'theta_e')
+
+
+@dataclass(frozen=True)
+class AngleSegments:
+    """The electrical cycle cut at every back-EMF breakpoint and Hall edge."""
+
+    angle: np.ndarray        # (m,) boundary angles in [0, 2pi), ascending
+    code: np.ndarray         # (m,) Hall code on [angle[j], angle[j+1])
+    f0: np.ndarray           # (m, 3) back-EMF shape at angle[j]
+    slope: np.ndarray        # (m, 3) its slope [1/rad] on the segment
+    hall_mask: np.ndarray    # (m,) bit s set: sensor s has an edge at angle[j]
+
+    def index_at(self, theta_e: float) -> int:
+        """Unbounded segment index containing theta_e (segments repeat every 2pi)."""
+        turns = math.floor(theta_e / TWO_PI)
+        j = int(np.searchsorted(self.angle, theta_e - TWO_PI * turns, side='right')) - 1
+        return j + turns * len(self.angle)
+
+
+def build_segments(params: PlantParams, hall_count: int) -> AngleSegments:
+    rising = rising_angles(params.hall_offsets_deg, hall_count)
+    sensor = np.tile(np.arange(hall_count), 2)
+    hall_angles = np.mod(np.concatenate([rising, rising + math.pi]), TWO_PI)
+    flat = math.radians(params.flat_top_deg)
+    kinks = np.empty(0)
+    if params.emf_shape == 'trapezoidal':
+        kinks = np.mod(trapezoid_breakpoints(flat)[None, :] + PHASE_SHIFT * np.arange(3)[:, None],
+                       TWO_PI).ravel()
+    angles = np.sort(np.concatenate([hall_angles, kinks]))
+    boundaries = [angles[0]]
+    for a in angles[1:]:
+        if a - boundaries[-1] > MERGE_RAD:
+            boundaries.append(a)
+    if TWO_PI - boundaries[-1] + boundaries[0] <= MERGE_RAD:
+        boundaries.pop()
+    angle = np.array(boundaries)
+    m = len(angle)
+    mask = np.zeros(m, dtype=np.int64)
+    for a, s in zip(hall_angles, sensor, strict=True):
+        gap = np.abs((angle - a + math.pi) % TWO_PI - math.pi)
+        mask[int(np.argmin(gap))] |= 1 << int(s)
+    ends = np.append(angle[1:], angle[0] + TWO_PI)
+    middle = 0.5 * (angle + ends)
+    code = code_from_levels(levels(middle, rising))
+    f0 = shape_values(angle, params.emf_shape, flat)
+    f1 = shape_values(ends, params.emf_shape, flat)
+    slope = (f1 - f0) / (ends - angle)[:, None]
+    return AngleSegments(angle, code.astype(np.int64), f0, slope, mask)
+
+
+def _packed_params(params: PlantParams, options: PlantOptions) -> np.ndarray:
+    prm = np.zeros(eng.N_P)
+    prm[eng.P_R] = params.resistance
+    prm[eng.P_L] = params.inductance
+    prm[eng.P_KE] = params.ke
+    prm[eng.P_POLES] = params.pole_pairs
+    prm[eng.P_J] = params.inertia
+    prm[eng.P_B] = params.friction
+    prm[eng.P_UD] = params.bus_voltage
+    prm[eng.P_VF] = params.diode_drop
+    prm[eng.P_RON] = params.switch_resistance
+    prm[eng.P_SINUS] = 1.0 if params.emf_shape == 'sinusoidal' else 0.0
+    prm[eng.P_LOAD_MODE] = LOAD_MODES.index(params.load_mode)
+    prm[eng.P_TL] = params.load_torque
+    prm[eng.P_TL2] = params.load_step_torque
+    prm[eng.P_T_STEP] = params.load_step_time
+    prm[eng.P_KFAN] = params.fan_coefficient
+    prm[eng.P_W_FIXED] = params.fixed_speed
+    prm[eng.P_SWITCHING] = 1.0 if options.pwm == 'switching' else 0.0
+    prm[eng.P_CARRIER_T] = 1.0 / options.carrier_hz
+    prm[eng.P_SAMPLE_DT] = 1.0 / options.sample_rate_hz
+    prm[eng.P_MAX_STEP] = min(options.max_step, 1.0 / options.sample_rate_hz)
+    prm[eng.P_EVENT_TOL] = options.event_tolerance
+    prm[eng.P_STOP_ON_HALL] = 1.0 if options.stop_at_hall_edges else 0.0
+    prm[eng.P_N_HALLS] = options.hall_count
+    prm[eng.P_TL_NOW] = params.load_torque
+    return prm
+
+
+class Plant:
+    """Motor + bridge + Hall sensors, integrated event by event."""
+
+    def __init__(self, params: PlantParams, options: PlantOptions | None = None):
+        self.params = params
+        self.options = options or PlantOptions()
+        self.segments = build_segments(params, self.options.hall_count)
+        self._P = _packed_params(params, self.options)
+        self._clock = np.zeros(1)
+        self._y = np.zeros(eng.N_Y)
+        speed = params.fixed_speed if params.load_mode == 'fixed_speed' else params.initial_speed
+        self._y[eng.Y_W] = speed
+        self._y[eng.Y_TH] = math.radians(params.initial_angle_deg)
+        self._iv = np.zeros(eng.N_I, dtype=np.int64)
+        self._iv[eng.I_SEG] = self.segments.index_at(self._y[eng.Y_TH])
+        self._iv[eng.I_MODE:eng.I_MODE + 3] = eng.MODE_FLOAT
+        self._duty = np.zeros(6)          # engine order: A+ B+ C+ A- B- C-
+        self._samples = np.zeros((4096, eng.N_S))
+        self._n_samples = 0
+        self._edges = np.zeros((1024, eng.N_H))
+        self._n_edges = 0
+        self.counters = np.zeros(3, dtype=np.int64)   # RK4 steps, events, root-finding steps
+        self._tick = self.options.control_rate_hz and 1.0 / self.options.control_rate_hz
+        self._next_tick_index = 1
+
+    # -- control -------------------------------------------------------------------------
+    @property
+    def t(self) -> float:
+        return float(self._clock[0])
+
+    def set_duties(self, duties) -> None:
+        """Command the six switches (Q1..Q6 duties in [0, 1]) from now on."""
+        self._duty = checked_duties(duties, self.t)
+
+    def advance(self, t_max: float) -> Measurement:
+        """Integrate to the next Hall edge (if enabled), control tick or t_max."""
+        if not math.isfinite(t_max):
+            raise ValueError(f't_max must be finite, got {t_max!r}')
+        t_stop = max(t_max, self.t)
+        tick_time = None
+        if self._tick:
+            while self._next_tick_index * self._tick <= self.t:
+                self._next_tick_index += 1
+            tick_time = self._next_tick_index * self._tick
+            t_stop = min(t_stop, tick_time)
+        while True:
+            status, self._n_samples, self._n_edges = eng.advance(
+                self._clock, self._y, self._iv, self._P, self._duty, t_stop,
+                self.segments.angle, self.segments.f0, self.segments.slope, self.segments.code,
+                self.segments.hall_mask, self._samples, self._n_samples, self._edges,
+                self._n_edges, self.counters)
+            if status == eng.ST_SAMPLES_FULL:
+                self._samples = _grown(self._samples)
+            elif status == eng.ST_EDGES_FULL:
+                self._edges = _grown(self._edges)
+            elif status == eng.ST_STUCK:
+                raise PlantError(f'conduction modes did not settle at t={self.t:.9f} s '
+                                 f'(currents {self._y[:3]}, modes {self._iv[1:4]})')
+            else:
+                break
+        if status == eng.ST_HALL:
+            reason = 'hall_edge'
+        elif tick_time is not None and self.t >= tick_time:
+            reason = 'control_tick'
+            self._next_tick_index += 1
+        else:
+            reason = 't_max'
+        return self.measurement(reason)
+
+    def measurement(self, reason: str = 't_max') -> Measurement:
+        y = self._y
+        seg = int(self._iv[eng.I_SEG])
+        j = seg % len(self.segments.angle)
+        theta = float(y[eng.Y_TH])
+        if self.params.emf_shape == 'sinusoidal':
+            f = [math.sin(theta - k * PHASE_SHIFT) for k in range(3)]
+        else:
+            d = theta - (self.segments.angle[j] + TWO_PI * (seg // len(self.segments.angle)))
+            f = [self.segments.f0[j, k] + self.segments.slope[j, k] * d for k in range(3)]
+        ia, ib, ic = (float(v) for v in y[:3])
+        return Measurement(
+            t=self.t, reason=reason, hall_code=int(self.segments.code[j]), ia=ia, ib=ib, ic=ic,
+            omega_m=float(y[eng.Y_W]), theta_e=theta, theta_m=theta / self.params.pole_pairs,
+            torque=self.params.ke * float(f[0] * ia + f[1] * ib + f[2] * ic))
+
+    # -- outputs -------------------------------------------------------------------------
+    def samples(self, clear: bool = False) -> dict[str, np.ndarray]:
+        """Output samples so far, one array per column of SAMPLE_COLUMNS."""
+        data = self._samples[:self._n_samples]
+        out = {name: data[:, j].copy() for j, name in enumerate(SAMPLE_COLUMNS)}
+        out['hall_code'] = out['hall_code'].astype(np.int64)
+        if clear:
+            self._n_samples = 0
+        return out
+
+    def hall_edges(self, clear: bool = False) -> dict[str, np.ndarray]:
+        """Every Hall edge so far with its exact time: t, sensor (0..5), level, code, theta_e."""
+        data = self._edges[:self._n_edges]
+        out = {name: data[:, j].copy() for j, name in enumerate(EDGE_COLUMNS)}
+        for name in ('sensor', 'level', 'code'):
+            out[name] = out[name].astype(np.int64)
+        if clear:
+            self._n_edges = 0
+        return out
+
+    def energy(self) -> dict[str, float]:
+        """Energy integrals since t = 0 [J] and the stored energies now."""
+        y = self._y
+        return {
+            'input': y[eng.Y_E_IN], 'copper': y[eng.Y_E_CU], 'switch': y[eng.Y_E_SW],
+            'diode': y[eng.Y_E_DIODE], 'mechanical': y[eng.Y_E_MECH], 'friction': y[eng.Y_E_FRIC],
+            'load': y[eng.Y_E_LOAD],
+            'magnetic': 0.5 * self.params.inductance * float(np.dot(y[:3], y[:3])),
+            'kinetic': 0.5 * self.params.inertia * y[eng.Y_W] ** 2,
+        }
+
+    def conduction_modes(self) -> tuple[str, str, str]:
+        names = {eng.MODE_FLOAT: 'float', eng.MODE_LOW: 'low', eng.MODE_HIGH: 'high'}
+        return tuple(names[int(v)] for v in self._iv[eng.I_MODE:eng.I_MODE + 3])
+
+
+def _grown(buffer: np.ndarray) -> np.ndarray:
+    bigger = np.zeros((2 * buffer.shape[0], buffer.shape[1]))
+    bigger[:buffer.shape[0]] = buffer
+    return bigger
