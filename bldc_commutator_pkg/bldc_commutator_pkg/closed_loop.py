@@ -12,6 +12,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+
 from bldc_sim_pkg import Measurement, Plant, PlantOptions
 
 from .commutator import Commutator

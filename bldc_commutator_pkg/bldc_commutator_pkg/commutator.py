@@ -55,7 +55,8 @@ class Commutator:
         p = self.params
         self.layout = layout if layout is not None else HallLayout()
         self.tracker = HallTracker(hall_count=p.hall_count, inputs=p.inputs, layout=self.layout,
-                                   recovery_hold=p.recovery_hold, chatter_edges=p.chatter_edges)
+                                   recovery_hold=p.recovery_hold, chatter_edges=p.chatter_edges,
+                                   retry_limit=p.retry_limit)
         self.estimator = SpeedEstimator(edges=p.averaged_edges,
                                         standstill_timeout=p.standstill_timeout,
                                         pole_pairs=p.pole_pairs)

@@ -5,6 +5,8 @@ estimate) and any fault:
 - an invalid code (000/111 with 3 Halls, not one of the 12 codes with 6) or a jump of more than
   one sector: gates off; once the code has been valid for `recovery_hold` they come back on, and
   the recovery is counted;
+- more than `retry_limit` such faults without a clean electrical revolution between them
+  (a wiring error or a dead sensor that keeps coming back): latched, until reset;
 - back-and-forth steps across one boundary under a steady command (the signature of two
   swapped sensors: torque changes sign there, which correct wiring never does): gates off,
   latched until reset;
@@ -36,11 +38,12 @@ class TrackerUpdate:
 
 class HallTracker:
     def __init__(self, *, hall_count: int, inputs: int, layout: HallLayout,
-                 recovery_hold: float, chatter_edges: int):
+                 recovery_hold: float, chatter_edges: int, retry_limit: int):
         self.hall_count = hall_count
         self.inputs = inputs
         self.recovery_hold = recovery_hold
         self.chatter_edges = chatter_edges
+        self.retry_limit = retry_limit
         self.codes = sector_codes(layout, hall_count)
         self.sectors = len(self.codes)
         self.width = tables.sector_width_deg(hall_count)
@@ -61,6 +64,8 @@ class HallTracker:
         self._synth_at = math.inf
         self._synth_step = 0
         self._t_edge = -math.inf
+        self._fault_run = 0             # gates-off faults without a clean revolution between
+        self._clean_steps = 0
 
     @property
     def gates_enabled(self) -> bool:
@@ -122,6 +127,9 @@ class HallTracker:
         if move == 0:
             return
         self._edge(t, move, out)
+        self._clean_steps += 1
+        if self._clean_steps >= self.sectors:
+            self._fault_run = 0
         self._check_chatter(t, code, move, command, out)
         self._schedule_synth(t, move, omega_e)
 
@@ -185,9 +193,19 @@ class HallTracker:
         self.faults.append(fault)
         out.faults.append(fault)
         if kind.gates_off:
+            new_episode = self.fault is None       # not a further bad code of the same one
             self.fault = fault
             self.recovery_at = math.inf
             self._synth_at = math.inf
+            self._clean_steps = 0
+            if not kind.latched and new_episode:
+                self._fault_run += 1
+                if self._fault_run > self.retry_limit:
+                    self._raise(out, FaultKind.WIRING, t, code, None,
+                                f'{self._fault_run} Hall faults without a clean electrical '
+                                f'revolution between them (retry_limit {self.retry_limit}): '
+                                f'the sequence keeps failing, so the Hall wiring or a sensor '
+                                f'is faulty')
 
     # -- miswiring ----------------------------------------------------------------------------
 

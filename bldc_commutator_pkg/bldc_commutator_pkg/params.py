@@ -69,6 +69,9 @@ SPECS = {s.name: s for s in (
     Spec('chatter_edges', 'edges', 4, 'back-and-forth steps across one sector boundary under a '
          'steady command that mean miswired Halls (latched fault)', low=2, high=100,
          integer=True),
+    Spec('retry_limit', 'faults', 3, 'gates-off Hall faults recovered automatically without a '
+         'clean electrical revolution between them; one more latches a wiring fault',
+         low=0, high=1000, integer=True),
     # Speed loop.
     Spec('kp', '1/(rad/s)', 2e-3, 'proportional gain: duty per rad/s (mechanical) of error',
          low=0.0, high=10.0),
@@ -107,6 +110,7 @@ class CommutatorParams:
     standstill_timeout: float = _default('standstill_timeout')
     recovery_hold: float = _default('recovery_hold')
     chatter_edges: int = _default('chatter_edges')
+    retry_limit: int = _default('retry_limit')
 
     def __post_init__(self):
         _validate(self)

@@ -1,6 +1,8 @@
 """Hall code -> sector from the geometry, nominal and moved sensors."""
 
 import pytest
+
+from bldc_commutator_pkg import tables
 from bldc_commutator_pkg.hall_geometry import (
     NOMINAL_RISING_DEG,
     SENSOR_NAMES,
@@ -9,8 +11,6 @@ from bldc_commutator_pkg.hall_geometry import (
     code_to_sector,
     sector_codes,
 )
-
-from bldc_commutator_pkg import tables
 
 
 def test_nominal_three_hall_sequence_and_invalid_codes():

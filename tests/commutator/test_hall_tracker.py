@@ -3,17 +3,17 @@
 import math
 
 import pytest
-from bldc_commutator_pkg.faults import FaultKind
-from bldc_commutator_pkg.hall_geometry import HallLayout
-from bldc_commutator_pkg.hall_tracker import HallTracker
 from commutator_signals import hall_events
 
 from bldc_commutator_pkg import tables
+from bldc_commutator_pkg.faults import FaultKind
+from bldc_commutator_pkg.hall_geometry import HallLayout
+from bldc_commutator_pkg.hall_tracker import HallTracker
 
 
 def tracker(hall_count=6, inputs=None, hold=1e-4, chatter=4):
     return HallTracker(hall_count=hall_count, inputs=inputs or hall_count, layout=HallLayout(),
-                       recovery_hold=hold, chatter_edges=chatter)
+                       recovery_hold=hold, chatter_edges=chatter, retry_limit=3)
 
 
 def true_sector(theta_deg, hall_count):

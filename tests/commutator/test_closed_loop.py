@@ -1,0 +1,70 @@
+"""Closed loop with the real plant: torque, direction, speed loop, miswiring, stuck sensors."""
+
+import itertools
+
+import numpy as np
+import pytest
+from commutator_loops import fan_load, motor, run
+
+from bldc_commutator_pkg import FaultKind
+from bldc_commutator_pkg.closed_loop import HallHarness, torque_figures
+from bldc_sim_pkg import load_params
+
+GATES_OFF = {FaultKind.WIRING, FaultKind.INVALID_CODE, FaultKind.SECTOR_JUMP}
+motor = pytest.fixture(scope='module')(motor)
+
+
+@pytest.mark.parametrize('hall_count', [3, 6])
+@pytest.mark.parametrize('direction', [1, -1])
+def test_both_tables_drive_positive_mean_torque_in_both_directions(motor, hall_count, direction):
+    # Open loop, a fixed duty, from standstill against a fan load: the rotor has to be driven
+    # the commanded way, and the mean torque over the last 0.1 s carries the load.
+    loop = run(fan_load(motor), hall_count=hall_count, duty=0.6 * direction, until=0.3)
+    fig = torque_figures(loop.plant.samples(), 0.2)
+    assert direction * fig['mean'] > 0.5
+    assert direction * fig['omega_mean'] > 0.3 * motor.rated_speed
+    st = loop.commutator.status
+    assert st.direction == direction and not st.faults
+
+
+@pytest.mark.parametrize('hall_count, speed, settle', [(3, None, 0.25), (6, 150.0, 0.25)])
+def test_speed_loop_settles_at_rated_load_without_steady_state_error(motor, hall_count, speed,
+                                                                     settle):
+    # Rated constant load; set-point the rated speed (3 Halls) or, for 12 states, one the
+    # 12-state table can reach at rated load on this motor (its duty saturates at ~176 rad/s).
+    speed = motor.rated_speed if speed is None else speed
+    loop = run(motor, hall_count=hall_count, speed=speed, until=0.5)
+    tr = loop.trace.arrays()
+    after = tr['t'] >= settle
+    # Settled: within 2 % from `settle` on (torque ripple makes the speed itself ripple).
+    assert np.all(np.abs(tr['omega_m'][after] - speed) < 0.02 * speed)
+    # No steady-state error: the mean speed over the last 0.15 s is the set-point.
+    fig = torque_figures(loop.plant.samples(), 0.35)
+    assert fig['omega_mean'] == pytest.approx(speed, rel=2e-3)
+    assert fig['mean'] == pytest.approx(motor.rated_torque + motor.friction * speed, rel=0.01)
+    assert not loop.commutator.status.faults
+
+
+def test_reverse_set_point_runs_the_mirrored_table(motor):
+    params = load_params(load_torque=-motor.rated_torque)   # the load opposes reverse rotation
+    loop = run(params, hall_count=6, speed=-150.0, until=0.4)
+    fig = torque_figures(loop.plant.samples(), 0.3)
+    assert fig['omega_mean'] == pytest.approx(-150.0, rel=2e-3)
+    assert fig['mean'] < -motor.rated_torque * 0.99
+    assert loop.commutator.status.direction == -1
+
+
+@pytest.mark.parametrize('hall_count, pair', [(3, p) for p in itertools.combinations(range(3), 2)]
+                         + [(6, p) for p in itertools.combinations(range(6), 2)])
+def test_swapped_halls_give_a_clear_fault_not_a_wrong_drive(motor, hall_count, pair):
+    wiring = list(range(hall_count))
+    wiring[pair[0]], wiring[pair[1]] = wiring[pair[1]], wiring[pair[0]]
+    for angle in (10.0, 100.0, 250.0):
+        harness = HallHarness(hall_count, wiring=tuple(wiring))
+        loop = run(fan_load(motor, initial_angle_deg=angle), hall_count=hall_count,
+                   speed=motor.rated_speed, until=0.15, harness=harness)
+        st = loop.commutator.status
+        assert st.faults and st.faults[0].t < 0.1, (angle, st.faults)
+        assert not st.gates_enabled and st.active_fault.kind in GATES_OFF, (angle, st)
+        assert abs(loop.plant.measurement().omega_m) < 0.25 * motor.rated_speed
+        assert str(st.active_fault)                         # names the code and the time
