@@ -91,7 +91,7 @@ class Commutator:
                              f'update (t={self._t!r} s)')
         self._t = t
         command = int(np.sign(self.loop.duty))
-        seen = self.tracker.update(t, hall_code, command, self.estimator.omega_e(t))
+        seen = self.tracker.update(t, hall_code, command, self.estimator.average_omega_e())
         for t_edge, boundary in seen.edges:
             self.estimator.edge(t_edge, boundary)
         if t >= self._next_tick:

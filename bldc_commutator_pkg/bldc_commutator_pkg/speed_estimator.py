@@ -10,6 +10,8 @@ from __future__ import annotations
 import math
 from collections import deque
 
+import numpy as np
+
 
 class SpeedEstimator:
     def __init__(self, *, edges: int, standstill_timeout: float, pole_pairs: int):
@@ -38,19 +40,27 @@ class SpeedEstimator:
             return 0
         return 1 if self._history[-1][1] > self._history[-2][1] else -1
 
+    def average_omega_e(self) -> float:
+        """Electrical speed [rad/s], signed, averaged over the recorded edges only (0 with
+        fewer than two): what the edges say, without the slowing-down bound of omega_e()."""
+        if len(self._history) < 2:
+            return 0.0
+        (t_first, a_first), (t_last, a_last) = self._history[0], self._history[-1]
+        return math.radians(a_last - a_first) / (t_last - t_first)
+
     def omega_e(self, t: float) -> float:
         """Electrical speed [rad/s], signed, at time t (>= the last edge)."""
         if len(self._history) < 2:
             return 0.0
-        t_first, a_first = self._history[0]
-        t_last, a_last = self._history[-1]
-        since = t - t_last
+        since = t - self._history[-1][0]
         if since > self.standstill_timeout:
             return 0.0
-        omega = math.radians(a_last - a_first) / (t_last - t_first)
+        omega = self.average_omega_e()
         # Slowing down shows as a late edge: the rotor cannot be faster than "the next edge is
-        # due now", so bound the estimate by the step size over the time waited.
-        step = abs(math.radians(a_last - self._history[-2][1]))
+        # due now", so bound the estimate by the step over the time waited. The step is the
+        # largest in the window: with a failed sensor some steps are two sectors.
+        angles = [a for _, a in self._history]
+        step = math.radians(float(np.max(np.abs(np.diff(angles)))))
         if since > 0.0 and step / since < abs(omega):
             omega = math.copysign(step / since, omega)
         return omega
