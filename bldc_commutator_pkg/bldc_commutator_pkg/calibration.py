@@ -1,8 +1,11 @@
 """Hall calibration from a recorded slow rotation.
 
-Input is plain arrays, one entry per Hall edge (what Plant.hall_edges() returns, or what a bag
-reader extracts): the sensor index (0..5 = HA HB HC HA' HB' HC'), the new level, and the true
-electrical angle at the edge. Each sensor's offset is the circular mean of how far its rising
+Input is plain arrays, one entry per Hall edge in time order (what Plant.hall_edges() returns,
+or what a bag reader extracts): the sensor index (0..5 = HA HB HC HA' HB' HC'), the new level,
+and the true electrical angle at the edge, from a steady rotation in one direction (either).
+The direction comes from the angles themselves, so a new level of 1 is read as the sensor's
+rising-edge position going forward and as its falling-edge position going backward. Each
+sensor's offset is the circular mean of how far its rising
 edges sit from the nominal rising angle and its falling edges from nominal + 180 deg, so a
 symmetric hysteresis cancels. The calibrated layout then gives the code -> sector map through
 the same geometry code the commutator uses (hall_geometry.sector_codes).
@@ -52,17 +55,28 @@ def calibrate(sensor, level, theta_e, *, hall_count: int = 6,
         raise ValueError('theta_e holds non-finite angles')
     if np.any((sensor < 0) | (sensor > 5)) or np.any((level != 0) & (level != 1)):
         raise ValueError('sensor must be 0..5 and level 0 or 1 for every edge')
+    if theta_deg.size < 2:
+        raise ValueError('calibration needs a record of several Hall edges')
+    steps = _wrap180(np.diff(theta_deg))
+    if not (np.all(steps > 0.0) or np.all(steps < 0.0)):
+        raise ValueError('calibration needs edges from a rotation in one direction (the angles '
+                         'of consecutive edges go both ways)')
+    forward = bool(steps[0] > 0.0)
+    # Position type of each edge: 1 where the sensor is 1 just above the angle (its rising
+    # position), 0 at the falling position.
+    position = level if forward else 1 - level
     offsets, spreads, counts = [], [], []
     for s in range(6):
         mine = sensor == s
         if s >= hall_count and not np.any(mine):
             offsets.append(0.0), spreads.append(0.0), counts.append(0)
             continue
-        rising, falling = mine & (level == 1), mine & (level == 0)
+        rising, falling = mine & (position == 1), mine & (position == 0)
         if not (np.any(rising) and np.any(falling)):
             raise ValueError(f'calibration needs rising and falling edges of {SENSOR_NAMES[s]}; '
                              f'got {int(rising.sum())} rising, {int(falling.sum())} falling')
-        expected = np.where(level[mine] == 1, nominal.rising_deg[s], nominal.rising_deg[s] + 180.0)
+        expected = np.where(position[mine] == 1, nominal.rising_deg[s],
+                            nominal.rising_deg[s] + 180.0)
         deviation = _wrap180(theta_deg[mine] - expected)
         mean = math.degrees(math.atan2(np.sin(np.radians(deviation)).mean(),
                                        np.cos(np.radians(deviation)).mean()))

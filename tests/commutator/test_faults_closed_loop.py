@@ -56,17 +56,23 @@ def test_three_hall_stuck_sensor_gives_invalid_codes_then_latches(motor, sensor)
 
 
 def test_isolated_glitches_recover_automatically_and_are_counted(motor):
-    # A glitch: one input forced for a short moment, three times, far apart.
+    # Three glitches far apart, each 0.2 ms long: the sensor whose flip makes the code invalid
+    # (the one unlike the other two: 101 -> 111, 100 -> 000) is forced to its other level.
     loop = run(motor, hall_count=3, speed=SPEED, until=0.2)
     c = loop.commutator
-    for k, t_glitch in enumerate((0.2, 0.3, 0.4)):
-        loop.harness = HallHarness(3, stuck_sensor=k, stuck_at=t_glitch,
-                                   stuck_level=1 - loop.plant.measurement().hall_code >> 2 & 1)
+    for t_glitch in (0.2, 0.3, 0.4):
+        loop.run_until(t_glitch)
+        code = loop.plant.measurement().hall_code
+        bits = [(code >> 2) & 1, (code >> 1) & 1, code & 1]
+        odd = next(i for i in range(3) if bits.count(bits[i]) == 1)
+        loop.harness = HallHarness(3, stuck_sensor=odd, stuck_at=t_glitch,
+                                   stuck_level=1 - bits[odd])
         loop.run_until(t_glitch + 2e-4)
         loop.harness = HallHarness(3)
-        loop.run_until(t_glitch + 0.08)
+    loop.run_until(0.5)
     st = c.status
-    assert st.active_fault is None and st.gates_enabled
-    assert st.recoveries == sum(1 for f in st.faults if f.kind.gates_off) >= 1
+    assert [f.kind for f in st.faults] == [FaultKind.INVALID_CODE] * 3
+    assert [f.code for f in st.faults] == [0b111 if f.code else 0b000 for f in st.faults]
+    assert st.recoveries == 3 and st.active_fault is None and st.gates_enabled
     assert torque_figures(loop.plant.samples(), 0.45)['omega_mean'] == pytest.approx(SPEED,
-                                                                                    rel=0.02)
+                                                                                    rel=0.01)
