@@ -224,6 +224,13 @@ class Plant:
             reason = 't_max'
         return self.measurement(reason)
 
+    def run_until(self, t_end: float) -> Measurement:
+        """Advance through every Hall edge and control tick to t_end, duties unchanged."""
+        m = self.advance(t_end)
+        while self.t < t_end:
+            m = self.advance(t_end)
+        return m
+
     def measurement(self, reason: str = 't_max') -> Measurement:
         y = self._y
         seg = int(self._iv[eng.I_SEG])
