@@ -42,11 +42,12 @@ class Interlock:
                 if self._out[me] > 0.0:            # already on: the partner is off already
                     out[me] = wanted[me]
                     continue
-                ready = self._off_since[other] + self.dead_time
-                if self._out[other] <= 0.0 and t >= ready:
+                # The partner is not wanted (checked above): it is off, or goes off now.
+                off_since = t if self._out[other] > 0.0 else self._off_since[other]
+                ready = off_since + self.dead_time
+                if t >= ready:
                     out[me] = wanted[me]
-                else:                               # partner turns off now, or only just did
-                    ready = t + self.dead_time if self._out[other] > 0.0 else ready
+                else:
                     wake = min(wake, ready)
         went_off = (self._out > 0.0) & (out <= 0.0)
         self._off_since[went_off] = t
