@@ -20,10 +20,10 @@ def fan_load(motor, **overrides):
 
 
 def run(plant_params, *, hall_count, speed=None, duty=None, until, harness=None, trace=True,
-        commutator_params=None, layout=None, **plant_options):
+        commutator_params=None, speed_loop=None, layout=None, **plant_options):
     params = commutator_params or CommutatorParams(hall_count=hall_count,
                                                    pole_pairs=plant_params.pole_pairs)
-    commutator = Commutator(params, SpeedLoopParams(), layout=layout)
+    commutator = Commutator(params, speed_loop or SpeedLoopParams(), layout=layout)
     if duty is not None:
         commutator.set_duty(duty)
     else:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from commutator_loops import fan_load, motor, run
 
-from bldc_commutator_pkg import FaultKind
+from bldc_commutator_pkg import CommutatorParams, FaultKind, SpeedLoopParams
 from bldc_commutator_pkg.closed_loop import HallHarness, torque_figures
 from bldc_sim_pkg import load_params
 
@@ -52,6 +52,45 @@ def test_reverse_set_point_runs_the_mirrored_table(motor):
     assert fig['omega_mean'] == pytest.approx(-150.0, rel=2e-3)
     assert fig['mean'] < -motor.rated_torque * 0.99
     assert loop.commutator.status.direction == -1
+
+
+def test_six_hall_set_in_three_hall_mode_drives_like_three_halls(motor):
+    three = run(motor, hall_count=3, speed=150.0, until=0.4)
+    six_as_three = run(motor, hall_count=3, speed=150.0, until=0.4,
+                       commutator_params=CommutatorParams(hall_count=3, sensors_fitted=6))
+    a = torque_figures(three.plant.samples(), 0.3)
+    b = torque_figures(six_as_three.plant.samples(), 0.3)
+    assert b == pytest.approx(a, rel=1e-6)
+    assert not six_as_three.commutator.status.faults
+
+
+@pytest.mark.parametrize('scheme', ['h_pwm_l_on', 'h_on_l_pwm', 'both_pwm'])
+def test_every_pwm_scheme_holds_the_set_point_at_rated_load(motor, scheme):
+    loop = run(motor, hall_count=6, speed=150.0, until=0.45, commutator_params=CommutatorParams(
+        hall_count=6, pwm_scheme=scheme))
+    fig = torque_figures(loop.plant.samples(), 0.35)
+    assert fig['omega_mean'] == pytest.approx(150.0, rel=2e-3)
+    assert fig['mean'] == pytest.approx(motor.rated_torque + motor.friction * 150.0, rel=0.01)
+
+
+@pytest.mark.parametrize('hall_count', [3, 6])
+def test_speed_reversal_with_braking_respects_the_dead_time_in_the_plant(motor, hall_count):
+    # Plugging through zero flips every leg high <-> low: the interlock must hold each switch
+    # for the dead time (the plant raises ShootThroughError on any overlap) and the trace must
+    # show the wait.
+    params = fan_load(motor)
+    loop = run(params, hall_count=hall_count, speed=120.0, until=0.2,
+               speed_loop=SpeedLoopParams(reverse_braking=True),
+               commutator_params=CommutatorParams(hall_count=hall_count, dead_time=2e-6))
+    loop.commutator.set_speed(-120.0)
+    loop.run_until(0.6)
+    fig = torque_figures(loop.plant.samples(), 0.5)
+    assert fig['omega_mean'] == pytest.approx(-120.0, rel=5e-3)
+    assert loop.commutator.status.direction == -1 and not loop.commutator.status.faults
+    tr = loop.trace.arrays()
+    all_off = ~tr['duties'].any(axis=1) & (tr['t'] > 0.2)
+    gaps = np.diff(tr['t'])[all_off[:-1]]
+    assert np.any(np.isclose(gaps, 2e-6, rtol=1e-6))        # a switch held for the dead time
 
 
 @pytest.mark.parametrize('hall_count, pair', [(3, p) for p in itertools.combinations(range(3), 2)]
