@@ -92,6 +92,8 @@ class Commutator:
         self._t = t
         command = int(np.sign(self.loop.duty))
         seen = self.tracker.update(t, hall_code, command, self.estimator.average_omega_e())
+        if any(f.kind.gates_off for f in seen.faults):
+            self.estimator.reset()          # edges across a fault do not measure the rotor
         for t_edge, boundary in seen.edges:
             self.estimator.edge(t_edge, boundary)
         if t >= self._next_tick:
