@@ -2,10 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
-import numpy as np
-
 # Switch index in a duty vector (paper numbering Q1..Q6) -> (phase leg, side).
 SWITCHES = (
     # name, leg, side
@@ -37,30 +33,30 @@ def switch_label(index: int) -> str:
     return f'{name} ({leg}{"+" if side == "high" else "-"})'
 
 
-def checked_duties(duties, t: float) -> np.ndarray:
+def checked_duties(duties, t: float) -> list[float]:
     """Validate a Q1..Q6 duty vector and return it in engine order.
 
     A leg's two duties may sum to at most 1: the switches then take turns within the PWM
     period (complementary switching); more than 1 would mean both on at once.
     """
     try:
-        values = [float(d) for d in duties]
+        values = tuple(map(float, duties))
     except (TypeError, ValueError) as exc:
         raise ValueError(f'duties must be 6 numbers (Q1..Q6), got {duties!r}') from exc
     if len(values) != 6:
         raise ValueError(f'duties must be 6 numbers (Q1..Q6), got {len(values)}')
-    for i, d in enumerate(values):
-        if not (math.isfinite(d) and 0.0 <= d <= 1.0):
-            raise ValueError(f'duty of {switch_label(i)} at t={t:.9f} s must be in [0, 1], '
-                             f'got {d!r}')
+    if not all(0.0 <= d <= 1.0 for d in values):          # NaN fails too
+        i = next(i for i, d in enumerate(values) if not 0.0 <= d <= 1.0)
+        raise ValueError(f'duty of {switch_label(i)} at t={t:.9f} s must be in [0, 1], '
+                         f'got {values[i]!r}')
     ordered = [values[i] for i in ENGINE_ORDER]
-    for k, phase in enumerate(PHASES):
+    for k in range(3):
         high, low = ordered[k], ordered[3 + k]
-        if high > 0.0 and low > 0.0 and high + low > 1.0 + 1e-12:
-            raise ShootThroughError(
-                f'shoot-through refused at t={t:.9f} s: leg {phase} has '
-                f'{switch_label(ENGINE_ORDER[k])} duty {high:g} and '
-                f'{switch_label(ENGINE_ORDER[3 + k])} duty {low:g} (sum > 1)')
-        if high + low > 1.0:                  # within rounding: trim so windows never overlap
-            ordered[3 + k] = 1.0 - high
-    return np.array(ordered)
+        if high > 0.0 and low > 0.0 and high + low > 1.0:
+            if high + low > 1.0 + 1e-12:
+                raise ShootThroughError(
+                    f'shoot-through refused at t={t:.9f} s: leg {PHASES[k]} has '
+                    f'{switch_label(ENGINE_ORDER[k])} duty {high:g} and '
+                    f'{switch_label(ENGINE_ORDER[3 + k])} duty {low:g} (sum > 1)')
+            ordered[3 + k] = 1.0 - high       # within rounding: trim so windows never overlap
+    return ordered

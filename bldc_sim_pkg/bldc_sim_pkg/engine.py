@@ -25,8 +25,12 @@ P_R, P_L, P_KE, P_POLES, P_J, P_B, P_UD, P_VF, P_RON = 0, 1, 2, 3, 4, 5, 6, 7, 8
 P_SINUS, P_LOAD_MODE, P_TL, P_TL2, P_T_STEP, P_KFAN, P_W_FIXED = 9, 10, 11, 12, 13, 14, 15
 P_SWITCHING, P_CARRIER_T, P_SAMPLE_DT, P_MAX_STEP, P_EVENT_TOL, P_STOP_ON_HALL = (
     16, 17, 18, 19, 20, 21)
-P_N_HALLS, P_TL_NOW = 22, 23   # P_TL_NOW: the load torque in force, kept by advance()
-N_P = 24
+P_N_HALLS = 22
+# Kept by the engine itself: the load torque in force, the present segment's angle bounds,
+# and the reciprocals that the derivative multiplies by.
+P_TL_NOW, P_TH_LO, P_TH_HI, P_INV_L, P_INV_J = 23, 24, 25, 26, 27
+P_GATE_TABLE = 28   # 1: at every Hall edge the duties come from the gate table
+N_P = 29
 
 LOAD_CONSTANT, LOAD_STEP, LOAD_FAN, LOAD_FIXED_SPEED = 0, 1, 2, 3
 
@@ -37,8 +41,8 @@ N_Y = 12
 
 # Discrete state iv: back-EMF/Hall segment index (unbounded), conduction mode of each leg,
 # index of the next output sample.
-I_SEG, I_MODE, I_NEXT_SAMPLE = 0, 1, 4
-N_I = 5
+I_SEG, I_MODE, I_NEXT_SAMPLE, I_SEG_J = 0, 1, 4, 5   # I_SEG_J: I_SEG mod segment count
+N_I = 6
 MODE_FLOAT, MODE_LOW, MODE_HIGH = 0, 1, -1   # LOW: v = v_low (i >= 0); HIGH: v = v_high (i <= 0)
 
 # Output sample columns.
@@ -73,6 +77,15 @@ def seg_base(seg, seg_angle):
 
 
 @jit
+def enter_segment(iv, prm, seg_angle):
+    """Cache the present segment's table row and angle bounds (saves divisions per step)."""
+    seg = iv[I_SEG]
+    iv[I_SEG_J] = seg % seg_angle.shape[0]
+    prm[P_TH_LO] = seg_base(seg, seg_angle)
+    prm[P_TH_HI] = seg_base(seg + 1, seg_angle)
+
+
+@jit
 def shape_f(y, iv, prm, seg_angle, seg_f0, seg_slope, f):
     """Back-EMF shape of the three phases at the state's angle."""
     th = y[Y_TH]
@@ -80,10 +93,8 @@ def shape_f(y, iv, prm, seg_angle, seg_f0, seg_slope, f):
         for k in range(3):
             f[k] = math.sin(th - k * TWO_PI / 3.0)
     else:
-        seg = iv[I_SEG]
-        m = seg_angle.shape[0]
-        j = seg % m
-        d = th - seg_base(seg, seg_angle)
+        j = iv[I_SEG_J]
+        d = th - prm[P_TH_LO]
         for k in range(3):
             f[k] = seg_f0[j, k] + seg_slope[j, k] * d
 
@@ -145,7 +156,7 @@ def deriv(t, y, iv, prm, leg, seg_angle, seg_f0, seg_slope, dy, f, e):
             dy[Y_IA + k] = 0.0
             continue
         v = leg[L_VLO, k] if mode == MODE_LOW else leg[L_VHI, k]
-        dy[Y_IA + k] = (v - e[k] - (prm[P_R] + leg[L_RADD, k]) * i - vn) / prm[P_L]
+        dy[Y_IA + k] = (v - e[k] - (prm[P_R] + leg[L_RADD, k]) * i - vn) * prm[P_INV_L]
         # Bus current: through the high switch while it is on, through the high diode while
         # the leg is off and the current flows out of the phase.
         upper = leg[L_DHIGH, k] + (leg[L_OFF, k] if mode == MODE_HIGH else 0.0)
@@ -157,7 +168,7 @@ def deriv(t, y, iv, prm, leg, seg_angle, seg_f0, seg_slope, dy, f, e):
     if int(prm[P_LOAD_MODE]) == LOAD_FIXED_SPEED:
         dy[Y_W] = 0.0
     else:
-        dy[Y_W] = (torque - prm[P_B] * w - tl) / prm[P_J]
+        dy[Y_W] = (torque - prm[P_B] * w - tl) * prm[P_INV_J]
     dy[Y_TH] = prm[P_POLES] * w
     dy[Y_E_IN] = p_in
     dy[Y_E_CU] = p_cu
@@ -187,18 +198,24 @@ def rk4(t, y, h, iv, prm, leg, seg_angle, seg_f0, seg_slope, out, stages, yt, dy
     for n in range(N_Y):
         out[n] = y[n] + h / 6.0 * (stages[0, n] + 2.0 * stages[1, n] + 2.0 * stages[2, n]
                                + stages[3, n])
-    # Kirchhoff: the conducting currents sum to zero; remove the rounding drift.
+    enforce_kirchhoff(out, iv)
+
+
+@jit
+def enforce_kirchhoff(y, iv):
+    """The conducting currents sum to zero and floating ones are zero: remove any residue
+    (rounding, or a current pinned to zero at the located instant)."""
     n_c = 0
     s = 0.0
     for k in range(3):
         if iv[I_MODE + k] != MODE_FLOAT:
             n_c += 1
-            s += out[Y_IA + k]
+            s += y[Y_IA + k]
     for k in range(3):
         if iv[I_MODE + k] != MODE_FLOAT:
-            out[Y_IA + k] -= s / n_c
+            y[Y_IA + k] -= s / n_c
         else:
-            out[Y_IA + k] = 0.0
+            y[Y_IA + k] = 0.0
 
 
 @jit
@@ -219,9 +236,8 @@ def events(y, iv, prm, leg, seg_angle, seg_f0, seg_slope, g, f, e):
             g[EV_FLOAT_HI + k] = v_float - leg[L_VHI, k]
         elif leg[L_PINNED, k] < 0.5:
             g[EV_ZERO + k] = -mode * y[Y_IA + k]
-    seg = iv[I_SEG]
-    g[EV_TH_UP] = y[Y_TH] - seg_base(seg + 1, seg_angle)
-    g[EV_TH_DOWN] = seg_base(seg, seg_angle) - y[Y_TH]
+    g[EV_TH_UP] = y[Y_TH] - prm[P_TH_HI]
+    g[EV_TH_DOWN] = prm[P_TH_LO] - y[Y_TH]
 
 
 @jit
@@ -302,6 +318,20 @@ def set_legs(prm, duty_high, duty_low, leg):
         leg[L_VLO, k] = dh * ud - off * vf
         leg[L_VHI, k] = dh * ud + off * (ud + vf)
         leg[L_PINNED, k] = 1.0 if off <= 0.0 else 0.0
+
+
+@jit
+def apply_duties(t, y, iv, prm, duty, leg, win, dh, dl, switching, seg_angle, seg_f0, seg_slope,
+                 f, e, dy):
+    """New switch duties take effect now (switching PWM: from the next PWM edge search)."""
+    if switching:
+        pwm_windows(duty, win)
+    else:
+        for k in range(3):
+            dh[k] = duty[k]
+            dl[k] = duty[3 + k]
+        set_legs(prm, dh, dl, leg)
+        resolve_modes(t, y, iv, prm, leg, seg_angle, seg_f0, seg_slope, f, e, dy)
 
 
 @jit
@@ -404,8 +434,41 @@ def write_sample(t, y, iv, prm, leg, seg_angle, seg_f0, seg_slope, seg_code, sam
     row[S_TE] = torque
     row[S_W] = y[Y_W]
     row[S_TH] = y[Y_TH]
-    m = seg_angle.shape[0]
-    row[S_CODE] = seg_code[iv[I_SEG] % m]
+    row[S_CODE] = seg_code[iv[I_SEG_J]]
+
+
+@jit
+def emit_samples(t0, t1, y0, y1, k0, iv, prm, leg, seg_angle, seg_f0, seg_slope, seg_code,
+                 samples, n_samples, f, e, vt, yi, dy):
+    """Write the samples due in (t0, t1) by cubic Hermite interpolation of the step.
+
+    The step holds no event, so one smooth solution spans it; with the derivatives at both
+    ends the interpolant is as accurate as the RK4 step itself, and steps need not land on
+    every output sample.
+    """
+    dt = prm[P_SAMPLE_DT]
+    idx = iv[I_NEXT_SAMPLE]
+    ts = idx * dt
+    if ts >= t1:
+        return n_samples
+    deriv(t1, y1, iv, prm, leg, seg_angle, seg_f0, seg_slope, dy, f, e)
+    h = t1 - t0
+    while ts < t1:
+        s = (ts - t0) / h
+        s2 = s * s
+        s3 = s2 * s
+        h01 = 3.0 * s2 - 2.0 * s3             # h00 = 1 - h01: constants stay exact
+        h10 = (s3 - 2.0 * s2 + s) * h
+        h11 = (s3 - s2) * h
+        for n in range(Y_TH + 1):
+            yi[n] = y0[n] + h01 * (y1[n] - y0[n]) + h10 * k0[n] + h11 * dy[n]
+        write_sample(ts, yi, iv, prm, leg, seg_angle, seg_f0, seg_slope, seg_code, samples,
+                     n_samples, f, e, vt)
+        n_samples += 1
+        idx += 1
+        ts = idx * dt
+    iv[I_NEXT_SAMPLE] = idx
+    return n_samples
 
 
 @jit
@@ -448,12 +511,13 @@ def cross_boundary(t, y, iv, prm, up, seg_angle, seg_code, bound_mask, edges, n_
     m = seg_angle.shape[0]
     seg = iv[I_SEG]
     boundary = seg + 1 if up else seg
-    y[Y_TH] = seg_base(boundary, seg_angle)
+    y[Y_TH] = prm[P_TH_HI] if up else prm[P_TH_LO]
     iv[I_SEG] = seg + 1 if up else seg - 1
+    enter_segment(iv, prm, seg_angle)
     mask = bound_mask[boundary % m]
     if mask == 0:
         return n_edges, False
-    code = seg_code[iv[I_SEG] % m]
+    code = seg_code[iv[I_SEG_J]]
     n_sensors = int(prm[P_N_HALLS])
     for s in range(n_sensors):
         if mask & (1 << s):
@@ -469,10 +533,12 @@ def cross_boundary(t, y, iv, prm, up, seg_angle, seg_code, bound_mask, edges, n_
 
 @jit
 def advance(clock, y, iv, prm, duty, t_stop, seg_angle, seg_f0, seg_slope, seg_code, bound_mask,
-            samples, n_samples, edges, n_edges, counters):
+            samples, n_samples, edges, n_edges, counters, meas, gate_lut):
     """Integrate from clock[0] to t_stop, or to the first Hall edge if P_STOP_ON_HALL is set.
 
-    Returns (status, n_samples, n_edges). counters: RK4 steps, events, root-finding steps.
+    Returns (status, n_samples, n_edges); meas receives the final state as one output sample
+    row. counters: RK4 steps, events, root-finding steps. With prm[P_GATE_TABLE] set, duty is
+    rewritten from gate_lut[Hall code] (engine order) at the start and at every Hall edge.
     """
     t = clock[0]
     leg = np.zeros((N_LEG, 3))
@@ -490,17 +556,17 @@ def advance(clock, y, iv, prm, duty, t_stop, seg_angle, seg_f0, seg_slope, seg_c
     e = np.zeros(3)
     vt = np.zeros(3)
     dy = np.zeros(N_Y)
+    yi = np.zeros(N_Y)
+    k0 = np.zeros(N_Y)
+    enter_segment(iv, prm, seg_angle)
     switching = prm[P_SWITCHING] > 0.5
     load_step = int(prm[P_LOAD_MODE]) == LOAD_STEP
     period = prm[P_CARRIER_T]
-    if switching:
-        pwm_windows(duty, win)
-    else:
-        for k in range(3):
-            dh[k] = duty[k]
-            dl[k] = duty[3 + k]
-        set_legs(prm, dh, dl, leg)
-        resolve_modes(t, y, iv, prm, leg, seg_angle, seg_f0, seg_slope, f, e, dy)
+    gate_table = prm[P_GATE_TABLE] > 0.5
+    if gate_table:
+        duty[:] = gate_lut[seg_code[iv[I_SEG_J]]]
+    apply_duties(t, y, iv, prm, duty, leg, win, dh, dl, switching, seg_angle, seg_f0,
+                 seg_slope, f, e, dy)
     t_pwm = -1.0
     zero_length_events = 0
     status = ST_TIME
@@ -526,7 +592,7 @@ def advance(clock, y, iv, prm, duty, t_stop, seg_angle, seg_f0, seg_slope, seg_c
         if n_edges + 6 > edges.shape[0]:
             status = ST_EDGES_FULL
             break
-        t_next = min(t_stop, t_sample)
+        t_next = t_stop
         if switching:
             t_next = min(t_next, t_pwm)
         if load_step and t < prm[P_T_STEP]:
@@ -537,6 +603,9 @@ def advance(clock, y, iv, prm, duty, t_stop, seg_angle, seg_f0, seg_slope, seg_c
         if w_e * h > 0.17:
             h = 0.17 / w_e
         landed = t + h >= t_next
+        if n_samples + int(h / prm[P_SAMPLE_DT]) + 2 > samples.shape[0]:
+            status = ST_SAMPLES_FULL
+            break
         events(y, iv, prm, leg, seg_angle, seg_f0, seg_slope, g0, f, e)
         ev = -1
         for q in range(N_EV):
@@ -561,23 +630,32 @@ def advance(clock, y, iv, prm, duty, t_stop, seg_angle, seg_f0, seg_slope, seg_c
                     if ev < 0 or hq < h_ev:
                         ev = q
                         h_ev = hq
-            if ev < 0:
-                y[:] = y1
-                t = t_next if landed else t + h
-                continue
-            rk4(t, y, h_ev, iv, prm, leg, seg_angle, seg_f0, seg_slope, y1, stages, yt, dy, f, e)
+            t_new = t_next if landed else t + h
+            if ev >= 0:
+                rk4(t, y, h_ev, iv, prm, leg, seg_angle, seg_f0, seg_slope, y1, stages, yt, dy,
+                    f, e)
+                t_new = t + h_ev
+            k0[:] = stages[0]
+            n_samples = emit_samples(t, t_new, y, y1, k0, iv, prm, leg, seg_angle, seg_f0,
+                                     seg_slope, seg_code, samples, n_samples, f, e, vt, yi, dy)
             y[:] = y1
-            t = t + h_ev
+            t = t_new
+            if ev < 0:
+                continue
         counters[1] += 1
         if ev < EV_FLOAT_LO:
             # A diode current reached zero: pin it there; the leg floats unless its terminal
             # voltage says otherwise (resolve_modes).
-            k = ev - EV_ZERO
-            y[Y_IA + k] = 0.0
-            iv[I_MODE + k] = MODE_FLOAT
+            iv[I_MODE + ev - EV_ZERO] = MODE_FLOAT
+            enforce_kirchhoff(y, iv)
         elif ev >= EV_TH_UP:
             n_edges, is_hall = cross_boundary(t, y, iv, prm, ev == EV_TH_UP, seg_angle, seg_code,
                                               bound_mask, edges, n_edges)
+            if is_hall and gate_table:
+                duty[:] = gate_lut[seg_code[iv[I_SEG_J]]]
+                apply_duties(t, y, iv, prm, duty, leg, win, dh, dl, switching, seg_angle, seg_f0,
+                             seg_slope, f, e, dy)
+                t_pwm = -1.0
             if is_hall and prm[P_STOP_ON_HALL] > 0.5:
                 status = ST_HALL
         # A floating leg that reached a rail starts conducting here.
@@ -585,4 +663,5 @@ def advance(clock, y, iv, prm, duty, t_stop, seg_angle, seg_f0, seg_slope, seg_c
         if status != ST_TIME:
             break
     clock[0] = t
+    write_sample(t, y, iv, prm, leg, seg_angle, seg_f0, seg_slope, seg_code, meas, 0, f, e, vt)
     return status, n_samples, n_edges

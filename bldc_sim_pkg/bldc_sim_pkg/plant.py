@@ -11,7 +11,9 @@ exactly and restarts from the same state.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -23,6 +25,10 @@ from .params import LOAD_MODES, PlantParams
 
 PWM_MODES = ('averaged', 'switching')
 MERGE_RAD = 1e-9          # angle boundaries closer than this are one boundary
+# Default RK4 step: at most 8% of the electrical time constant (local error ~1e-8 relative,
+# see tests/plant/test_convergence.py) and 200 us; output samples are interpolated, not stepped.
+AUTO_MAX_STEP = 200e-6
+AUTO_STEP_PER_TIME_CONSTANT = 0.08
 
 
 class PlantError(RuntimeError):
@@ -39,8 +45,11 @@ class PlantOptions:
     sample_rate_hz: float = 20e3         # output sample rate
     control_rate_hz: float | None = None  # advance() also stops at ticks of this rate
     stop_at_hall_edges: bool = True      # advance() stops at every Hall edge
-    max_step: float = 50e-6              # s, longest RK4 step (also <= 1 / sample_rate_hz)
+    max_step: float | None = None        # s, longest RK4 step; None: min(200 us, 0.08 L/R)
     event_tolerance: float = 1e-12       # s, event location accuracy
+    # Hall code -> six duties (Q1..Q6), applied inside the engine at every Hall edge, as a
+    # gate driver with a commutation table does; for batch runs without a controller in the loop.
+    gate_table: Mapping[int, Sequence[float]] | None = None
 
     def __post_init__(self):
         if self.hall_count not in HALL_COUNTS:
@@ -50,6 +59,8 @@ class PlantOptions:
                              f'got {self.pwm!r}')
         for name in ('carrier_hz', 'sample_rate_hz', 'max_step', 'event_tolerance'):
             value = getattr(self, name)
+            if name == 'max_step' and value is None:
+                continue
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f'option {name} must be a positive number, got {value!r}')
         rate = self.control_rate_hz
@@ -57,8 +68,7 @@ class PlantOptions:
             raise ValueError(f'option control_rate_hz must be positive or None, got {rate!r}')
 
 
-@dataclass(frozen=True)
-class Measurement:
+class Measurement(NamedTuple):
     """What a controller sees when advance() returns."""
 
     t: float
@@ -147,11 +157,14 @@ def _packed_params(params: PlantParams, options: PlantOptions) -> np.ndarray:
     prm[eng.P_SWITCHING] = 1.0 if options.pwm == 'switching' else 0.0
     prm[eng.P_CARRIER_T] = 1.0 / options.carrier_hz
     prm[eng.P_SAMPLE_DT] = 1.0 / options.sample_rate_hz
-    prm[eng.P_MAX_STEP] = min(options.max_step, 1.0 / options.sample_rate_hz)
+    prm[eng.P_MAX_STEP] = options.max_step or min(
+        AUTO_MAX_STEP, AUTO_STEP_PER_TIME_CONSTANT * params.inductance / params.resistance)
     prm[eng.P_EVENT_TOL] = options.event_tolerance
     prm[eng.P_STOP_ON_HALL] = 1.0 if options.stop_at_hall_edges else 0.0
     prm[eng.P_N_HALLS] = options.hall_count
     prm[eng.P_TL_NOW] = params.load_torque
+    prm[eng.P_INV_L] = 1.0 / params.inductance
+    prm[eng.P_INV_J] = 1.0 / params.inertia
     return prm
 
 
@@ -172,7 +185,12 @@ class Plant:
         self._iv[eng.I_SEG] = self.segments.index_at(self._y[eng.Y_TH])
         self._iv[eng.I_MODE:eng.I_MODE + 3] = eng.MODE_FLOAT
         self._duty = np.zeros(6)          # engine order: A+ B+ C+ A- B- C-
-        self._samples = np.zeros((4096, eng.N_S))
+        self._tables = (self.segments.angle, self.segments.f0, self.segments.slope,
+                        self.segments.code, self.segments.hall_mask)
+        self._meas = np.zeros((1, eng.N_S))
+        self._gate_lut = _gate_lut(self.options.gate_table, self.segments.code)
+        self._P[eng.P_GATE_TABLE] = 0.0 if self.options.gate_table is None else 1.0
+        self._samples = np.zeros((int(self.options.sample_rate_hz) + 16, eng.N_S))  # 1 s
         self._n_samples = 0
         self._edges = np.zeros((1024, eng.N_H))
         self._n_edges = 0
@@ -187,7 +205,7 @@ class Plant:
 
     def set_duties(self, duties) -> None:
         """Command the six switches (Q1..Q6 duties in [0, 1]) from now on."""
-        self._duty = checked_duties(duties, self.t)
+        self._duty[:] = checked_duties(duties, self.t)
 
     def advance(self, t_max: float) -> Measurement:
         """Integrate to the next Hall edge (if enabled), control tick or t_max."""
@@ -202,10 +220,9 @@ class Plant:
             t_stop = min(t_stop, tick_time)
         while True:
             status, self._n_samples, self._n_edges = eng.advance(
-                self._clock, self._y, self._iv, self._P, self._duty, t_stop,
-                self.segments.angle, self.segments.f0, self.segments.slope, self.segments.code,
-                self.segments.hall_mask, self._samples, self._n_samples, self._edges,
-                self._n_edges, self.counters)
+                self._clock, self._y, self._iv, self._P, self._duty, t_stop, *self._tables,
+                self._samples, self._n_samples, self._edges, self._n_edges, self.counters,
+                self._meas, self._gate_lut)
             if status == eng.ST_SAMPLES_FULL:
                 self._samples = _grown(self._samples)
             elif status == eng.ST_EDGES_FULL:
@@ -222,7 +239,12 @@ class Plant:
             self._next_tick_index += 1
         else:
             reason = 't_max'
-        return self.measurement(reason)
+        return self._measurement_from(self._meas[0].tolist(), reason)
+
+    def _measurement_from(self, row, reason: str) -> Measurement:
+        t, ia, ib, ic, _, _, _, _, torque, omega, theta, code = row
+        return Measurement(t, reason, int(code), ia, ib, ic, omega, theta,
+                           theta / self.params.pole_pairs, torque)
 
     def run_until(self, t_end: float) -> Measurement:
         """Advance through every Hall edge and control tick to t_end, duties unchanged."""
@@ -232,20 +254,12 @@ class Plant:
         return m
 
     def measurement(self, reason: str = 't_max') -> Measurement:
-        y = self._y
-        seg = int(self._iv[eng.I_SEG])
-        j = seg % len(self.segments.angle)
-        theta = float(y[eng.Y_TH])
-        if self.params.emf_shape == 'sinusoidal':
-            f = [math.sin(theta - k * PHASE_SHIFT) for k in range(3)]
-        else:
-            d = theta - (self.segments.angle[j] + TWO_PI * (seg // len(self.segments.angle)))
-            f = [self.segments.f0[j, k] + self.segments.slope[j, k] * d for k in range(3)]
-        ia, ib, ic = (float(v) for v in y[:3])
-        return Measurement(
-            t=self.t, reason=reason, hall_code=int(self.segments.code[j]), ia=ia, ib=ib, ic=ic,
-            omega_m=float(y[eng.Y_W]), theta_e=theta, theta_m=theta / self.params.pole_pairs,
-            torque=self.params.ke * float(f[0] * ia + f[1] * ib + f[2] * ic))
+        """The state now, as advance() reports it."""
+        row = np.zeros((1, eng.N_S))
+        eng.advance(self._clock, self._y, self._iv, self._P, self._duty, self.t, *self._tables,
+                    np.zeros((1, eng.N_S)), 1, self._edges, self._n_edges, self.counters, row,
+                    self._gate_lut)
+        return self._measurement_from(row[0].tolist(), reason)
 
     # -- outputs -------------------------------------------------------------------------
     def samples(self, clear: bool = False) -> dict[str, np.ndarray]:
@@ -281,6 +295,25 @@ class Plant:
     def conduction_modes(self) -> tuple[str, str, str]:
         names = {eng.MODE_FLOAT: 'float', eng.MODE_LOW: 'low', eng.MODE_HIGH: 'high'}
         return tuple(names[int(v)] for v in self._iv[eng.I_MODE:eng.I_MODE + 3])
+
+
+def _gate_lut(gate_table, codes) -> np.ndarray:
+    """Gate table -> (64, 6) duties in engine order, indexed by Hall code."""
+    lut = np.zeros((64, 6))
+    if gate_table is None:
+        return lut
+    missing = sorted(set(int(c) for c in codes) - set(int(c) for c in gate_table))
+    if missing:
+        raise ValueError(f'option gate_table has no entry for Hall code(s) {missing}, '
+                         'which these sensors produce')
+    for code, duties in gate_table.items():
+        if not 0 <= int(code) < 64:
+            raise ValueError(f'option gate_table: Hall code {code!r} out of range 0..63')
+        try:
+            lut[int(code)] = checked_duties(duties, 0.0)
+        except ValueError as exc:
+            raise ValueError(f'option gate_table, code {code}: {exc}') from None
+    return lut
 
 
 def _grown(buffer: np.ndarray) -> np.ndarray:

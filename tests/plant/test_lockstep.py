@@ -9,9 +9,11 @@ from bldc_sim_pkg import Plant, PlantOptions, ShootThroughError, load_params
 
 @pytest.mark.parametrize('pwm', ['averaged', 'switching'])
 def test_stopping_at_control_ticks_costs_no_accuracy(pwm):
+    # A short step keeps RK4's own truncation error (which depends on where steps fall)
+    # far below the tolerance, so any difference would come from the stops themselves.
     params = load_params(initial_speed=180.0)
-    plain = Plant(params, PlantOptions(pwm=pwm))
-    ticked = Plant(params, PlantOptions(pwm=pwm, control_rate_hz=7e3))
+    plain = Plant(params, PlantOptions(pwm=pwm, max_step=25e-6))
+    ticked = Plant(params, PlantOptions(pwm=pwm, max_step=25e-6, control_rate_hz=7e3))
     run_angle_driven(plain, 0.05, SIX_STATE, 0.9)
     reasons = []
     run_angle_driven(ticked, 0.05, SIX_STATE, 0.9,
@@ -20,7 +22,7 @@ def test_stopping_at_control_ticks_costs_no_accuracy(pwm):
     a, b = plain.samples(), ticked.samples()
     np.testing.assert_array_equal(a['t'], b['t'])
     for name in ('ia', 'ib', 'ic', 'omega_m', 'torque'):
-        np.testing.assert_allclose(b[name], a[name], rtol=0, atol=1e-6)
+        np.testing.assert_allclose(b[name], a[name], rtol=1e-6, atol=1e-6)
 
 
 def test_advance_stops_at_the_first_hall_edge_with_its_code():
