@@ -14,6 +14,9 @@ $(STAMP): requirements.lock $(foreach p,$(PKGS),$(p)/setup.py)
 	@test -x $(BIN)/python && $(BIN)/python -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))' 2>/dev/null || { rm -rf $(VENV); $(PYTHON) -m venv $(VENV); }
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check -r requirements.lock
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation $(foreach p,$(PKGS),-e ./$(p))
+	@# setup.cfg puts console scripts in lib/<pkg>/ (the ament layout ros2 run expects): link them into bin/.
+	@for script in $(foreach p,$(PKGS),$(VENV)/lib/$(p)/*); do \
+	  if [ -f "$$script" ]; then ln -sf "$$(realpath $$script)" $(BIN)/; fi; done
 	@touch $@
 
 demo: $(STAMP)

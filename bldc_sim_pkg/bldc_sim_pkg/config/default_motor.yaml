@@ -5,15 +5,16 @@
 # - bus_voltage 48 V: the common low-voltage servo bus.
 # - ke 0.1 V*s/rad: with two phases conducting on the EMF flat top Te = 2*ke*I, so the rated
 #   2 N*m takes I = 10 A, a typical rating for a ~400 W, 48 V motor.
-# - rated_speed 188.5 rad/s (1800 rpm): E = ke*w = 18.85 V, so Ud/(4E) = 0.64: the high-speed
-#   region Ud < 4E where the paper says six Halls help. Full-duty line voltage needed there,
-#   2E + 2RI = 41.7 V, leaves the speed loop 13% headroom on 48 V. Rated power 377 W.
+# - rated_speed 167.55 rad/s (1600 rpm): E = ke*w = 16.76 V, so Ud/(4E) = 0.72: the high-speed
+#   region Ud < 4E where the paper says six Halls help. The 12-state mode conducts 30 deg into
+#   the EMF ramps and needs more voltage for the same torque: at 1800 rpm it saturated (duty 1)
+#   below rated speed, at 1600 rpm both modes hold rated torque and speed (6-Hall duty ~0.89).
+#   Rated power 335 W.
 # - resistance 0.2 ohm, inductance (L - M) 0.5 mH: electrical time constant 2.5 ms; copper loss
-#   at rated current 2*R*I^2 = 40 W (90% efficiency before switching losses). With these, the
-#   paper's eq. 9 predicts a commutation dip of -0.60 N*m at rated current and speed, the
-#   3-Hall ripple the paper reports.
+#   at rated current 2*R*I^2 = 40 W. With these, the paper's eq. 9 (with the factor I) predicts
+#   a commutation dip of -0.43 N*m at rated current and speed.
 # - pole_pairs 4, inertia 3e-4 kg*m^2 (rotor plus a coupled load), friction 1e-4 N*m*s/rad
-#   (0.019 N*m at rated speed): catalogue-typical values for this size.
+#   (0.017 N*m at rated speed): catalogue-typical values for this size.
 # - diode_drop and switch_resistance 0: the ideal bridge of the paper's analysis.
 # - Hall offsets 0: sensors mounted exactly at their nominal angles.
 resistance: 0.2            # ohm
@@ -32,9 +33,9 @@ load_torque: 2.0           # N*m
 load_step_torque: 2.0      # N*m
 load_step_time: 0.0        # s
 fan_coefficient: 0.0       # N*m*s^2/rad^2
-fixed_speed: 188.5         # rad/s
+fixed_speed: 167.55        # rad/s
 hall_offsets_deg: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
 initial_speed: 0.0         # rad/s
 initial_angle_deg: 0.0     # electrical degrees
 rated_torque: 2.0          # N*m
-rated_speed: 188.5         # rad/s (1800 rpm)
+rated_speed: 167.55        # rad/s (1600 rpm)
