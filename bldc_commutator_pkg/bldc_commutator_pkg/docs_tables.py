@@ -1,4 +1,4 @@
-"""Markdown renderings of the tables and parameters, for docs/commutator.md (a test keeps the
+"""Markdown renderings of the tables and parameters, for README.md (a test keeps the
 document and these in step, so the document never drifts from the data)."""
 
 from __future__ import annotations

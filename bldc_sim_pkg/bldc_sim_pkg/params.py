@@ -57,11 +57,12 @@ PARAM_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec('switch_resistance', 'ohm', 'switch on-resistance', low=0.0),
     # Load
     ParamSpec('load_mode', '-', 'load torque model', kind=str, choices=LOAD_MODES),
-    ParamSpec('load_torque', 'N*m', 'constant load torque (before the step in step mode)'),
+    ParamSpec('load_torque', 'N*m', 'constant load torque, signed: an active load like gravity '
+              '(before the step in step mode)'),
     ParamSpec('load_step_torque', 'N*m', 'load torque after the step (step mode)'),
     ParamSpec('load_step_time', 's', 'time of the load step (step mode)', low=0.0),
-    ParamSpec('fan_coefficient', 'N*m*s^2/rad^2', 'fan load k: T = k * w * |w| (fan mode)',
-              low=0.0),
+    ParamSpec('fan_coefficient', 'N*m*s^2/rad^2',
+              'fan load k: T = k * w * abs(w), opposing the motion (fan mode)', low=0.0),
     ParamSpec('fixed_speed', 'rad/s', 'imposed mechanical speed (fixed_speed mode)'),
     # Sensors
     ParamSpec('hall_offsets_deg', 'deg (el.)', "mounting error of HA HB HC HA' HB' HC' "
@@ -191,3 +192,30 @@ def load_params(path: str | Path | None = None, **overrides) -> PlantParams:
         return PlantParams(**values)
     except ParameterError as exc:
         raise ParameterError(f'{source}: {exc}') from None
+
+
+def _range_text(spec: ParamSpec) -> str:
+    if spec.choices:
+        return ', '.join(spec.choices)
+    low = '' if spec.low is None else f'{"(" if spec.low_open else "["}{spec.low:g}'
+    high = '' if spec.high is None else f'{spec.high:g}{")" if spec.high_open else "]"}'
+    if not low and not high:
+        return 'finite'
+    if not high:
+        return f'{"> " if spec.low_open else ">= "}{spec.low:g}'
+    text = f'{low or "(-inf"}, {high}'
+    return f'each in {text}' if spec.length else text
+
+
+def parameter_table_markdown(defaults: PlantParams | None = None) -> str:
+    """The parameter table of the README, rendered from PARAM_SPECS and the default motor."""
+    defaults = defaults or load_params()
+    rows = ['| parameter | unit | default motor | range | meaning |',
+            '| --- | --- | --- | --- | --- |']
+    for spec in PARAM_SPECS:
+        value = getattr(defaults, spec.name)
+        shown = ', '.join(f'{v:g}' for v in value) if spec.length else (
+            value if isinstance(value, str) else f'{value:g}')
+        rows.append(f'| `{spec.name}` | {spec.unit} | {shown} | {_range_text(spec)} | '
+                    f'{spec.description} |')
+    return '\n'.join(rows)

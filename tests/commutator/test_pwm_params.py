@@ -49,6 +49,6 @@ def test_every_field_has_one_spec_and_the_docs_carry_the_tables():
     fields = [f.name for cls in (CommutatorParams, SpeedLoopParams)
               for f in dataclasses.fields(cls)]
     assert sorted(fields) == sorted(SPECS)
-    docs = (Path(__file__).parents[2] / 'docs' / 'commutator.md').read_text()
+    docs = (Path(__file__).parents[2] / 'README.md').read_text()
     for name, table in all_markdown().items():
-        assert table in docs, f'docs/commutator.md is out of date: {name} (see docs_tables.py)'
+        assert table in docs, f'README.md is out of date: {name} (see docs_tables.py)'

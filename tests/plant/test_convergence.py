@@ -17,14 +17,21 @@ def torque_figures(pwm, table, **options):
     return steady.mean(), np.ptp(steady)
 
 
+# Halved steps: the default step is 200 us (0.08 L/R) in averaged PWM; in switching PWM the
+# carrier edges (every 25 us or less at 20 kHz) already cut it, so there the halved step is
+# 10 us, below the PWM intervals, or the comparison would run the same steps twice.
+HALVED_STEP = {'averaged': 100e-6, 'switching': 10e-6}
+
+
 @pytest.mark.parametrize('pwm', ['averaged', 'switching'])
 @pytest.mark.parametrize('table', [SIX_STATE, TWELVE_STATE], ids=['6-state', '12-state'])
-@pytest.mark.parametrize('halved', [dict(max_step=25e-6), dict(event_tolerance=5e-13)],
-                         ids=['max_step', 'event_tolerance'])
+@pytest.mark.parametrize('halved', ['max_step', 'event_tolerance'])
 def test_halving_a_tolerance_changes_mean_and_ripple_by_less_than_0_2_percent(pwm, table,
                                                                               halved):
+    finer = ({'max_step': HALVED_STEP[pwm]} if halved == 'max_step'
+             else {'event_tolerance': 0.5 * PlantOptions().event_tolerance})
     mean, ripple = torque_figures(pwm, table)
-    mean_fine, ripple_fine = torque_figures(pwm, table, **halved)
+    mean_fine, ripple_fine = torque_figures(pwm, table, **finer)
     assert mean_fine == pytest.approx(mean, rel=2e-3)
     assert ripple_fine == pytest.approx(ripple, rel=2e-3)
 
