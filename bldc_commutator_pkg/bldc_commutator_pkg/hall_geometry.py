@@ -10,12 +10,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from bldc_sim_pkg.conventions import HALL_NAMES, NOMINAL_RISING_DEG
+
 from . import tables
 
-SENSOR_NAMES = ('HA', 'HB', 'HC', "HA'", "HB'", "HC'")
-# Nominal rising edges [deg electrical]: HA where phase A's flat top starts, HB and HC 120 and
-# 240 deg later, the twins HA' HB' HC' 30 deg behind HA HB HC. Each output is 1 for 180 deg.
-NOMINAL_RISING_DEG = (30.0, 150.0, 270.0, 60.0, 180.0, 300.0)
+# The nominal geometry is the convention shared with the plant (bldc_sim_pkg.conventions);
+# a HallLayout is the controller's own belief, nominal or calibrated.
+SENSOR_NAMES = HALL_NAMES
 
 
 @dataclass(frozen=True)

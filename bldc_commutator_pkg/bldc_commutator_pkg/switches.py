@@ -1,22 +1,18 @@
 """The bridge as the commutator sees it: the paper's switch numbering, legs and duty-vector order.
 
-A duty vector holds six floats in [0, 1] ordered Q1..Q6 (index 0 = Q1). This is the only
-convention shared with the plant, so it is written out here once, as data.
+A duty vector holds six floats in [0, 1] ordered Q1..Q6 (index 0 = Q1). The numbering is the
+convention shared with the plant, read from bldc_sim_pkg.conventions.
 """
 
 from __future__ import annotations
 
+from bldc_sim_pkg.conventions import PHASES
+from bldc_sim_pkg.conventions import SWITCHES as SWITCH_TABLE
+
 # name -> (phase, side). Paper: Q1 A+, Q4 A-, Q3 B+, Q6 B-, Q5 C+, Q2 C-.
-SWITCHES = {
-    'Q1': ('A', 'high'),
-    'Q2': ('C', 'low'),
-    'Q3': ('B', 'high'),
-    'Q4': ('A', 'low'),
-    'Q5': ('C', 'high'),
-    'Q6': ('B', 'low'),
-}
+SWITCHES = {name: (leg, side) for name, leg, side in SWITCH_TABLE}
 SWITCH_NAMES = tuple(SWITCHES)            # duty-vector order Q1..Q6
-PHASES = ('A', 'B', 'C')
+__all__ = ['PHASES', 'SWITCHES', 'SWITCH_NAMES']
 
 
 def index(name: str) -> int:

@@ -2,17 +2,7 @@
 
 from __future__ import annotations
 
-# Switch index in a duty vector (paper numbering Q1..Q6) -> (phase leg, side).
-SWITCHES = (
-    # name, leg, side
-    ('Q1', 'A', 'high'),
-    ('Q2', 'C', 'low'),
-    ('Q3', 'B', 'high'),
-    ('Q4', 'A', 'low'),
-    ('Q5', 'C', 'high'),
-    ('Q6', 'B', 'low'),
-)
-PHASES = ('A', 'B', 'C')
+from .conventions import PHASES, SWITCHES
 
 
 def _switch_index(leg: str, side: str) -> int:

@@ -1,10 +1,4 @@
-"""Hall sensor geometry and the Hall code.
-
-Each sensor outputs 1 for the 180 electrical degrees after its rising edge. Nominal rising edges:
-HA at 30 deg, where phase A's 120-degree flat top begins, so the three main sensors' edges fall on
-the 6-state commutation instants; HB and HC 120 and 240 deg later; the extra sensors HA' HB' HC'
-lag HA HB HC by 30 deg. Code bits, most significant first: HA HB HC (HA' HB' HC').
-"""
+"""Hall sensor geometry and the Hall code (the conventions are in conventions.py)."""
 
 from __future__ import annotations
 
@@ -12,9 +6,8 @@ import math
 
 import numpy as np
 
-from .params import HALL_NAMES
+from .conventions import HALL_NAMES, NOMINAL_RISING_DEG
 
-NOMINAL_RISING_DEG = (30.0, 150.0, 270.0, 60.0, 180.0, 300.0)  # HA HB HC HA' HB' HC'
 HALL_COUNTS = (3, 6)
 
 

@@ -16,7 +16,6 @@ import yaml
 
 EMF_SHAPES = ('trapezoidal', 'sinusoidal')
 LOAD_MODES = ('constant', 'step', 'fan', 'fixed_speed')
-HALL_NAMES = ('HA', 'HB', 'HC', "HA'", "HB'", "HC'")
 MAX_HALL_OFFSET_DEG = 30.0
 
 

@@ -1,0 +1,23 @@
+"""What the plant and a controller agree on, written once: switch numbering and Hall sensors.
+
+Nothing else crosses between bldc_sim_pkg and bldc_commutator_pkg but a duty vector (six floats
+in [0, 1] in the SWITCHES order) and a Hall code (an integer, HALL_NAMES[0] in the most
+significant bit: HA HB HC, then HA' HB' HC' with six sensors).
+"""
+
+# Duty-vector order Q1..Q6, the paper's numbering: (name, phase leg, side).
+SWITCHES = (
+    ('Q1', 'A', 'high'),
+    ('Q2', 'C', 'low'),
+    ('Q3', 'B', 'high'),
+    ('Q4', 'A', 'low'),
+    ('Q5', 'C', 'high'),
+    ('Q6', 'B', 'low'),
+)
+PHASES = ('A', 'B', 'C')
+
+HALL_NAMES = ('HA', 'HB', 'HC', "HA'", "HB'", "HC'")
+# Nominal rising edges [deg electrical]: HA where phase A's 120-degree flat top begins (so the
+# edges of HA HB HC fall on the 6-state commutation instants), HB and HC 120 and 240 deg later,
+# HA' HB' HC' 30 deg after HA HB HC. Each output is 1 for the 180 deg after its rising edge.
+NOMINAL_RISING_DEG = (30.0, 150.0, 270.0, 60.0, 180.0, 300.0)
