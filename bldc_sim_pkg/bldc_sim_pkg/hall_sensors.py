@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from .conventions import HALL_NAMES, NOMINAL_RISING_DEG
+from .conventions import NOMINAL_RISING_DEG
 
 HALL_COUNTS = (3, 6)
 
@@ -31,13 +31,3 @@ def code_from_levels(sensor_levels) -> np.ndarray:
     n = sensor_levels.shape[-1]
     weights = 1 << np.arange(n - 1, -1, -1)
     return sensor_levels @ weights
-
-
-def format_code(code: int, hall_count: int) -> str:
-    """The code as its bits, e.g. '101' or '101 100' for six sensors."""
-    bits = format(int(code), f'0{hall_count}b')
-    return bits if hall_count == 3 else f'{bits[:3]} {bits[3:]}'
-
-
-def sensor_name(index: int) -> str:
-    return HALL_NAMES[index]

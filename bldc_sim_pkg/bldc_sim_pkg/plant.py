@@ -292,10 +292,6 @@ class Plant:
             'kinetic': 0.5 * self.params.inertia * y[eng.Y_W] ** 2,
         }
 
-    def conduction_modes(self) -> tuple[str, str, str]:
-        names = {eng.MODE_FLOAT: 'float', eng.MODE_LOW: 'low', eng.MODE_HIGH: 'high'}
-        return tuple(names[int(v)] for v in self._iv[eng.I_MODE:eng.I_MODE + 3])
-
 
 def _gate_lut(gate_table, codes) -> np.ndarray:
     """Gate table -> (64, 6) duties in engine order, indexed by Hall code."""
