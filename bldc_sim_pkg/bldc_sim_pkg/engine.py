@@ -2,15 +2,17 @@
 
 State between events is smooth (the circuit topology, the PWM switch states and the back-EMF
 segment are fixed), so a fixed-step RK4 is accurate there; every topology change is an event:
-- time events, landed on exactly: PWM edges, output samples, the load step, the caller's stop;
+- time events, landed on exactly: PWM edges, the load step, the caller's stop;
 - state events, located by root finding on the step length: a diode current reaching zero, a
   floating phase's terminal voltage reaching a rail, the rotor angle reaching a back-EMF
   breakpoint or a Hall edge.
 After each event the leg conduction modes are resolved afresh, so a floating phase carries
-exactly zero current and nothing chatters at current zero.
+exactly zero current and nothing chatters at current zero. Output samples fall inside steps
+and are interpolated (cubic Hermite), so the step is not tied to the sample rate.
 
-Plain loops compiled with numba: the plant pays ~10^5 steps per simulated second, which an
-interpreted loop could not afford (see tests/benchmarks/bench_plant.py).
+Plain loops compiled with numba: the plant takes ~6k steps and ~20k samples per simulated
+second averaged, ~50k steps with a 20 kHz carrier, which an interpreted loop could not afford
+(see tests/benchmarks/bench_plant.py).
 """
 
 from __future__ import annotations
@@ -22,15 +24,15 @@ from numba import njit
 
 # Scalar parameters, packed into one float64 array prm.
 P_R, P_L, P_KE, P_POLES, P_J, P_B, P_UD, P_VF, P_RON = 0, 1, 2, 3, 4, 5, 6, 7, 8
-P_SINUS, P_LOAD_MODE, P_TL, P_TL2, P_T_STEP, P_KFAN, P_W_FIXED = 9, 10, 11, 12, 13, 14, 15
+P_SINUS, P_LOAD_MODE, P_TL, P_TL2, P_T_STEP, P_KFAN = 9, 10, 11, 12, 13, 14
 P_SWITCHING, P_CARRIER_T, P_SAMPLE_DT, P_MAX_STEP, P_EVENT_TOL, P_STOP_ON_HALL = (
-    16, 17, 18, 19, 20, 21)
-P_N_HALLS = 22
-# Kept by the engine itself: the load torque in force, the present segment's angle bounds,
-# and the reciprocals that the derivative multiplies by.
-P_TL_NOW, P_TH_LO, P_TH_HI, P_INV_L, P_INV_J = 23, 24, 25, 26, 27
-P_GATE_TABLE = 28   # 1: at every Hall edge the duties come from the gate table
-N_P = 29
+    15, 16, 17, 18, 19, 20)
+P_N_HALLS = 21
+P_GATE_TABLE = 22   # 1: at every Hall edge the duties come from the gate table
+P_INV_L, P_INV_J = 23, 24
+# Kept by the engine itself: the load torque in force, the present segment's angle bounds.
+P_TL_NOW, P_TH_LO, P_TH_HI = 25, 26, 27
+N_P = 28
 
 LOAD_CONSTANT, LOAD_STEP, LOAD_FAN, LOAD_FIXED_SPEED = 0, 1, 2, 3
 

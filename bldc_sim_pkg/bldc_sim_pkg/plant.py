@@ -153,7 +153,6 @@ def _packed_params(params: PlantParams, options: PlantOptions) -> np.ndarray:
     prm[eng.P_TL2] = params.load_step_torque
     prm[eng.P_T_STEP] = params.load_step_time
     prm[eng.P_KFAN] = params.fan_coefficient
-    prm[eng.P_W_FIXED] = params.fixed_speed
     prm[eng.P_SWITCHING] = 1.0 if options.pwm == 'switching' else 0.0
     prm[eng.P_CARRIER_T] = 1.0 / options.carrier_hz
     prm[eng.P_SAMPLE_DT] = 1.0 / options.sample_rate_hz
