@@ -1,10 +1,13 @@
 """Real-time factor of the plant alone at the rated point (not a test: prints figures).
 
 Two ways of commutating, neither with the speed loop:
-- batch: the paper's table as the plant's gate table, applied inside the engine at each Hall
-  edge (a gate driver with a commutation table), so the figure is the integration alone;
+- batch: the commutator's table (bldc_commutator_pkg.tables) as the plant's gate table,
+  applied inside the engine at each Hall edge (a gate driver with a commutation table), so the
+  figure is the integration alone;
 - lock-step: advance() returns to Python at every Hall edge and a dict lookup from Hall code
   to duties answers, as a controller in the loop does; the difference is the cost of a stop.
+Then the closed loop of bldc_demo (plant + the full commutator with its speed loop, one
+process) for comparison.
 Each case runs three times; the best wall time counts (the others carry the machine's noise).
 Run: make bench  (or .venv/bin/python tests/benchmarks/bench_plant.py --seconds 2)
 """
@@ -12,29 +15,20 @@ Run: make bench  (or .venv/bin/python tests/benchmarks/bench_plant.py --seconds 
 from __future__ import annotations
 
 import argparse
-import math
-import sys
 import time
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'plant'))
-
-from commutation_fixture import SIX_STATE, TWELVE_STATE, duties_for, state_at  # noqa: E402
-
-from bldc_sim_pkg import Plant, PlantOptions, load_params  # noqa: E402
-from bldc_sim_pkg.hall_sensors import code_from_levels, levels, rising_angles  # noqa: E402
+from bldc_commutator_pkg import Commutator, CommutatorParams, SpeedLoopParams, tables
+from bldc_commutator_pkg import pwm as pwm_schemes
+from bldc_commutator_pkg.closed_loop import ClosedLoop
+from bldc_commutator_pkg.hall_geometry import HallLayout, code_to_sector
+from bldc_sim_pkg import Plant, PlantOptions, load_params
 
 
 def gate_table(hall_count, duty):
-    """Hall code -> duties, tabulated from the nominal geometry and the paper's table."""
-    rising = rising_angles((0.0,) * 6, hall_count)
-    table = SIX_STATE if hall_count == 3 else TWELVE_STATE
-    lookup = {}
-    for n in range(720):
-        theta = math.radians(n * 0.5 + 0.25)
-        lookup[int(code_from_levels(levels(theta, rising)))] = duties_for(
-            state_at(theta, table), duty)
-    return lookup
+    """Hall code -> duties: the commutator's forward table, H-PWM-L-ON, nominal sensors."""
+    table = tables.table(hall_count, +1)
+    return {code: list(pwm_schemes.gate_duties(table[sector], duty, 'h_pwm_l_on'))
+            for code, sector in code_to_sector(HallLayout(), hall_count).items()}
 
 
 def run_once(hall_count, pwm, seconds, lock_step):
@@ -62,8 +56,21 @@ def run_once(hall_count, pwm, seconds, lock_step):
                 samples=len(s['t']))
 
 
-def best_of(repeats, *args):
-    return min((run_once(*args) for _ in range(repeats)), key=lambda r: r['wall'])
+def run_closed_loop(hall_count, pwm, seconds):
+    params = load_params()
+    params = params.replace(initial_speed=params.rated_speed)
+    commutator = Commutator(CommutatorParams(hall_count=hall_count,
+                                             pole_pairs=params.pole_pairs), SpeedLoopParams())
+    commutator.set_speed(params.rated_speed)
+    loop = ClosedLoop(params, commutator, pwm=pwm)
+    started = time.perf_counter()
+    loop.run_until(seconds)
+    wall = time.perf_counter() - started
+    return dict(wall=wall, rtf=seconds / wall, updates=loop.updates)
+
+
+def best_of(repeats, run, *args):
+    return min((run(*args) for _ in range(repeats)), key=lambda r: r['wall'])
 
 
 def main(argv=None):
@@ -81,7 +88,7 @@ def main(argv=None):
     for lock_step in (False, True):
         for pwm in ('averaged', 'switching'):
             for hall_count in (3, 6):
-                r = best_of(args.repeats, hall_count, pwm, args.seconds, lock_step)
+                r = best_of(args.repeats, run_once, hall_count, pwm, args.seconds, lock_step)
                 results[lock_step, pwm, hall_count] = r
                 name = (f'{"lock-step" if lock_step else "batch"}, {hall_count}-Hall, {pwm}'
                         + (' 20 kHz' if pwm == 'switching' else ''))
@@ -99,7 +106,13 @@ def main(argv=None):
             ratio = (results[False, pwm, hall_count]['rtf']
                      / results[True, pwm, hall_count]['rtf'])
             print(f'  {hall_count}-Hall {pwm}: batch / lock-step {ratio:.2f}')
-    print('goals: RTF >= 100 averaged, >= 10 switching (20 kHz PWM)')
+    print('closed loop with the commutator library (bldc_demo\'s loop, speed loop at 2 kHz):')
+    for pwm in ('averaged', 'switching'):
+        for hall_count in (3, 6):
+            r = best_of(args.repeats, run_closed_loop, hall_count, pwm, args.seconds)
+            print(f'  {hall_count}-Hall, {pwm}: RTF {r["rtf"]:.1f}, '
+                  f'{1e6 * r["wall"] / r["updates"]:.1f} us per commutator update')
+    print('goals: RTF >= 100 averaged, >= 10 switching (20 kHz PWM), plant alone')
 
 
 if __name__ == '__main__':
