@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 import pytest
-from commutation_fixture import SIX_STATE, duties_for, run_angle_driven, state_at
+from commutation_fixture import SIX_STATE, TWELVE_STATE, duties_for, run_angle_driven, state_at
 
 from bldc_sim_pkg import Plant, PlantOptions, load_params
 
@@ -104,3 +104,42 @@ def test_default_motor_matches_the_exact_solution(ratio):
         ud + 2 * emf + 3 * i * p.resistance)
     assert r['t_commutation'] == pytest.approx(exact_time, rel=0.005)
     assert r['dip'] == pytest.approx(exact_dip, rel=0.01)
+
+
+def test_twelve_state_three_phase_slopes_match_eq12():
+    """6-Hall: at the CB -> ABC instant, with Ua = Uc = Ud and Ub = 0 and flat EMFs, the paper's
+    eq. 12 gives the initial slopes; in the high-speed region |i_b| rises while the outgoing
+    phase is held (the compensation the 12-state table is for), then falls after its release."""
+    base = load_params()
+    ud = base.bus_voltage
+    emf = ud / (4.0 * 0.64)
+    speed = emf / base.ke
+    params = base.replace(flat_top_deg=150.0, load_mode='fixed_speed', fixed_speed=speed)
+    plant = Plant(params, PlantOptions(hall_count=6, sample_rate_hz=2e6))
+    run_angle_driven(plant, 0.03, table=TWELVE_STATE, high_duty=0.85)
+    m = plant.measurement()
+    while not (m.reason == 'hall_edge' and state_at(m.theta_e + 1e-9, TWELVE_STATE) == 'Q5Q6Q1'):
+        plant.set_duties(duties_for(state_at(m.theta_e + 1e-9, TWELVE_STATE), 0.85))
+        m = plant.advance(plant.t + 1.0)
+    t0, current = m.t, m.ic
+    plant.set_duties(duties_for('Q5Q6Q1', 1.0))
+    plant.samples(clear=True)
+    m = plant.advance(plant.t + 1.0)                   # to the release, 30 deg later
+    held = plant.samples()
+    n = 20                                             # the first 10 us
+    r, inductance = params.resistance, params.inductance
+    expected = {
+        'ia': (ud - 2 * emf) / (3 * inductance),
+        'ib': (-2 * ud + 4 * emf) / (3 * inductance) + current * r / inductance,
+        'ic': (ud - 2 * emf) / (3 * inductance) - current * r / inductance,
+    }
+    for name, slope in expected.items():
+        measured = (held[name][n] - held[name][0]) / (held['t'][n] - held['t'][0])
+        assert measured == pytest.approx(slope, rel=0.01), name
+    assert abs(held['ib'][-1]) > abs(held['ib'][0])      # |i_b| rose while C was held
+    plant.set_duties(duties_for('Q1Q6', 1.0))
+    plant.samples(clear=True)
+    plant.advance(plant.t + 1.0)
+    released = plant.samples()
+    assert abs(released['ib'][-1]) < abs(released['ib'][0])   # and falls after the release
+    assert m.t - t0 == pytest.approx(math.radians(30) / (params.pole_pairs * speed), rel=1e-9)
