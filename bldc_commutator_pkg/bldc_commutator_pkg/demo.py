@@ -50,6 +50,14 @@ def run_mode(params, hall_count: int, args) -> dict[str, float]:
 
 def main(argv=None) -> int:
     args = parse_args(sys.argv[1:] if argv is None else argv)
+    try:
+        report(args)
+    except KeyboardInterrupt:
+        return 130
+    return 0
+
+
+def report(args) -> None:
     params = load_params()
     args.speed = params.rated_speed if args.speed is None else args.speed
     load = params.rated_torque if args.load is None else args.load
@@ -70,7 +78,6 @@ def main(argv=None) -> int:
     print(f'relative change 6-Hall vs 3-Hall: mean torque '
           f'{100 * (six["mean"] / three["mean"] - 1):+.1f} %, p-p ripple '
           f'{100 * (six["ripple_pp"] / three["ripple_pp"] - 1):+.1f} %')
-    return 0
 
 
 if __name__ == '__main__':
