@@ -559,7 +559,6 @@ def advance(clock, y, iv, prm, duty, t_stop, seg_angle, seg_f0, seg_slope, seg_c
     vt = np.zeros(3)
     dy = np.zeros(N_Y)
     yi = np.zeros(N_Y)
-    k0 = np.zeros(N_Y)
     enter_segment(iv, prm, seg_angle)
     switching = prm[P_SWITCHING] > 0.5
     load_step = int(prm[P_LOAD_MODE]) == LOAD_STEP
@@ -637,9 +636,9 @@ def advance(clock, y, iv, prm, duty, t_stop, seg_angle, seg_f0, seg_slope, seg_c
                 rk4(t, y, h_ev, iv, prm, leg, seg_angle, seg_f0, seg_slope, y1, stages, yt, dy,
                     f, e)
                 t_new = t + h_ev
-            k0[:] = stages[0]
-            n_samples = emit_samples(t, t_new, y, y1, k0, iv, prm, leg, seg_angle, seg_f0,
-                                     seg_slope, seg_code, samples, n_samples, f, e, vt, yi, dy)
+            n_samples = emit_samples(t, t_new, y, y1, stages[0], iv, prm, leg, seg_angle,
+                                     seg_f0, seg_slope, seg_code, samples, n_samples, f, e, vt,
+                                     yi, dy)
             y[:] = y1
             t = t_new
             if ev < 0:

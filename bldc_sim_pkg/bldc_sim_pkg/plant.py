@@ -21,9 +21,11 @@ from . import engine as eng
 from .bridge import checked_duties
 from .emf import PHASE_SHIFT, TWO_PI, shape_values, trapezoid_breakpoints
 from .hall_sensors import HALL_COUNTS, code_from_levels, levels, rising_angles
-from .params import LOAD_MODES, PlantParams
+from .params import PlantParams
 
 PWM_MODES = ('averaged', 'switching')
+LOAD_CODES = {'constant': eng.LOAD_CONSTANT, 'step': eng.LOAD_STEP, 'fan': eng.LOAD_FAN,
+              'fixed_speed': eng.LOAD_FIXED_SPEED}
 MERGE_RAD = 1e-9          # angle boundaries closer than this are one boundary
 # Default RK4 step: at most 8% of the electrical time constant (local error ~1e-8 relative,
 # see tests/plant/test_convergence.py) and 200 us; output samples are interpolated, not stepped.
@@ -148,7 +150,7 @@ def _packed_params(params: PlantParams, options: PlantOptions) -> np.ndarray:
     prm[eng.P_VF] = params.diode_drop
     prm[eng.P_RON] = params.switch_resistance
     prm[eng.P_SINUS] = 1.0 if params.emf_shape == 'sinusoidal' else 0.0
-    prm[eng.P_LOAD_MODE] = LOAD_MODES.index(params.load_mode)
+    prm[eng.P_LOAD_MODE] = LOAD_CODES[params.load_mode]
     prm[eng.P_TL] = params.load_torque
     prm[eng.P_TL2] = params.load_step_torque
     prm[eng.P_T_STEP] = params.load_step_time
@@ -161,7 +163,6 @@ def _packed_params(params: PlantParams, options: PlantOptions) -> np.ndarray:
     prm[eng.P_EVENT_TOL] = options.event_tolerance
     prm[eng.P_STOP_ON_HALL] = 1.0 if options.stop_at_hall_edges else 0.0
     prm[eng.P_N_HALLS] = options.hall_count
-    prm[eng.P_TL_NOW] = params.load_torque
     prm[eng.P_INV_L] = 1.0 / params.inductance
     prm[eng.P_INV_J] = 1.0 / params.inertia
     return prm
@@ -253,7 +254,12 @@ class Plant:
         return m
 
     def measurement(self, reason: str = 't_max') -> Measurement:
-        """The state now, as advance() reports it."""
+        """The state now, as advance() reports it.
+
+        A zero-length advance() computes it, so that the neutral, the terminal voltages and the
+        torque come from the same code as every sample; a one-row sample buffer that is
+        already full keeps that call from writing a sample.
+        """
         row = np.zeros((1, eng.N_S))
         eng.advance(self._clock, self._y, self._iv, self._P, self._duty, self.t, *self._tables,
                     np.zeros((1, eng.N_S)), 1, self._edges, self._n_edges, self.counters, row,

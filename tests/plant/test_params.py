@@ -56,3 +56,10 @@ def test_mounting_error_at_the_limit_is_accepted():
 def test_bad_option_is_refused_by_name(option, value):
     with pytest.raises(ValueError, match=option):
         Plant(load_params(), PlantOptions(**{option: value}))
+
+
+def test_every_load_mode_has_an_engine_code():
+    from bldc_sim_pkg.params import LOAD_MODES
+    from bldc_sim_pkg.plant import LOAD_CODES
+    assert set(LOAD_CODES) == set(LOAD_MODES)
+    assert len(set(LOAD_CODES.values())) == len(LOAD_CODES)
