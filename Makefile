@@ -15,6 +15,7 @@ $(STAMP): requirements.lock $(foreach p,$(PKGS),$(p)/setup.py)
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check -r requirements.lock
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation $(foreach p,$(PKGS),-e ./$(p))
 	@# setup.cfg puts console scripts in lib/<pkg>/ (the ament layout ros2 run expects): link them into bin/.
+	@find $(BIN) -xtype l -delete
 	@for script in $(foreach p,$(PKGS),$(VENV)/lib/$(p)/*); do \
 	  if [ -f "$$script" ]; then ln -sf "$$(realpath $$script)" $(BIN)/; fi; done
 	@touch $@

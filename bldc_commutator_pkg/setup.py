@@ -10,7 +10,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
     ],
-    install_requires=['setuptools', 'numpy', 'bldc_sim_pkg'],
+    install_requires=['setuptools', 'numpy'],
     zip_safe=True,
     maintainer='BLDC simulator maintainers',
     maintainer_email='maintainers@bldc-sim.invalid',
@@ -20,7 +20,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'bldc_demo = bldc_commutator_pkg.demo:main',
+
         ],
     },
 )

@@ -9,6 +9,7 @@
 
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>bldc_commutator_pkg</exec_depend>
   <!-- numba (the engine JIT) has no rosdep key: it comes from PyPI, see requirements.txt. -->
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>

@@ -14,7 +14,7 @@ setup(
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob('bldc_sim_pkg/config/*.yaml')),
     ],
-    install_requires=['setuptools', 'numpy', 'numba', 'PyYAML'],
+    install_requires=['setuptools', 'numpy', 'numba', 'PyYAML', 'bldc_commutator_pkg'],
     zip_safe=True,
     maintainer='BLDC simulator maintainers',
     maintainer_email='maintainers@bldc-sim.invalid',
@@ -24,6 +24,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
+            'bldc_demo = bldc_sim_pkg.cli.demo:main',
         ],
     },
 )

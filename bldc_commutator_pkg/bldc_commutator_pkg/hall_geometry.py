@@ -10,11 +10,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from bldc_sim_pkg.conventions import HALL_NAMES, NOMINAL_RISING_DEG
-
 from . import tables
+from .conventions import HALL_NAMES, NOMINAL_RISING_DEG
 
-# The nominal geometry is the convention shared with the plant (bldc_sim_pkg.conventions);
+# The nominal geometry is the convention shared with the plant (conventions.py);
 # a HallLayout is the controller's own belief, nominal or calibrated.
 SENSOR_NAMES = HALL_NAMES
 

@@ -1,13 +1,13 @@
 """The bridge as the commutator sees it: the paper's switch numbering, legs and duty-vector order.
 
 A duty vector holds six floats in [0, 1] ordered Q1..Q6 (index 0 = Q1). The numbering is the
-convention shared with the plant, read from bldc_sim_pkg.conventions.
+convention shared with the plant, read from conventions.py.
 """
 
 from __future__ import annotations
 
-from bldc_sim_pkg.conventions import PHASES
-from bldc_sim_pkg.conventions import SWITCHES as SWITCH_TABLE
+from .conventions import PHASES
+from .conventions import SWITCHES as SWITCH_TABLE
 
 # name -> (phase, side). Paper: Q1 A+, Q4 A-, Q3 B+, Q6 B-, Q5 C+, Q2 C-.
 SWITCHES = {name: (leg, side) for name, leg, side in SWITCH_TABLE}

@@ -1,10 +1,9 @@
-"""BLDC drive plant: motor, six-switch bridge with diodes, Hall sensors (no ROS imports)."""
+"""BLDC drive simulator for ROS 2.
 
-from .bridge import ShootThroughError
-from .params import PARAM_SPECS, ParameterError, PlantParams, load_params
-from .plant import EDGE_COLUMNS, SAMPLE_COLUMNS, Measurement, Plant, PlantError, PlantOptions
+Sub-packages, each importing only the layers below it:
+- plant: the physics library (motor, bridge, Hall sensors, the numba engine); no ROS;
+- closed_loop: the plant and the commutator library in one process, Hall-driven;
+- cli: terminal commands.
 
-__all__ = [
-    'EDGE_COLUMNS', 'PARAM_SPECS', 'SAMPLE_COLUMNS', 'Measurement', 'ParameterError', 'Plant',
-    'PlantError', 'PlantOptions', 'PlantParams', 'ShootThroughError', 'load_params',
-]
+This module imports nothing, so `import bldc_sim_pkg.<layer>` loads only what that layer needs.
+"""

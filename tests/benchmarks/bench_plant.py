@@ -19,9 +19,9 @@ import time
 
 from bldc_commutator_pkg import Commutator, CommutatorParams, SpeedLoopParams, tables
 from bldc_commutator_pkg import pwm as pwm_schemes
-from bldc_commutator_pkg.closed_loop import ClosedLoop
 from bldc_commutator_pkg.hall_geometry import HallLayout, code_to_sector
-from bldc_sim_pkg import Plant, PlantOptions, load_params
+from bldc_sim_pkg.closed_loop import ClosedLoop
+from bldc_sim_pkg.plant import Plant, PlantOptions, load_params
 
 
 def gate_table(hall_count, duty):

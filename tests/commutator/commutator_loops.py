@@ -4,8 +4,8 @@
 """
 
 from bldc_commutator_pkg import Commutator, CommutatorParams, SpeedLoopParams
-from bldc_commutator_pkg.closed_loop import ClosedLoop
-from bldc_sim_pkg import load_params
+from bldc_sim_pkg.closed_loop import ClosedLoop
+from bldc_sim_pkg.plant import load_params
 
 
 def motor():

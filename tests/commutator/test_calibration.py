@@ -5,8 +5,8 @@ import pytest
 from commutator_loops import run
 
 from bldc_commutator_pkg import HallLayout, calibrate, code_to_sector
-from bldc_commutator_pkg.closed_loop import HallHarness, torque_figures
-from bldc_sim_pkg import Plant, PlantOptions, load_params
+from bldc_sim_pkg.closed_loop import HallHarness, torque_figures
+from bldc_sim_pkg.plant import Plant, PlantOptions, load_params
 
 
 def slow_rotation(offsets, hall_count=6, speed=5.0, duration=0.7):

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from commutation_fixture import SIX_STATE, TWELVE_STATE, duties_for, run_angle_driven, state_at
 
-from bldc_sim_pkg import Plant, PlantOptions, load_params
+from bldc_sim_pkg.plant import Plant, PlantOptions, load_params
 
 I_RATED = 10.0
 

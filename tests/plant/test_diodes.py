@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from commutation_fixture import SIX_STATE, run_angle_driven, state_at
 
-from bldc_sim_pkg import Plant, PlantOptions, load_params
-from bldc_sim_pkg.emf import shape_values
+from bldc_sim_pkg.plant import Plant, PlantOptions, load_params
+from bldc_sim_pkg.plant.emf import shape_values
 
 PHASE_SWITCHES = {0: ('Q1', 'Q4'), 1: ('Q3', 'Q6'), 2: ('Q5', 'Q2')}
 

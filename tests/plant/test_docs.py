@@ -3,15 +3,15 @@
 import dataclasses
 from pathlib import Path
 
-from bldc_sim_pkg import PlantOptions
-from bldc_sim_pkg.params import parameter_table_markdown
+from bldc_sim_pkg.plant import PlantOptions
+from bldc_sim_pkg.plant.params import parameter_table_markdown
 
 README = Path(__file__).parents[2] / 'README.md'
 
 
 def test_readme_has_the_current_parameter_table():
     assert parameter_table_markdown() in README.read_text(), (
-        'README.md is out of date: paste bldc_sim_pkg.params.parameter_table_markdown()')
+        'README.md is out of date: paste bldc_sim_pkg.plant.params.parameter_table_markdown()')
 
 
 def test_readme_names_every_plant_option():

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from commutation_fixture import SIX_STATE, TWELVE_STATE, run_angle_driven
 
-from bldc_sim_pkg import Plant, PlantOptions, load_params
+from bldc_sim_pkg.plant import Plant, PlantOptions, load_params
 
 LOSSY = dict(diode_drop=0.7, switch_resistance=0.05)
 

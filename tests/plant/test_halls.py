@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from bldc_sim_pkg import Plant, PlantOptions, load_params
-from bldc_sim_pkg.hall_sensors import NOMINAL_RISING_DEG
+from bldc_sim_pkg.plant import Plant, PlantOptions, load_params
+from bldc_sim_pkg.plant.hall_sensors import NOMINAL_RISING_DEG
 
 FORWARD_3 = [0b101, 0b100, 0b110, 0b010, 0b011, 0b001]   # from 30 deg, every 60 deg
 

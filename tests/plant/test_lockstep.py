@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from commutation_fixture import SIX_STATE, run_angle_driven
 
-from bldc_sim_pkg import Plant, PlantOptions, ShootThroughError, load_params
+from bldc_sim_pkg.plant import Plant, PlantOptions, ShootThroughError, load_params
 
 
 @pytest.mark.parametrize('pwm', ['averaged', 'switching'])

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from commutation_fixture import SIX_STATE, run_angle_driven
 
-from bldc_sim_pkg import Plant, PlantOptions, load_params
+from bldc_sim_pkg.plant import Plant, PlantOptions, load_params
 
 
 def coast(t_end=0.2, **overrides):

@@ -2,7 +2,7 @@
 
 import pytest
 
-from bldc_sim_pkg import PARAM_SPECS, ParameterError, Plant, PlantOptions, load_params
+from bldc_sim_pkg.plant import PARAM_SPECS, ParameterError, Plant, PlantOptions, load_params
 
 
 def test_default_motor_loads_and_is_in_the_high_speed_region():
@@ -59,7 +59,7 @@ def test_bad_option_is_refused_by_name(option, value):
 
 
 def test_every_load_mode_has_an_engine_code():
-    from bldc_sim_pkg.params import LOAD_MODES
-    from bldc_sim_pkg.plant import LOAD_CODES
+    from bldc_sim_pkg.plant.params import LOAD_MODES
+    from bldc_sim_pkg.plant.plant import LOAD_CODES
     assert set(LOAD_CODES) == set(LOAD_MODES)
     assert len(set(LOAD_CODES.values())) == len(LOAD_CODES)

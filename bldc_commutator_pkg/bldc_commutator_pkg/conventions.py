@@ -1,8 +1,10 @@
 """What the plant and a controller agree on, written once: switch numbering and Hall sensors.
 
-Nothing else crosses between bldc_sim_pkg and bldc_commutator_pkg but a duty vector (six floats
-in [0, 1] in the SWITCHES order) and a Hall code (an integer, HALL_NAMES[0] in the most
-significant bit: HA HB HC, then HA' HB' HC' with six sensors).
+It lives in the commutator package because that package is the light one (numpy only, no
+numba, no ROS): bldc_sim_pkg depends on it, never the reverse, so a commutator starts fast on
+any host. Nothing else crosses between bldc_sim_pkg and bldc_commutator_pkg but a duty vector
+(six floats in [0, 1] in the SWITCHES order) and a Hall code (an integer, HALL_NAMES[0] in the
+most significant bit: HA HB HC, then HA' HB' HC' with six sensors).
 """
 
 # Duty-vector order Q1..Q6, the paper's numbering: (name, phase leg, side).

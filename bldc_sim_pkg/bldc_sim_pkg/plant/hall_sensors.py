@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from .conventions import NOMINAL_RISING_DEG
+from bldc_commutator_pkg.conventions import NOMINAL_RISING_DEG
 
 HALL_COUNTS = (3, 6)
 

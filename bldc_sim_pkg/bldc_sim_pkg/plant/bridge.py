@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .conventions import PHASES, SWITCHES
+from bldc_commutator_pkg.conventions import PHASES, SWITCHES
 
 
 def _switch_index(leg: str, side: str) -> int:

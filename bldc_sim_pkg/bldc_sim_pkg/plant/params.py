@@ -166,7 +166,7 @@ def load_params(path: str | Path | None = None, **overrides) -> PlantParams:
     silently replaced by a default.
     """
     if path is None:
-        text = resources.files(__package__).joinpath('config', DEFAULT_MOTOR_FILE).read_text()
+        text = resources.files('bldc_sim_pkg').joinpath('config', DEFAULT_MOTOR_FILE).read_text()
         source = f'<package>/config/{DEFAULT_MOTOR_FILE}'
     else:
         source = str(path)

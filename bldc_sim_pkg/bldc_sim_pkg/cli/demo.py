@@ -6,12 +6,11 @@ from __future__ import annotations
 import argparse
 import sys
 
-from bldc_sim_pkg import load_params
+from bldc_commutator_pkg import Commutator, CommutatorParams, SpeedLoopParams
+from bldc_commutator_pkg.pwm import SCHEMES
 
-from .closed_loop import ClosedLoop, torque_figures
-from .commutator import Commutator
-from .params import CommutatorParams, SpeedLoopParams
-from .pwm import SCHEMES
+from ..closed_loop import ClosedLoop, torque_figures
+from ..plant import load_params
 
 
 def parse_args(argv):

@@ -13,9 +13,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from bldc_sim_pkg import Measurement, Plant, PlantOptions
+from bldc_commutator_pkg import Commutator
 
-from .commutator import Commutator
+from .plant import Measurement, Plant, PlantOptions
 
 
 @dataclass

@@ -1,0 +1,1 @@
+"""Terminal commands (the only layer that knows about processes and the terminal)."""

@@ -1,0 +1,10 @@
+"""The physics library: motor, six-switch bridge with diodes, Hall sensors (no ROS imports)."""
+
+from .bridge import ShootThroughError
+from .params import PARAM_SPECS, ParameterError, PlantParams, load_params
+from .plant import EDGE_COLUMNS, SAMPLE_COLUMNS, Measurement, Plant, PlantError, PlantOptions
+
+__all__ = [
+    'EDGE_COLUMNS', 'PARAM_SPECS', 'SAMPLE_COLUMNS', 'Measurement', 'ParameterError', 'Plant',
+    'PlantError', 'PlantOptions', 'PlantParams', 'ShootThroughError', 'load_params',
+]
