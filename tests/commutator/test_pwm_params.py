@@ -32,7 +32,7 @@ def test_zero_duty_is_all_off_and_bad_input_is_refused():
     (SpeedLoopParams, 'duty_max', 1.2), (SpeedLoopParams, 'kp', -1.0),
     (SpeedLoopParams, 'control_rate_hz', 0.0), (SpeedLoopParams, 'reverse_braking', 'yes')])
 def test_bad_parameters_raise_naming_the_parameter(cls, name, bad):
-    with pytest.raises(ValueError, match=rf'{cls.__name__}\.{name}'):
+    with pytest.raises(ValueError, match=rf"{cls.__name__}: parameter '{name}'"):
         cls(**{name: bad})
 
 
@@ -51,4 +51,4 @@ def test_every_field_has_one_spec_and_the_docs_carry_the_tables():
     assert sorted(fields) == sorted(SPECS)
     docs = (Path(__file__).parents[2] / 'README.md').read_text()
     for name, table in all_markdown().items():
-        assert table in docs, f'README.md is out of date: {name} (see docs_tables.py)'
+        assert table in docs, f'README.md is out of date: {name} (run tests/sync_readme_tables.py)'

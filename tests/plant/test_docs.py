@@ -11,7 +11,7 @@ README = Path(__file__).parents[2] / 'README.md'
 
 def test_readme_has_the_current_parameter_table():
     assert parameter_table_markdown() in README.read_text(), (
-        'README.md is out of date: paste bldc_sim_pkg.plant.params.parameter_table_markdown()')
+        'README.md is out of date: run tests/sync_readme_tables.py')
 
 
 def test_readme_names_every_plant_option():

@@ -1,80 +1,79 @@
 """Plant parameters: one table of names, units, ranges and meanings, and their loading.
 
-Every consumer (the engine, later the ROS nodes, the CLI and the docs) reads PARAM_SPECS, so a
-parameter's name, unit and range are written here and nowhere else.
+Every consumer (the engine, the ROS nodes, the CLI and the docs) reads PARAM_SPECS, so a
+parameter's name, unit and range are written here and nowhere else. The Spec type is the one
+both packages share (bldc_commutator_pkg.specs). The motor's physics is read-only: the plant
+node takes it at start-up only.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 import yaml
+
+from bldc_commutator_pkg.specs import (
+    ParameterError,
+    Spec,
+    by_name,
+    check_mapping,
+    markdown_table,
+    validate_dataclass,
+)
 
 EMF_SHAPES = ('trapezoidal', 'sinusoidal')
 LOAD_MODES = ('constant', 'step', 'fan', 'fixed_speed')
 MAX_HALL_OFFSET_DEG = 30.0
 
 
-class ParameterError(ValueError):
-    """A parameter is missing, unknown, of the wrong type or out of range."""
+
+def _physics(name: str, unit: str, description: str, **rule: Any) -> Spec:
+    """A parameter of the simulated hardware: fixed for a run (read-only in the nodes)."""
+    return Spec(name, unit, description, read_only=True, **rule)
 
 
-@dataclass(frozen=True)
-class ParamSpec:
-    name: str
-    unit: str
-    description: str
-    kind: type = float
-    low: float | None = None          # bound, see low_open
-    high: float | None = None
-    low_open: bool = False            # True: value must be > low, not >= low
-    high_open: bool = False
-    choices: tuple[str, ...] = ()
-    length: int = 0                   # > 0: a list of that many floats
-
-
-PARAM_SPECS: tuple[ParamSpec, ...] = (
+PARAM_SPECS: tuple[Spec, ...] = (
     # Motor
-    ParamSpec('resistance', 'ohm', 'phase resistance R', low=0.0, low_open=True),
-    ParamSpec('inductance', 'H', 'phase inductance L - M (self minus mutual)',
-              low=0.0, low_open=True),
-    ParamSpec('ke', 'V*s/rad', 'back-EMF constant: phase EMF peak per mechanical rad/s; '
-              'Te = ke * sum(f_k * i_k)', low=0.0, low_open=True),
-    ParamSpec('pole_pairs', '-', 'pole pairs p (theta_e = p * theta_m)', kind=int, low=1),
-    ParamSpec('emf_shape', '-', 'back-EMF shape f(theta_e)', kind=str, choices=EMF_SHAPES),
-    ParamSpec('flat_top_deg', 'deg (el.)', 'flat top of the trapezoidal back-EMF',
-              low=0.0, high=180.0, low_open=True, high_open=True),
-    ParamSpec('inertia', 'kg*m^2', 'rotor plus load inertia J', low=0.0, low_open=True),
-    ParamSpec('friction', 'N*m*s/rad', 'viscous friction B', low=0.0),
+    _physics('resistance', 'ohm', 'phase resistance R', low=0.0, low_open=True),
+    _physics('inductance', 'H', 'phase inductance L - M (self minus mutual)',
+             low=0.0, low_open=True),
+    _physics('ke', 'V*s/rad', 'back-EMF constant: phase EMF peak per mechanical rad/s; '
+             'Te = ke * sum(f_k * i_k)', low=0.0, low_open=True),
+    _physics('pole_pairs', '-', 'pole pairs p (theta_e = p * theta_m)', kind=int, low=1),
+    _physics('emf_shape', '-', 'back-EMF shape f(theta_e)', kind=str, choices=EMF_SHAPES),
+    _physics('flat_top_deg', 'deg (el.)', 'flat top of the trapezoidal back-EMF',
+             low=0.0, high=180.0, low_open=True, high_open=True),
+    _physics('inertia', 'kg*m^2', 'rotor plus load inertia J', low=0.0, low_open=True),
+    _physics('friction', 'N*m*s/rad', 'viscous friction B', low=0.0),
     # Bridge
-    ParamSpec('bus_voltage', 'V', 'DC bus voltage Ud', low=0.0, low_open=True),
-    ParamSpec('diode_drop', 'V', 'freewheeling diode forward voltage', low=0.0),
-    ParamSpec('switch_resistance', 'ohm', 'switch on-resistance', low=0.0),
-    # Load
-    ParamSpec('load_mode', '-', 'load torque model', kind=str, choices=LOAD_MODES),
-    ParamSpec('load_torque', 'N*m', 'constant load torque, signed: an active load like gravity '
-              '(before the step in step mode)'),
-    ParamSpec('load_step_torque', 'N*m', 'load torque after the step (step mode)'),
-    ParamSpec('load_step_time', 's', 'time of the load step (step mode)', low=0.0),
-    ParamSpec('fan_coefficient', 'N*m*s^2/rad^2',
-              'fan load k: T = k * w * abs(w), opposing the motion (fan mode)', low=0.0),
-    ParamSpec('fixed_speed', 'rad/s', 'imposed mechanical speed (fixed_speed mode)'),
+    _physics('bus_voltage', 'V', 'DC bus voltage Ud', low=0.0, low_open=True),
+    _physics('diode_drop', 'V', 'freewheeling diode forward voltage', low=0.0),
+    _physics('switch_resistance', 'ohm', 'switch on-resistance', low=0.0),
+    # Load (load_torque alone may change during a run: Plant.set_load_torque)
+    _physics('load_mode', '-', 'load torque model', kind=str, choices=LOAD_MODES),
+    Spec('load_torque', 'N*m', 'constant load torque, signed: an active load like gravity '
+         '(before the step in step mode)'),
+    _physics('load_step_torque', 'N*m', 'load torque after the step (step mode)'),
+    _physics('load_step_time', 's', 'time of the load step (step mode)', low=0.0),
+    _physics('fan_coefficient', 'N*m*s^2/rad^2',
+             'fan load k: T = k * w * abs(w), opposing the motion (fan mode)', low=0.0),
+    _physics('fixed_speed', 'rad/s', 'imposed mechanical speed (fixed_speed mode)'),
     # Sensors
-    ParamSpec('hall_offsets_deg', 'deg (el.)', "mounting error of HA HB HC HA' HB' HC' "
-              '(positive: edges later in forward rotation)',
-              low=-MAX_HALL_OFFSET_DEG, high=MAX_HALL_OFFSET_DEG, length=6),
+    _physics('hall_offsets_deg', 'deg (el.)', "mounting error of HA HB HC HA' HB' HC' "
+             '(positive: edges later in forward rotation)',
+             low=-MAX_HALL_OFFSET_DEG, high=MAX_HALL_OFFSET_DEG, length=6),
     # Initial state
-    ParamSpec('initial_speed', 'rad/s', 'mechanical speed at t = 0'),
-    ParamSpec('initial_angle_deg', 'deg (el.)', 'electrical angle at t = 0'),
+    _physics('initial_speed', 'rad/s', 'mechanical speed at t = 0'),
+    _physics('initial_angle_deg', 'deg (el.)', 'electrical angle at t = 0'),
     # Rating (used by demos and reports, not by the physics)
-    ParamSpec('rated_torque', 'N*m', 'rated load torque', low=0.0, low_open=True),
-    ParamSpec('rated_speed', 'rad/s', 'rated mechanical speed', low=0.0, low_open=True),
+    _physics('rated_torque', 'N*m', 'rated load torque', low=0.0, low_open=True),
+    _physics('rated_speed', 'rad/s', 'rated mechanical speed', low=0.0, low_open=True),
 )
-SPECS_BY_NAME = {spec.name: spec for spec in PARAM_SPECS}
+SPECS_BY_NAME = by_name(PARAM_SPECS)
 
 
 @dataclass(frozen=True)
@@ -104,117 +103,87 @@ class PlantParams:
     rated_torque: float
     rated_speed: float
 
-    def __post_init__(self):
-        for spec in PARAM_SPECS:
-            object.__setattr__(self, spec.name, _checked(spec, getattr(self, spec.name)))
+    def __post_init__(self) -> None:
+        validate_dataclass(self, SPECS_BY_NAME, 'PlantParams')
 
-    def replace(self, **overrides) -> PlantParams:
-        unknown = sorted(set(overrides) - set(SPECS_BY_NAME))
-        if unknown:
-            raise ParameterError(f'unknown parameter(s): {", ".join(unknown)}')
-        return dataclasses.replace(self, **overrides)
+    def replace(self, *, source: str = 'PlantParams.replace', **overrides: Any) -> PlantParams:
+        """A copy with some parameters changed; errors name `source`."""
+        checked = check_mapping(SPECS_BY_NAME, overrides, source=source, require_all=False)
+        return dataclasses.replace(self, **checked)
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, Any]:
         return {spec.name: _plain(getattr(self, spec.name)) for spec in PARAM_SPECS}
 
 
-def _plain(value):
+def _plain(value: Any) -> Any:
     return list(value) if isinstance(value, tuple) else value
 
 
-def _checked(spec: ParamSpec, value):
-    where = f'parameter {spec.name!r} [{spec.unit}]'
-    if spec.length:
-        if isinstance(value, str) or not hasattr(value, '__len__') or len(value) != spec.length:
-            raise ParameterError(f'{where} must be a list of {spec.length} numbers, got {value!r}')
-        return tuple(_checked_number(spec, v, where) for v in value)
-    if spec.kind is str:
-        if value not in spec.choices:
-            raise ParameterError(
-                f'{where} must be one of {", ".join(spec.choices)}; got {value!r}')
-        return value
-    return _checked_number(spec, value, where)
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """A YAML loader that refuses a key given twice (the default keeps the last silently)."""
 
 
-def _checked_number(spec: ParamSpec, value, where: str):
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ParameterError(f'{where} must be a number, got {value!r}')
-    if spec.kind is int:
-        if int(value) != value:
-            raise ParameterError(f'{where} must be a whole number, got {value!r}')
-        value = int(value)
-    else:
-        value = float(value)
-    if not math.isfinite(value):
-        raise ParameterError(f'{where} must be finite, got {value!r}')
-    if spec.low is not None and (value <= spec.low if spec.low_open else value < spec.low):
-        raise ParameterError(f'{where} must be {">" if spec.low_open else ">="} {spec.low:g}, '
-                             f'got {value!r}')
-    if spec.high is not None and (value >= spec.high if spec.high_open else value > spec.high):
-        raise ParameterError(f'{where} must be {"<" if spec.high_open else "<="} '
-                             f'{spec.high:g}, got {value!r}')
-    return value
+def _unique_mapping(loader: _UniqueKeyLoader, node: yaml.MappingNode) -> dict:
+    seen: dict[Any, int] = {}
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node)
+        line = key_node.start_mark.line + 1
+        if key in seen:
+            raise ParameterError(f'parameter {key!r} is given twice (lines {seen[key]} and '
+                                 f'{line}); name each parameter once')
+        seen[key] = line
+    return loader.construct_mapping(node)
+
+
+_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _unique_mapping)
+
+
+def read_yaml_mapping(text: str, source: str) -> dict[str, Any]:
+    """A YAML mapping of names to values, each name once; errors name `source`."""
+    try:
+        values = yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 (a SafeLoader)
+    except ParameterError as exc:
+        raise ParameterError(f'{source}: {exc}') from None
+    except yaml.YAMLError as exc:
+        raise ParameterError(f'{source}: not valid YAML: {exc}') from None
+    if not isinstance(values, dict):
+        raise ParameterError(f'{source}: expected a mapping of parameter names to values')
+    return values
 
 
 DEFAULT_MOTOR_FILE = 'default_motor.yaml'
 
 
-def load_params(path: str | Path | None = None, **overrides) -> PlantParams:
+def default_motor_path() -> Path:
+    return Path(str(resources.files('bldc_sim_pkg').joinpath('config', DEFAULT_MOTOR_FILE)))
+
+
+def load_params(path: str | Path | None = None, *, overrides_from: str = 'keyword argument',
+                **overrides: Any) -> PlantParams:
     """Load a parameter file (default: the packaged default motor), then apply overrides.
 
     A file must name every parameter, once; unknown names are refused, so a typo is not
-    silently replaced by a default.
+    silently replaced by a default. An error names where the bad value came from: the file,
+    or `overrides_from` for the overrides (a terminal command passes its flag's name).
     """
     if path is None:
-        text = resources.files('bldc_sim_pkg').joinpath('config', DEFAULT_MOTOR_FILE).read_text()
+        path = default_motor_path()
         source = f'<package>/config/{DEFAULT_MOTOR_FILE}'
     else:
         source = str(path)
-        try:
-            text = Path(path).read_text()
-        except OSError as exc:
-            raise ParameterError(f'cannot read parameter file {source}: {exc}') from exc
     try:
-        values = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ParameterError(f'{source}: not valid YAML: {exc}') from exc
-    if not isinstance(values, dict):
-        raise ParameterError(f'{source}: expected a mapping of parameter names to values')
-    values = {**values, **overrides}
-    unknown = sorted(set(values) - set(SPECS_BY_NAME))
-    missing = [spec.name for spec in PARAM_SPECS if spec.name not in values]
-    if unknown:
-        raise ParameterError(f'{source}: unknown parameter(s): {", ".join(unknown)}')
-    if missing:
-        raise ParameterError(f'{source}: missing parameter(s): {", ".join(missing)}')
-    try:
-        return PlantParams(**values)
-    except ParameterError as exc:
-        raise ParameterError(f'{source}: {exc}') from None
-
-
-def _range_text(spec: ParamSpec) -> str:
-    if spec.choices:
-        return ', '.join(spec.choices)
-    low = '' if spec.low is None else f'{"(" if spec.low_open else "["}{spec.low:g}'
-    high = '' if spec.high is None else f'{spec.high:g}{")" if spec.high_open else "]"}'
-    if not low and not high:
-        return 'finite'
-    if not high:
-        return f'{"> " if spec.low_open else ">= "}{spec.low:g}'
-    text = f'{low or "(-inf"}, {high}'
-    return f'each in {text}' if spec.length else text
+        text = Path(path).read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ParameterError(f'cannot read parameter file {source}: {exc}') from None
+    values = check_mapping(SPECS_BY_NAME, read_yaml_mapping(text, source), source=source,
+                           require_all=False)
+    values.update(check_mapping(SPECS_BY_NAME, overrides, source=overrides_from,
+                                require_all=False))
+    check_mapping(SPECS_BY_NAME, values, source=source, require_all=True)
+    return PlantParams(**values)
 
 
 def parameter_table_markdown(defaults: PlantParams | None = None) -> str:
-    """The parameter table of the README, rendered from PARAM_SPECS and the default motor."""
+    """The README's parameter table, rendered from PARAM_SPECS and the default motor."""
     defaults = defaults or load_params()
-    rows = ['| parameter | unit | default motor | range | meaning |',
-            '| --- | --- | --- | --- | --- |']
-    for spec in PARAM_SPECS:
-        value = getattr(defaults, spec.name)
-        shown = ', '.join(f'{v:g}' for v in value) if spec.length else (
-            value if isinstance(value, str) else f'{value:g}')
-        rows.append(f'| `{spec.name}` | {spec.unit} | {shown} | {_range_text(spec)} | '
-                    f'{spec.description} |')
-    return '\n'.join(rows)
+    return markdown_table(PARAM_SPECS, defaults.as_dict(), value_header='default motor')
