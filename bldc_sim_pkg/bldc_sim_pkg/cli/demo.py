@@ -103,6 +103,7 @@ def steady_figures(loop: ClosedLoop, args: argparse.Namespace) -> dict[str, floa
     torque = samples['torque'][keep]
     speed = samples['omega_m'][keep]
     half = len(speed) // 2
+    assert loop.trace is not None          # run_mode asks for one
     trace = loop.trace.arrays()
     duty = np.abs(trace['duty'][trace['t'] >= args.settle])
     return {
