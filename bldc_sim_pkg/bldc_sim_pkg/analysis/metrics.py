@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -27,9 +28,11 @@ class Motor:
     bus_voltage: float
 
     @classmethod
-    def from_params(cls, params: Mapping[str, object] | object) -> Motor:
-        get = params.get if isinstance(params, Mapping) else (
-            lambda name: getattr(params, name))
+    def from_params(cls, params: Any) -> Motor:
+        """From PlantParams or a mapping of the same names."""
+        def get(name: str) -> Any:
+            return params[name] if isinstance(params, Mapping) else getattr(params, name)
+
         return cls(float(get('resistance')), float(get('inductance')), float(get('ke')),
                    int(get('pole_pairs')), float(get('bus_voltage')))
 

@@ -1,0 +1,97 @@
+"""The comparison plots, as PNG files (matplotlib, no screen needed)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use('Agg')
+import matplotlib.pyplot as plt  # noqa: E402 (the backend must be chosen first)
+import numpy as np  # noqa: E402
+
+from .compare import Analysis  # noqa: E402
+from .metrics import in_window  # noqa: E402
+
+ORDERS = (6, 12, 18, 24)
+
+
+def torque_against_angle(analyses: list[Analysis], path: Path) -> None:
+    """The torque of the last whole electrical period of each window, over theta_e."""
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for a in analyses:
+        if a.figures is None:
+            continue
+        w = in_window(a.run.columns, a.window)
+        theta = np.degrees(w['theta_e'])
+        last = theta >= theta[-1] - 360.0 if theta[-1] > theta[0] else theta <= theta[-1] + 360
+        ax.plot(np.mod(theta[last], 360.0), w['torque'][last], '.', ms=2, label=a.run.label)
+    ax.set(xlabel='electrical angle [deg]', ylabel='torque [N m]', xlim=(0, 360),
+           title='Electromagnetic torque over one electrical period')
+    ax.set_xticks(range(0, 361, 30))
+    ax.grid(alpha=0.3)
+    ax.legend(markerscale=5)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def currents_across_a_commutation(analyses: list[Analysis], path: Path) -> None:
+    """Phase currents from 20 deg before to 80 deg after a Hall edge of phase A's rising
+    flat top (the 6-state CB -> AB instant at 30 deg), one panel per run."""
+    shown = [a for a in analyses if a.figures is not None]
+    fig, axes = plt.subplots(len(shown), 1, figsize=(8, 2.8 * max(len(shown), 1)),
+                             squeeze=False, sharex=True)
+    for ax, a in zip(axes[:, 0], shown, strict=True):
+        w = in_window(a.run.columns, a.window)
+        theta = np.degrees(w['theta_e'])
+        # the last 30 + 360 k crossing inside the window, at least 100 deg from its end
+        marks = np.floor((theta - 30.0) / 360.0)
+        cross = np.nonzero(np.diff(marks) != 0)[0]
+        if cross.size < 2:
+            continue
+        k = cross[-2]
+        near = np.abs(theta - theta[k]) <= 100.0
+        rel = theta[near] - theta[k]
+        sel = (rel >= -20.0) & (rel <= 80.0)
+        for name in ('ia', 'ib', 'ic'):
+            ax.plot(rel[sel], w[name][near][sel], label=name)
+        ax.axvline(0.0, color='k', lw=0.8, ls='--')
+        ax.set(ylabel='current [A]', title=a.run.label)
+        ax.grid(alpha=0.3)
+        ax.legend(loc='upper right', ncol=3)
+    axes[-1, 0].set_xlabel('electrical degrees after the 30-degree Hall edge (CB -> AB)')
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def spectrum(analyses: list[Analysis], path: Path) -> None:
+    """Torque amplitude at electrical orders 6 (the 6-state commutation), 12, 18, 24."""
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    shown = [a for a in analyses if a.figures is not None]
+    width = 0.8 / max(len(shown), 1)
+    for i, a in enumerate(shown):
+        assert a.figures is not None
+        values = [a.figures.harmonics.get(o, math.nan) for o in ORDERS]
+        ax.bar(np.arange(len(ORDERS)) + i * width, values, width, label=a.run.label)
+    ax.set_xticks(np.arange(len(ORDERS)) + width * (len(shown) - 1) / 2)
+    ax.set_xticklabels([f'{o} (x f_e)' for o in ORDERS])
+    ax.set(ylabel='torque amplitude [N m]', title='Torque spectrum at multiples of the '
+           'commutation frequency')
+    ax.grid(alpha=0.3, axis='y')
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def write_all(analyses: list[Analysis], folder: Path) -> dict[str, Path]:
+    images = {'torque against electrical angle': folder / 'torque_vs_angle.png',
+              'phase currents across one commutation': folder / 'commutation_currents.png',
+              'torque spectrum': folder / 'spectrum.png'}
+    torque_against_angle(analyses, images['torque against electrical angle'])
+    currents_across_a_commutation(analyses, images['phase currents across one commutation'])
+    spectrum(analyses, images['torque spectrum'])
+    return images

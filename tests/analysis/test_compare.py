@@ -1,0 +1,67 @@
+"""Comparing runs: the table, the report and its plots, and refusals of what cannot be compared."""
+
+import pytest
+from test_metrics import closed_loop
+
+from bldc_sim_pkg.analysis.compare import (
+    compare,
+    comparison_rows,
+    headline,
+    text_table,
+    write_report,
+)
+from bldc_sim_pkg.analysis.runs import RunError, from_samples
+from bldc_sim_pkg.plant import load_params
+
+
+@pytest.fixture(scope='module')
+def rated_runs():
+    runs = []
+    for hall_count in (3, 6):
+        samples, params = closed_loop(hall_count, 0.6)
+        runs.append(from_samples(f'{hall_count}-Hall', samples, params, hall_count,
+                                 speed_setpoint=params.rated_speed))
+    return runs
+
+
+def test_the_rated_point_comparison_and_report(rated_runs, tmp_path):
+    analyses = compare(rated_runs)
+    assert all(a.valid for a in analyses)
+    line = headline(analyses)
+    assert 'p-p ripple 6-Hall vs 3-Hall: -14.' in line and '-17 %' in line
+    table = text_table(comparison_rows(analyses))
+    assert 'copper loss' in table and 'efficiency' in table
+    report = write_report(analyses, tmp_path / 'report', title='rated point')
+    text = report.read_text()
+    assert 'eq. 9 x I' in text and line in text
+    for png in ('torque_vs_angle.png', 'commutation_currents.png', 'spectrum.png'):
+        assert (tmp_path / 'report' / png).stat().st_size > 10_000
+        assert png in text
+
+
+def test_runs_of_different_motors_are_not_compared(rated_runs):
+    samples, params = closed_loop(6, 0.05, load_params(resistance=0.3))
+    other = from_samples('6-Hall', samples, params, 6, source='other.bag')
+    with pytest.raises(RunError, match=r"other.bag and 3-Hall are runs of different motors "
+                                       r"\(resistance 0.2 vs 0.3\)"):
+        compare([rated_runs[0], other])
+
+
+def test_a_run_without_torque_data_is_refused(rated_runs):
+    columns = dict(rated_runs[0].columns)
+    del columns['torque']
+    with pytest.raises(RunError, match='no torque data'):
+        from_samples('x', columns, load_params(), 3, source='x.bag')
+
+
+def test_one_run_is_not_a_comparison(rated_runs):
+    with pytest.raises(RunError, match='two or more runs'):
+        compare(rated_runs[:1])
+
+
+def test_a_run_that_never_settles_is_reported_as_such():
+    samples, params = closed_loop(3, 0.1)
+    analyses = compare([from_samples('a', samples, params, 3),
+                        from_samples('b', samples, params, 3)])
+    assert analyses[0].figures is None and 'never reached steady state' in analyses[0].warnings[0]
+    assert headline(analyses).startswith('no comparison')
