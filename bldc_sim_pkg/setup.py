@@ -15,6 +15,7 @@ setup(
         ('share/' + package_name + '/config', glob('bldc_sim_pkg/config/*.yaml')),
     ],
     install_requires=['setuptools', 'numpy', 'numba', 'PyYAML', 'bldc_commutator_pkg'],
+    extras_require={'dask': ['dask[distributed]']},   # bldc_map --scheduler
     zip_safe=True,
     maintainer='BLDC simulator maintainers',
     maintainer_email='maintainers@bldc-sim.invalid',
@@ -25,6 +26,7 @@ setup(
     entry_points={
         'console_scripts': [
             'bldc_demo = bldc_sim_pkg.cli.demo:main',
+            'bldc_map = bldc_sim_pkg.cli.map:main',
         ],
     },
 )

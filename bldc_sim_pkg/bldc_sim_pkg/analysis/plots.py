@@ -95,3 +95,49 @@ def write_all(analyses: list[Analysis], folder: Path) -> dict[str, Path]:
     currents_across_a_commutation(analyses, images['phase currents across one commutation'])
     spectrum(analyses, images['torque spectrum'])
     return images
+
+
+def ripple_map(found: list, speeds: list[float], loads: list[float], boundary_speed: float,
+               path: Path) -> None:
+    """The p-p ripple change of 6-Hall against 3-Hall over speed x load; cells where a mode
+    could not do what was asked are crossed out and say why (S: duty saturated, V: speed not
+    reached, T: never settled, X: stopped)."""
+    from matplotlib.colors import TwoSlopeNorm
+
+    change = np.full((len(loads), len(speeds)), np.nan)
+    for c in found:
+        change[loads.index(c.load), speeds.index(c.speed)] = c.change_percent
+    # Colours saturate at +-100 %: near zero load the 3-Hall ripple is tiny and the ratio huge
+    # (the cell's number still says it).
+    cmap = plt.get_cmap('RdBu_r').copy()
+    cmap.set_bad('0.85')
+    fig, ax = plt.subplots(figsize=(9, 5))
+    mesh = ax.pcolormesh(np.arange(len(speeds) + 1), np.arange(len(loads) + 1),
+                         np.ma.masked_invalid(np.clip(change, -100.0, 100.0)), cmap=cmap,
+                         norm=TwoSlopeNorm(0.0, -100.0, 100.0))
+    for c in found:
+        x, y = speeds.index(c.speed) + 0.5, loads.index(c.load) + 0.5
+        if c.valid:
+            ax.text(x, y, f'{c.change_percent:+.0f}', ha='center', va='center', fontsize=8)
+        else:
+            problem = c.problem
+            code = ''.join(sorted({'S' if 'saturated' in problem else '',
+                                   'V' if 'speed not reached' in problem else '',
+                                   'T' if 'settled' in problem else '',
+                                   'X' if 'stopped' in problem else ''}))
+            ax.text(x, y, 'x ' + code, ha='center', va='center', fontsize=8, color='0.3')
+    boundary = np.interp(boundary_speed, speeds, np.arange(len(speeds)) + 0.5)
+    if speeds[0] <= boundary_speed <= speeds[-1]:
+        ax.axvline(boundary, color='k', ls='--', lw=1)
+        ax.text(boundary, len(loads) + 0.05, ' Ud = 4E', va='bottom', fontsize=9)
+    ax.set_xticks(np.arange(len(speeds)) + 0.5)
+    ax.set_xticklabels([f'{s:.0f}' for s in speeds])
+    ax.set_yticks(np.arange(len(loads)) + 0.5)
+    ax.set_yticklabels([f'{tl:.2f}' for tl in loads])
+    ax.set(xlabel='speed set-point [rad/s]', ylabel='load torque [N m]')
+    ax.set_title('p-p torque ripple, 6-Hall vs 3-Hall [%] (blue: 6 Halls help)', pad=18)
+    fig.colorbar(mesh, ax=ax, extend='both', label='change of the per-period p-p ripple [%] '
+                 '(grey: not compared)')
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,181 @@
+"""Speed x load map: both commutation modes at every point, in-process closed loops in parallel.
+
+The sweep runs bldc_sim_pkg.closed_loop (the same plant and commutator libraries the ROS nodes
+run, which the node tests check for equality). Each point is independent and its result a
+plain dict, so points run on local processes or on a Dask cluster alike.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+SETTLE_S = 0.35           # start-up: the 2000 rad/s^2 set-point ramp and the loop's settling
+MEASURE_PERIODS = 16      # electrical periods measured after it
+MAX_DURATION_S = 4.0
+
+
+@dataclass(frozen=True)
+class Point:
+    speed: float          # rad/s set-point
+    load: float           # N*m, constant
+    hall_count: int       # 3 or 6
+
+    def duration(self, pole_pairs: int) -> float:
+        period = 2.0 * math.pi / (pole_pairs * max(abs(self.speed), 1e-9))
+        return min(SETTLE_S + (MEASURE_PERIODS + 4) * period, MAX_DURATION_S)
+
+
+def run_point(point: Point, motor_file: str | None = None) -> dict[str, Any]:
+    """One closed loop; its figures and whether it did what was asked (a plain dict)."""
+    from bldc_commutator_pkg import Commutator, CommutatorParams, SpeedLoopParams
+
+    from ..closed_loop import ClosedLoop
+    from ..plant import PlantError, load_params
+    from .compare import analyse
+    from .runs import from_samples
+
+    params = load_params(motor_file, load_mode='constant', load_torque=point.load,
+                         overrides_from='map point')
+    loop_params = SpeedLoopParams()
+    commutator = Commutator(CommutatorParams(hall_count=point.hall_count,
+                                             pole_pairs=params.pole_pairs), loop_params)
+    commutator.set_speed(point.speed)
+    loop = ClosedLoop(params, commutator, trace=True)
+    result: dict[str, Any] = {**asdict(point), 'valid': False, 'problem': ''}
+    try:
+        loop.run_until(point.duration(params.pole_pairs))
+    except PlantError as exc:
+        result['problem'] = f'run stopped: {exc}'
+        return result
+    run = from_samples(f'{point.hall_count}-Hall', loop.plant.samples(), params,
+                       point.hall_count, speed_setpoint=point.speed)
+    analysis = analyse(run)
+    if analysis.figures is None:
+        result['problem'] = 'not settled'
+        return result
+    result.update(analysis.figures.table_row())
+    assert loop.trace is not None
+    trace = loop.trace.arrays()
+    in_window = trace['t'] >= analysis.window.t_start
+    duty = np.abs(trace['duty'][in_window])
+    result['duty_max'] = float(duty.max()) if duty.size else 0.0
+    problems = list(analysis.warnings)
+    if result['duty_max'] >= loop_params.duty_max:
+        problems.insert(0, 'duty saturated')
+    result['problem'] = '; '.join(problems)
+    result['valid'] = not problems
+    return result
+
+
+def grid(speeds: Iterable[float], loads: Iterable[float]) -> list[Point]:
+    return [Point(float(s), float(tl), h) for s in speeds for tl in loads for h in (3, 6)]
+
+
+def run_local(points: list[Point], workers: int, motor_file: str | None = None,
+              progress: Callable[[int, int], None] | None = None) -> list[dict[str, Any]]:
+    """On local processes (workers <= 1: in this process)."""
+    results: list[dict[str, Any]] = []
+    if workers <= 1:
+        for point in points:
+            results.append(run_point(point, motor_file))
+            if progress:
+                progress(len(results), len(points))
+        return results
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        futures = [pool.submit(run_point, p, motor_file) for p in points]
+        for future in as_completed(futures):
+            results.append(future.result())
+            if progress:
+                progress(len(results), len(points))
+    return results
+
+
+def run_dask(points: list[Point], scheduler: str, motor_file: str | None = None,
+             progress: Callable[[int, int], None] | None = None) -> list[dict[str, Any]]:
+    """On a Dask distributed cluster (the optional extra `dask[distributed]`); the workers
+    need this package installed, as a local cluster from the same environment has."""
+    try:
+        from dask.distributed import Client, as_completed
+    except ImportError:
+        raise RuntimeError('--scheduler needs Dask: pip install "dask[distributed]"') from None
+    results = []
+    with Client(scheduler) as client:
+        futures = client.map(run_point, points, motor_file=motor_file, pure=False)
+        for future in as_completed(futures):
+            results.append(future.result())
+            if progress:
+                progress(len(results), len(points))
+    return results
+
+
+def stderr_progress(done: int, total: int) -> None:
+    """A bar redrawn in place on a terminal; a line per tenth of the points elsewhere."""
+    width = 30
+    filled = int(width * done / total)
+    text = f'  [{"#" * filled}{"." * (width - filled)}] {done}/{total} points'
+    if sys.stderr.isatty():
+        print('\r' + text, end='\n' if done == total else '', file=sys.stderr, flush=True)
+    elif done == total or done * 10 // total != (done - 1) * 10 // total:
+        print(text, file=sys.stderr, flush=True)
+
+
+@dataclass(frozen=True)
+class Cell:
+    speed: float
+    load: float
+    three: dict[str, Any]
+    six: dict[str, Any]
+
+    @property
+    def valid(self) -> bool:
+        return bool(self.three['valid'] and self.six['valid'])
+
+    @property
+    def change_percent(self) -> float:
+        """p-p ripple change of 6-Hall against 3-Hall, % (nan where not both valid)."""
+        if not self.valid or not self.three['ripple_pp_median']:
+            return math.nan
+        return 100.0 * (self.six['ripple_pp_median'] / self.three['ripple_pp_median'] - 1.0)
+
+    @property
+    def problem(self) -> str:
+        parts = [f'{n}-Hall: {r["problem"]}' for n, r in ((3, self.three), (6, self.six))
+                 if not r['valid']]
+        return '; '.join(parts)
+
+
+def cells(results: list[dict[str, Any]]) -> list[Cell]:
+    by_key = {(r['speed'], r['load'], r['hall_count']): r for r in results}
+    keys = sorted({(r['speed'], r['load']) for r in results})
+    return [Cell(s, tl, by_key[s, tl, 3], by_key[s, tl, 6]) for s, tl in keys]
+
+
+def summary(found: list[Cell]) -> Iterator[str]:
+    """Where 6 Halls help, where they hurt, by how much, and where the question has no answer."""
+    valid = [c for c in found if c.valid]
+    helps = [c for c in valid if c.change_percent < 0]
+    hurts = [c for c in valid if c.change_percent >= 0]
+    yield (f'{len(found)} points: {len(helps)} where 6 Halls lower the p-p ripple, '
+           f'{len(hurts)} where they raise it, {len(found) - len(valid)} where a mode could '
+           f'not do what was asked')
+    for name, group in (('help', helps), ('hurt', hurts)):
+        if group:
+            best = min(group, key=lambda c: c.change_percent) if name == 'help' else max(
+                group, key=lambda c: c.change_percent)
+            yield (f'6 Halls {name}: speeds {min(c.speed for c in group):.0f}..'
+                   f'{max(c.speed for c in group):.0f} rad/s, loads '
+                   f'{min(c.load for c in group):.2f}..{max(c.load for c in group):.2f} N*m; '
+                   f'{"most" if name == "help" else "worst"} {best.change_percent:+.0f} % at '
+                   f'{best.speed:.0f} rad/s, {best.load:.2f} N*m (p-p '
+                   f'{best.three["ripple_pp_median"]:.3f} -> {best.six["ripple_pp_median"]:.3f} '
+                   f'N*m)')
+    for c in found:
+        if not c.valid:
+            yield f'not compared at {c.speed:.0f} rad/s, {c.load:.2f} N*m: {c.problem}'

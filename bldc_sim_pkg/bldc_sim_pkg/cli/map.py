@@ -1,0 +1,117 @@
+"""bldc_map: where 6 Halls help. Both commutation modes over a speed x load grid (in-process
+closed loops, the same physics and commutator as the nodes), the p-p ripple change as a map
+with the Ud = 4E boundary, and the points where a mode could not do what was asked."""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..analysis import sweep
+from ..plant import ParameterError, load_params
+from .args import positive_int, user_error
+
+MAX_POINTS = 2000
+
+
+def grid_spec(text: str) -> list[float]:
+    """'A:B:N' (N values from A to B) or 'x,y,z'."""
+    try:
+        if ':' in text:
+            low, high, count = text.split(':')
+            n = int(count)
+            if n < 1 or n > 100:
+                raise ValueError
+            values = np.linspace(float(low), float(high), n)
+        else:
+            values = np.array([float(v) for v in text.split(',')])
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'expected A:B:N (N in 1..100) or a comma-separated '
+                                         f'list of numbers, got {text!r}') from None
+    if not np.all(np.isfinite(values)):
+        raise argparse.ArgumentTypeError(f'values must be finite, got {text!r}')
+    return [float(round(v, 6)) for v in values]
+
+
+def parse_args(argv: list[str]) -> argparse.Namespace:
+    ap = argparse.ArgumentParser(prog='bldc_map', description=__doc__)
+    ap.add_argument('--speeds', type=grid_spec, default=None,
+                    help='speed set-points [rad/s], A:B:N or a list (default: 8 from 5 %% to '
+                         '95 %% of the no-load speed Ud/(2 ke))')
+    ap.add_argument('--loads', type=grid_spec, default=None,
+                    help='constant loads [N*m], A:B:N or a list (default: 0 to 1.5 x rated, 7)')
+    ap.add_argument('--motor', default=None, help='motor parameter file (default: the '
+                    'packaged default motor)')
+    ap.add_argument('--workers', type=positive_int, default=os.cpu_count() or 1,
+                    help='local processes (default: the CPU count)')
+    ap.add_argument('--scheduler', default=None,
+                    help='Dask scheduler address (tcp://host:8786): run the points there')
+    ap.add_argument('--out', type=Path, default=Path('out/map'),
+                    help='folder for map.png, map.csv and map.md (default out/map)')
+    return ap.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(sys.argv[1:] if argv is None else argv)
+    try:
+        params = load_params(args.motor)
+    except ParameterError as exc:
+        return user_error('bldc_map', exc)
+    no_load = params.bus_voltage / (2.0 * params.ke)
+    speeds = args.speeds or [float(round(v, 2)) for v in np.linspace(0.05, 0.95, 8) * no_load]
+    loads = args.loads or [float(round(v, 3)) for v in
+                           np.linspace(0.0, 1.5, 7) * params.rated_torque]
+    points = sweep.grid(speeds, loads)
+    if len(points) > MAX_POINTS:
+        return user_error('bldc_map', f'{len(points)} runs asked for; at most {MAX_POINTS}')
+    where = f'Dask at {args.scheduler}' if args.scheduler else f'{args.workers} local processes'
+    print(f'bldc_map: {len(speeds)} speeds x {len(loads)} loads x 2 modes = {len(points)} '
+          f'closed loops on {where}')
+    started = time.monotonic()
+    try:
+        if args.scheduler:
+            results = sweep.run_dask(points, args.scheduler, args.motor, sweep.stderr_progress)
+        else:
+            results = sweep.run_local(points, args.workers, args.motor, sweep.stderr_progress)
+    except KeyboardInterrupt:
+        return 130
+    except (RuntimeError, OSError) as exc:
+        return user_error('bldc_map', exc)
+    found = sweep.cells(results)
+    args.out.mkdir(parents=True, exist_ok=True)
+    write_csv(results, args.out / 'map.csv')
+    from ..analysis import plots
+    boundary = params.bus_voltage / (4.0 * params.ke)
+    plots.ripple_map(found, speeds, loads, boundary, args.out / 'map.png')
+    lines = list(sweep.summary(found))
+    lines.insert(1, f'Ud = 4E at {boundary:.1f} rad/s: the high-speed region (Ud < 4E) is to '
+                    'its right')
+    (args.out / 'map.md').write_text(
+        '# Where 6 Halls help\n\n' + '\n'.join(f'- {line}' for line in lines) +
+        '\n\nSweeps run the in-process closed loop (bldc_sim_pkg.closed_loop): the same plant '
+        'and commutator libraries as the ROS nodes, which the node tests check for equality.\n'
+        '\n![map](map.png)\n')
+    print('\n'.join(lines))
+    print(f'wrote {args.out / "map.png"}, map.csv and map.md '
+          f'({time.monotonic() - started:.0f} s)')
+    return 0
+
+
+def write_csv(results: list[dict], path: Path) -> None:
+    names = sorted({k for r in results for k in r}, key=lambda k: (k not in (
+        'speed', 'load', 'hall_count', 'valid', 'problem'), k))
+    with path.open('w', newline='') as f:
+        writer = csv.DictWriter(f, fieldnames=names)
+        writer.writeheader()
+        for r in sorted(results, key=lambda r: (r['speed'], r['load'], r['hall_count'])):
+            writer.writerow(r)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
