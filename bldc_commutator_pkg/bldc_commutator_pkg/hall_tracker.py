@@ -7,9 +7,12 @@ estimate) and any fault:
   the recovery is counted;
 - more than `retry_limit` such faults without a clean electrical revolution between them
   (a wiring error or a dead sensor that keeps coming back): latched, until reset;
-- back-and-forth steps across one boundary under a steady command (the signature of two
-  swapped sensors: torque changes sign there, which correct wiring never does): gates off,
-  latched until reset;
+- back-and-forth steps across one boundary while the command asks the rotor to move on (the
+  signature of two swapped sensors: the torque changes sign at that boundary and pushes the
+  rotor back from both sides, so it stays there however hard it is driven): gates off, latched
+  until reset. `chatter_edges` reversals are needed, and over them the command must have asked
+  for more than MISWIRING_DEMAND_SECTORS sectors of travel. A rotor held still (speed set-point
+  0) rocks across a boundary under a load as the speed loop balances it: no fault;
 - 6 Halls: an invalid code that one non-toggling sensor explains (the sensor missed its edge,
   the next one came) marks that sensor failed. The tracker then runs on the other five; where
   the missing bit leaves two sectors alike it synthesises the lost edge 30 deg (at the estimated
@@ -20,11 +23,22 @@ estimate) and any fault:
 from __future__ import annotations
 
 import math
+import numbers
+from collections import deque
 from dataclasses import dataclass, field
 
 from . import tables
 from .faults import Fault, FaultKind
 from .hall_geometry import SENSOR_NAMES, HallLayout, format_code, sector_codes, sensor_bit
+
+# A deadline (synthesised edge, end of a recovery hold, control tick) counts as reached when
+# the time is at most this far before it: callers that carry times as integer nanoseconds
+# (DDS) round a wake time down by up to 1 ns; 1.5 ns also covers the float error of k * period.
+TIME_TOLERANCE = 1.5e-9           # s
+# Rocking at one boundary is miswiring evidence only once the command asked for more travel
+# than this many sectors meanwhile: a rotor that should have crossed more than one boundary.
+MISWIRING_DEMAND_SECTORS = 2.0
+FAULT_HISTORY = 64                # faults kept in HallTracker.faults (counts are kept for all)
 
 
 @dataclass
@@ -37,6 +51,15 @@ class TrackerUpdate:
 
 
 class HallTracker:
+    """Hall code -> commutation sector, with the fault rules of the module docstring.
+
+    hall_count: 3 (6 sectors of 60 deg) or 6 (12 of 30 deg); inputs: sensors in the code
+    handed to update() (6 with hall_count 3 uses HA HB HC only); layout: where the controller
+    believes the sensors are; recovery_hold [s]: valid-code time before gates come back after a
+    fault; chatter_edges: boundary reversals that can mean miswiring; retry_limit: recovered
+    faults without a clean electrical revolution before a wiring fault latches.
+    """
+
     def __init__(self, *, hall_count: int, inputs: int, layout: HallLayout,
                  recovery_hold: float, chatter_edges: int, retry_limit: int):
         self.hall_count = hall_count
@@ -47,6 +70,7 @@ class HallTracker:
         self.codes = sector_codes(layout, hall_count)
         self.sectors = len(self.codes)
         self.width = tables.sector_width_deg(hall_count)
+        self._miswiring_travel = MISWIRING_DEMAND_SECTORS * math.radians(self.width)
         self.reset()
 
     def reset(self) -> None:
@@ -57,10 +81,15 @@ class HallTracker:
         self.recovery_at = math.inf
         self.recoveries = 0
         self.failed_sensor: int | None = None
-        self.faults: list[Fault] = []
+        self.faults: deque[Fault] = deque(maxlen=FAULT_HISTORY)   # the latest, oldest first
+        self.fault_counts: dict[FaultKind, int] = dict.fromkeys(FaultKind, 0)  # never drop
+        self.raw_code: object = None    # last code as handed in (for the caller's quiet path)
+        self.deadline = math.inf        # next synthesised edge or recovery, whichever first
         self._map = {c: (k,) for k, c in enumerate(self.codes)}
         self._last_step = 0
+        self._t_last_step = -math.inf
         self._alternations = 0
+        self._rocking_demand = 0.0      # rad electrical the command asked for while rocking
         self._synth_at = math.inf
         self._synth_step = 0
         self._t_edge = -math.inf
@@ -73,31 +102,43 @@ class HallTracker:
 
     # -- main entry ---------------------------------------------------------------------------
 
-    def update(self, t: float, raw_code, command: int, omega_e: float) -> TrackerUpdate:
+    def update(self, t: float, raw_code: int, command: int, omega_e: float,
+               demand_omega_e: float = math.inf) -> TrackerUpdate:
+        """The sector at time t [s] for Hall code raw_code.
+
+        command: sign of the torque being applied (+1, -1, 0); omega_e: the estimated
+        electrical speed [rad/s] (times a synthesised edge); demand_omega_e: how fast [rad/s
+        electrical] the command asks the rotor to turn, inf for an open-loop duty (any
+        nonzero torque asks for motion), 0 when holding still: rocking at a boundary is
+        miswiring evidence only against a demand for travel.
+        """
         code = self._mode_code(t, raw_code)
+        self.raw_code = raw_code
         out = TrackerUpdate(sector=self.sector)
         if self.fault is not None and self.fault.kind.latched:
             self.last_code = code
+            self.deadline = math.inf
             out.sector = None
             return out
         if code != self.last_code:
-            self._on_change(t, code, command, omega_e, out)
-        elif t >= self._synth_at and self.sector is not None:
+            self._on_change(t, code, command, omega_e, demand_omega_e, out)
+        elif t >= self._synth_at - TIME_TOLERANCE and self.sector is not None:
             self._synth_at = math.inf      # the lost edge is due: step into the pair's twin
             self._move(self._synth_step)
         if (self.fault is not None and not self.fault.kind.latched
-                and self.sector is not None and t >= self.recovery_at):
+                and self.sector is not None and t >= self.recovery_at - TIME_TOLERANCE):
             self.fault = None
             self.recovery_at = math.inf
             self.recoveries += 1
             out.recovered = True
         out.sector = self.sector if self.gates_enabled else None
-        out.wake_time = min(self._synth_at, self.recovery_at if self.fault else math.inf)
+        out.wake_time = self.deadline = min(
+            self._synth_at, self.recovery_at if self.fault else math.inf)
         return out
 
     # -- steps --------------------------------------------------------------------------------
 
-    def _on_change(self, t, code, command, omega_e, out: TrackerUpdate) -> None:
+    def _on_change(self, t, code, command, omega_e, demand_omega_e, out: TrackerUpdate) -> None:
         toggled = 0 if self.last_code is None else code ^ self.last_code
         self.last_code = code
         self._synth_at = math.inf
@@ -130,7 +171,7 @@ class HallTracker:
         self._clean_steps += 1
         if self._clean_steps >= self.sectors:
             self._fault_run = 0
-        self._check_chatter(t, code, move, command, out)
+        self._check_chatter(t, code, move, command, demand_omega_e, out)
         self._schedule_synth(t, move, omega_e)
 
     def _edge(self, t: float, step: int, out: TrackerUpdate) -> None:
@@ -177,6 +218,7 @@ class HallTracker:
         self.sector = candidates[0] if command >= 0 or len(candidates) == 1 else candidates[-1]
         self._last_step = 0
         self._alternations = 0
+        self._rocking_demand = 0.0
         self._t_edge = t
         if self.fault is not None:
             self.recovery_at = t + self.recovery_hold
@@ -191,6 +233,7 @@ class HallTracker:
     def _raise(self, out, kind, t, code, sensor, message) -> None:
         fault = Fault(kind=kind, t=t, code=code, sensor=sensor, message=message)
         self.faults.append(fault)
+        self.fault_counts[kind] += 1
         out.faults.append(fault)
         if kind.gates_off:
             new_episode = self.fault is None       # not a further bad code of the same one
@@ -209,20 +252,35 @@ class HallTracker:
 
     # -- miswiring ----------------------------------------------------------------------------
 
-    def _check_chatter(self, t, code, step, command, out) -> None:
+    def _check_chatter(self, t, code, step, command, demand_omega_e, out) -> None:
+        """Swapped sensors make a boundary where the torque changes sign: the rotor is pushed
+        back across it from both sides and stays there however hard it is driven. A correctly
+        wired rotor may rock across a boundary too (holding still against a load), so the
+        reversals count as miswiring only once the command asked meanwhile for more than
+        MISWIRING_DEMAND_SECTORS sectors of travel, i.e. the rotor should have left it."""
         if command == 0:
             self._alternations = 0
+            self._rocking_demand = 0.0
         elif step == -self._last_step:
             self._alternations += 1
+            dt = t - self._t_last_step
+            if dt > 0.0:                         # coincident edges add no time (and no inf*0)
+                self._rocking_demand += abs(demand_omega_e) * dt
         else:
             self._alternations = 0
+            self._rocking_demand = 0.0
         self._last_step = step
-        if self._alternations >= self.chatter_edges:
+        self._t_last_step = t
+        if (self._alternations >= self.chatter_edges
+                and self._rocking_demand > self._miswiring_travel):
+            demanded = (f'{math.degrees(self._rocking_demand) / self.width:.1f} sectors'
+                        if math.isfinite(self._rocking_demand) else 'an open-loop duty')
             self._raise(out, FaultKind.WIRING, t, code, None,
                         f'rotor rocks across the boundary of sector {self.sector} '
                         f'({self._alternations} reversals) under a steady '
-                        f'{"forward" if command > 0 else "reverse"} command: the torque changes '
-                        f'sign there, so the Hall sensors are miswired (e.g. two swapped)')
+                        f'{"forward" if command > 0 else "reverse"} command that asked for '
+                        f'{demanded} of travel: the torque changes sign there, so the Hall '
+                        f'sensors are miswired (e.g. two swapped)')
 
     # -- 6-Hall redundancy --------------------------------------------------------------------
 
@@ -291,9 +349,23 @@ class HallTracker:
     # -- input --------------------------------------------------------------------------------
 
     def _mode_code(self, t: float, raw_code) -> int:
-        if isinstance(raw_code, bool) or int(raw_code) != raw_code or not (
-                0 <= raw_code < (1 << self.inputs)):
+        if type(raw_code) is not int:
+            raw_code = self._whole_code(t, raw_code)
+        if not 0 <= raw_code < (1 << self.inputs):
             raise ValueError(f'Hall code {raw_code!r} at t={t!r} s is not a {self.inputs}-sensor '
                              f'code (an integer in [0, {(1 << self.inputs) - 1}])')
-        code = int(raw_code)
-        return code >> (self.inputs - self.hall_count)   # a 6-Hall set in 3-Hall mode
+        return raw_code >> (self.inputs - self.hall_count)   # a 6-Hall set in 3-Hall mode
+
+    def _whole_code(self, t: float, raw_code) -> int:
+        """An integer-valued number as an int; anything else refused, naming what it was."""
+        expected = f'a {self.inputs}-sensor code (an integer in [0, {(1 << self.inputs) - 1}])'
+        if isinstance(raw_code, bool) or not isinstance(raw_code, numbers.Real):
+            raise ValueError(f'Hall code {raw_code!r} ({type(raw_code).__name__}) at t={t!r} s '
+                             f'is not {expected}')
+        if isinstance(raw_code, numbers.Integral):
+            return int(raw_code)
+        value = float(raw_code)
+        if not value.is_integer():
+            raise ValueError(f'Hall code {raw_code!r} at t={t!r} s is not a whole number, so '
+                             f'not {expected}')
+        return int(value)

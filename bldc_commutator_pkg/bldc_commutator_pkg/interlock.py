@@ -2,16 +2,20 @@
 
 Whatever it is asked for, the output never has both switches of a leg on, and a switch turns on
 only after its leg partner has been off for `dead_time`. A switch held back is released at a
-later update; `wake_time` says when to call again for that.
+later update; `wake_time` says when to call again for that. The release is never early (no
+time tolerance here, unlike the other deadlines): a dead time is a minimum, so a caller whose
+clock rounds the wake time down must step on to the next instant of its clock.
 """
 
 from __future__ import annotations
 
 import math
-
-import numpy as np
+from collections.abc import Sequence
 
 from . import switches
+
+Duties = tuple[float, float, float, float, float, float]
+ALL_OFF: Duties = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 class Interlock:
@@ -23,14 +27,21 @@ class Interlock:
         self.reset()
 
     def reset(self) -> None:
-        self._out = np.zeros(6)
-        self._off_since = np.full(6, -math.inf)   # time each switch last went off
+        self._out: Duties = ALL_OFF
+        self._off_since = [-math.inf] * 6         # time each switch last went off
+        self._settled = True                      # last output was exactly the last request
         self.conflicts = 0                        # requests with both switches of a leg on
 
-    def apply(self, t: float, wanted) -> tuple[np.ndarray, float]:
-        """Safe duties for time t and the time at which a held-back switch may turn on."""
-        wanted = np.asarray(wanted, dtype=float)
-        out = np.zeros(6)
+    def apply(self, t: float, wanted: Sequence[float]) -> tuple[Duties, float]:
+        """Safe Q1..Q6 duties for time t [s] and the time at which a held-back switch may
+        turn on (inf if none is held back)."""
+        if self._settled and type(wanted) is tuple and wanted == self._out:
+            return self._out, math.inf            # the same request, granted already
+        wanted = tuple(float(w) for w in wanted)
+        if len(wanted) != 6:
+            raise ValueError(f'the interlock needs 6 duties (Q1..Q6), got {wanted!r}')
+        last, off_since = self._out, self._off_since
+        out = [0.0] * 6
         wake = math.inf
         for hi, lo in switches.LEGS:
             if wanted[hi] > 0.0 and wanted[lo] > 0.0:
@@ -39,17 +50,19 @@ class Interlock:
             for me, other in ((hi, lo), (lo, hi)):
                 if wanted[me] <= 0.0:
                     continue
-                if self._out[me] > 0.0:            # already on: the partner is off already
+                if last[me] > 0.0:                 # already on: the partner is off already
                     out[me] = wanted[me]
                     continue
                 # The partner is not wanted (checked above): it is off, or goes off now.
-                off_since = t if self._out[other] > 0.0 else self._off_since[other]
-                ready = off_since + self.dead_time
+                ready = (t if last[other] > 0.0 else off_since[other]) + self.dead_time
                 if t >= ready:
                     out[me] = wanted[me]
                 else:
                     wake = min(wake, ready)
-        went_off = (self._out > 0.0) & (out <= 0.0)
-        self._off_since[went_off] = t
-        self._out = out
-        return out.copy(), wake
+        for k in range(6):
+            if last[k] > 0.0 and out[k] <= 0.0:
+                off_since[k] = t
+        result: Duties = tuple(out)  # type: ignore[assignment]
+        self._out = result
+        self._settled = result == wanted
+        return result, wake

@@ -9,6 +9,22 @@ from . import switches
 SCHEMES = ('h_pwm_l_on', 'h_on_l_pwm', 'both_pwm')
 
 
+OFF, CHOP, FULL = 0, 1, 2       # what a switch does in a template: off, chops at the duty, on
+
+
+def template(conducting: tuple[str, ...], scheme: str) -> tuple[int, ...]:
+    """Per switch Q1..Q6: OFF, CHOP or FULL for one table state under `scheme`, so that the
+    duties for a duty d are (0.0, d, 1.0)[template[k]] (what gate_duties computes, per call)."""
+    if scheme not in SCHEMES:
+        raise ValueError(f'pwm_scheme must be one of {SCHEMES}, got {scheme!r}')
+    high, low = {'h_pwm_l_on': (CHOP, FULL), 'h_on_l_pwm': (FULL, CHOP),
+                 'both_pwm': (CHOP, CHOP)}[scheme]
+    out = [OFF] * 6
+    for name in conducting:
+        out[switches.index(name)] = high if switches.is_high(name) else low
+    return tuple(out)
+
+
 def gate_duties(conducting: tuple[str, ...], duty: float, scheme: str) -> np.ndarray:
     """Q1..Q6 duties for the switches of one table state.
 

@@ -10,8 +10,6 @@ from __future__ import annotations
 import math
 from collections import deque
 
-import numpy as np
-
 
 class SpeedEstimator:
     def __init__(self, *, edges: int, standstill_timeout: float, pole_pairs: int):
@@ -24,15 +22,22 @@ class SpeedEstimator:
 
     def reset(self) -> None:
         self._history: deque[tuple[float, float]] = deque(maxlen=self.edges + 1)
+        self._steps: deque[float] = deque(maxlen=self.edges)   # |angle steps| [deg] in it
 
     def edge(self, t: float, boundary_deg: float) -> None:
         """Record a Hall edge at time t marking the boundary at boundary_deg (unwrapped)."""
-        if len(self._history) >= 2:
-            (_, a0), (_, a1) = self._history[-2], self._history[-1]
+        history = self._history
+        if len(history) >= 2:
+            a0, a1 = history[-2][1], history[-1][1]
             if (a1 - a0) * (boundary_deg - a1) <= 0.0:
                 # The rotor turned back: older edges belong to the other direction.
-                self._history = deque([self._history[-1]], maxlen=self.edges + 1)
-        self._history.append((t, boundary_deg))
+                last = history[-1]
+                history.clear()
+                history.append(last)
+                self._steps.clear()
+        if history:
+            self._steps.append(abs(boundary_deg - history[-1][1]))
+        history.append((t, boundary_deg))
 
     def direction(self) -> int:
         """+1 forward, -1 reverse, 0 unknown, from the last two edges."""
@@ -41,12 +46,18 @@ class SpeedEstimator:
         return 1 if self._history[-1][1] > self._history[-2][1] else -1
 
     def average_omega_e(self) -> float:
-        """Electrical speed [rad/s], signed, averaged over the recorded edges only (0 with
-        fewer than two): what the edges say, without the slowing-down bound of omega_e()."""
-        if len(self._history) < 2:
+        """Electrical speed [rad/s], signed, averaged over the recorded edges only: what the
+        edges say, without the slowing-down bound of omega_e(). 0 with fewer than two edges
+        or when they all share one time stamp (coincident edges carry no time to divide by:
+        two sensors mounted on one angle, or stamps rounded to the same nanosecond)."""
+        history = self._history
+        if len(history) < 2:
             return 0.0
-        (t_first, a_first), (t_last, a_last) = self._history[0], self._history[-1]
-        return math.radians(a_last - a_first) / (t_last - t_first)
+        (t_first, a_first), (t_last, a_last) = history[0], history[-1]
+        span = t_last - t_first
+        if span <= 0.0:
+            return 0.0
+        return math.radians(a_last - a_first) / span
 
     def omega_e(self, t: float) -> float:
         """Electrical speed [rad/s], signed, at time t (>= the last edge)."""
@@ -59,8 +70,7 @@ class SpeedEstimator:
         # Slowing down shows as a late edge: the rotor cannot be faster than "the next edge is
         # due now", so bound the estimate by the step over the time waited. The step is the
         # largest in the window: with a failed sensor some steps are two sectors.
-        angles = [a for _, a in self._history]
-        step = math.radians(float(np.max(np.abs(np.diff(angles)))))
+        step = math.radians(max(self._steps))
         if since > 0.0 and step / since < abs(omega):
             omega = math.copysign(step / since, omega)
         return omega

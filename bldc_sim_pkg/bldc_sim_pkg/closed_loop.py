@@ -4,11 +4,17 @@ The loop is: m = plant.advance(min(t_end, wake)); out = commutator.update(m.t, c
 plant.set_duties(out.duties). The plant stops at every Hall edge, so the commutator sees each
 edge at its exact time; `wake` is the commutator's next control tick, dead-time release,
 synthesised edge or recovery deadline, or a fault the harness injects.
+
+With `quantise_time` every time that crosses between the two is passed through it (e.g. to
+integer nanoseconds, as DDS carries them), and the loop always makes progress: a wake time
+that does not quantise to after the present advances the plant to the next instant the
+quantised clock can show.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -67,7 +73,7 @@ class Trace:
     omega_m: list[float] = field(default_factory=list)          # true, rad/s
     omega_estimate: list[float] = field(default_factory=list)   # rad/s
     duty: list[float] = field(default_factory=list)             # signed
-    duties: list[np.ndarray] = field(default_factory=list)      # Q1..Q6 as commanded
+    duties: list[Sequence[float]] = field(default_factory=list)  # Q1..Q6 as commanded
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {name: np.asarray(getattr(self, name)) for name in
@@ -75,9 +81,26 @@ class Trace:
 
 
 class ClosedLoop:
+    """The real plant and a Commutator in one process, in lock-step at every Hall edge.
+
+    plant_params: the motor (bldc_sim_pkg.plant.load_params()); commutator: the controller,
+    already commanded (set_speed / set_duty); pwm, carrier_hz, sample_rate_hz: the plant's
+    bridge model and output sampling; harness: the wires between plant sensors and commutator
+    inputs (swaps and stuck sensors to inject); trace: record every update (Trace).
+    quantise_time: a monotone map applied to every time that crosses between plant and
+    commutator (the update time handed to the commutator, the wake time handed to the plant),
+    e.g. rounding to integer nanoseconds; None passes times unchanged.
+
+    Wake-time contract: after each update the plant runs to the commutator's wake time (or
+    the next Hall edge, or a harness event, or t_end, whichever comes first) and the
+    commutator is called there. A wake time that is not after the present (a rounded clock)
+    never stalls the loop: the plant then steps to the next instant the clock can show.
+    """
+
     def __init__(self, plant_params, commutator: Commutator, *, pwm: str = 'averaged',
                  carrier_hz: float = 20e3, sample_rate_hz: float = 20e3,
-                 harness: HallHarness | None = None, trace: bool = False):
+                 harness: HallHarness | None = None, trace: bool = False,
+                 quantise_time: Callable[[float], float] | None = None) -> None:
         sensors = commutator.params.inputs
         self.commutator = commutator
         self.harness = harness if harness is not None else HallHarness(sensors)
@@ -88,26 +111,56 @@ class ClosedLoop:
             hall_count=sensors, pwm=pwm, carrier_hz=carrier_hz, sample_rate_hz=sample_rate_hz))
         self.trace = Trace() if trace else None
         self.updates = 0
+        self.quantise_time = quantise_time
+        self._seen_code: int | None = None      # the code the commutator was last handed
         self._wake = self._step(self.plant.measurement())
 
     def _step(self, m: Measurement) -> float:
-        out = self.commutator.update(m.t, self.harness.apply(m.t, m.hall_code))
+        t = m.t if self.quantise_time is None else self.quantise_time(m.t)
+        self._seen_code = self.harness.apply(m.t, m.hall_code)
+        out = self.commutator.update(t, self._seen_code)
         self.plant.set_duties(out.duties)
         self.updates += 1
         if self.trace is not None:
             tr = self.trace
-            tr.t.append(m.t)
+            tr.t.append(t)
             tr.omega_m.append(m.omega_m)
-            tr.omega_estimate.append(self.commutator.estimator.omega_m(m.t))
+            tr.omega_estimate.append(self.commutator.estimator.omega_m(t))
             tr.duty.append(self.commutator.loop.duty)
             tr.duties.append(out.duties)
         return min(out.wake_time, self.harness.next_event(m.t))
 
+    def _target(self, t_end: float) -> float:
+        """Where the plant runs to next: the wake time (quantised), always after now."""
+        now = self.plant.t
+        target = min(t_end, self._wake)
+        if self.quantise_time is not None:
+            target = self.quantise_time(target)
+        if target > now:
+            return target
+        # Not after the present (the clock rounded a deadline down onto now): step to the
+        # clock's next instant, found by doubling a small step.
+        step = 1e-12
+        while True:
+            later = now + step if self.quantise_time is None else self.quantise_time(now + step)
+            if later > now:
+                return later
+            step *= 2.0
+            if step > 1.0:
+                raise ValueError(f'quantise_time maps every time in [{now!r}, {now + 1.0!r}] '
+                                 f's onto the present: the loop cannot advance')
+
     def run_until(self, t_end: float) -> Measurement:
-        """Run the loop to t_end [s]; returns the last measurement."""
+        """Run the loop to t_end [s]; returns the last measurement.
+
+        A harness swapped in since the last run that changes what the commutator reads now
+        is an input edge now: the commutator sees it before the plant moves on.
+        """
         m = self.plant.measurement()
+        if self.harness.apply(m.t, m.hall_code) != self._seen_code:
+            self._wake = self._step(m)
         while self.plant.t < t_end:
-            m = self.plant.advance(min(t_end, self._wake))
+            m = self.plant.advance(self._target(t_end))
             self._wake = self._step(m)
         return m
 

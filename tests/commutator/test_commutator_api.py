@@ -31,8 +31,8 @@ def test_reset_clears_a_latched_wiring_fault_and_keeps_the_command():
     for k, code in enumerate([0b101, 0b100, 0b101, 0b100]):
         c.update(k * 1e-3, code)
     assert c.status.active_fault.kind is FaultKind.WIRING
-    assert not c.update(0.01, 0b110).duties.any()
+    assert not any(c.update(0.01, 0b110).duties)
     c.reset()
     out = c.update(0.02, 0b110)
-    assert c.status.active_fault is None and out.duties.any() and c.status.duty == 0.5
+    assert c.status.active_fault is None and any(out.duties) and c.status.duty == 0.5
     assert math.isfinite(out.wake_time)

@@ -24,6 +24,7 @@ class Watch:
         self.off_since = np.full(6, -math.inf)
 
     def check(self, t, out):
+        out = np.asarray(out, dtype=float)
         went_off = (self.last > 0) & (out <= 0)
         self.off_since[went_off] = t
         for hi, lo in switches.LEGS:
@@ -49,6 +50,7 @@ def test_interlock_output_is_always_safe(dead_time, steps):
     for dt, wanted in steps:
         t += dt
         out, wake = lock.apply(t, wanted)
+        out = np.asarray(out)
         watch.check(t, out)
         assert wake > t or wake == math.inf
         # Granted or released later: never more than was asked for.
@@ -65,7 +67,7 @@ def test_a_held_back_switch_is_granted_at_its_wake_time(dead_time, state, scheme
     lock.apply(0.0, gate_duties(tuple(mirrored), duty, scheme))
     wanted = gate_duties(state, duty, scheme)
     out, wake = lock.apply(1e-6, wanted)
-    assert np.all(out == 0) and wake == 1e-6 + dead_time
+    assert np.all(np.asarray(out) == 0) and wake == 1e-6 + dead_time
     out, _ = lock.apply(wake, wanted)
     assert np.array_equal(out, wanted)
 
