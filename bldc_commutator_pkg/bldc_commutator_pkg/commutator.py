@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import operator
 from collections.abc import Mapping
 from types import MappingProxyType
 from typing import NamedTuple
@@ -34,6 +35,9 @@ from .speed_estimator import SpeedEstimator
 from .speed_loop import SpeedLoop
 
 __all__ = ['TIME_TOLERANCE', 'Commutator', 'CommutatorOutput', 'CommutatorStatus']
+
+
+ALL_OFF_TEMPLATE = (pwm.OFF,) * 6
 
 
 class CommutatorOutput(NamedTuple):
@@ -88,11 +92,14 @@ class Commutator:
         self.loop = SpeedLoop(self.loop_params)
         self.interlock = Interlock(p.dead_time)
         self._period = 1.0 / self.loop_params.control_rate_hz
-        # Per direction, per sector: which switch is off, chops or is fully on.
+        # Per direction, per sector: which switch is off, chops or is fully on, and the getter
+        # that picks the six duties from (0.0, duty, 1.0) by it.
         self._templates = {
             direction: tuple(pwm.template(state, p.pwm_scheme)
                              for state in tables.table(p.hall_count, direction))
             for direction in (1, -1)}
+        self._pickers = {template: operator.itemgetter(*template)
+                         for templates in self._templates.values() for template in templates}
         self.reset()
 
     def reset(self) -> None:
@@ -169,18 +176,17 @@ class Commutator:
                 self._tick_index = 1
             self._next_tick = self._tick_origin + self._tick_index * self._period
             self._tick_due = self._next_tick - TIME_TOLERANCE
+        template: tuple[int, ...]
         if sector is None or duty == 0.0:
-            wanted = ALL_OFF
+            wanted, template = ALL_OFF, ALL_OFF_TEMPLATE
         else:
             template = self._templates[1 if duty > 0.0 else -1][sector]
-            magnitude = abs(duty)
-            key = (template, magnitude)
-            if key != self._duties_key:
-                values = (0.0, magnitude, 1.0)
-                self._duties = tuple([values[k] for k in template])  # type: ignore[assignment]
+            key = (template, duty)
+            if key != self._duties_key:        # a new sector or a new duty: pick the six
+                self._duties = self._pickers[template]((0.0, abs(duty), 1.0))
                 self._duties_key = key
             wanted = self._duties
-        duties, release = self.interlock.apply(t, wanted)
+        duties, release = self.interlock.apply(t, wanted, template)
         wake = min(self._next_tick, release, tracker_wake)
         return CommutatorOutput(duties, wake, sector, faults)
 

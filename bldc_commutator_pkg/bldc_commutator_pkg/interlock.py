@@ -30,14 +30,26 @@ class Interlock:
         self._out: Duties = ALL_OFF
         self._off_since = [-math.inf] * 6         # time each switch last went off
         self._settled = True                      # last output was exactly the last request
+        self._pattern: object = None              # that request's pattern (see apply)
         self.conflicts = 0                        # requests with both switches of a leg on
 
-    def apply(self, t: float, wanted: Sequence[float]) -> tuple[Duties, float]:
+    def apply(self, t: float, wanted: Sequence[float],
+              pattern: object = None) -> tuple[Duties, float]:
         """Safe Q1..Q6 duties for time t [s] and the time at which a held-back switch may
-        turn on (inf if none is held back)."""
-        if self._settled and type(wanted) is tuple and wanted == self._out:
-            return self._out, math.inf            # the same request, granted already
-        wanted = tuple(float(w) for w in wanted)
+        turn on (inf if none is held back).
+
+        pattern: optional, an object standing for which switches `wanted` turns on (the same
+        object, the same switches; Commutator passes its per-sector template). When it is the
+        last call's and that call was granted in full, the switches on stay on and the off
+        ones off, so `wanted` is granted as it is without the per-leg checks.
+        """
+        if self._settled and pattern is not None and pattern is self._pattern \
+                and type(wanted) is tuple:
+            self._out = wanted                    # type: ignore[assignment]
+            return wanted, math.inf               # type: ignore[return-value]
+        self._pattern = pattern
+        if pattern is None or type(wanted) is not tuple:
+            wanted = tuple([float(w) for w in wanted])
         if len(wanted) != 6:
             raise ValueError(f'the interlock needs 6 duties (Q1..Q6), got {wanted!r}')
         last, off_since = self._out, self._off_since

@@ -39,22 +39,25 @@ class SpeedLoop:
 
     def step(self, t: float, omega_m: float) -> float:
         """One control tick at time t with measured speed omega_m [rad/s]; signed duty."""
-        p = self.params
         dt = 0.0 if self._t is None else t - self._t
         self._t = t
         if self.open_loop_duty is not None:
             self.duty = self.open_loop_duty
             return self.duty
+        p = self.params
         max_change = p.setpoint_rate_limit * dt
-        self.reference += min(max(self.target - self.reference, -max_change), max_change)
+        reference = self.reference = self.reference + min(
+            max(self.target - self.reference, -max_change), max_change)
         low, high = self._limits()
-        error = self.reference - omega_m
-        unsaturated = p.kp * error + self.integral + p.ki * error * dt
+        error = reference - omega_m
+        proportional = p.kp * error
+        increment = p.ki * error * dt
+        unsaturated = proportional + self.integral + increment
         # Anti-windup by clamping: integrate only while the output is inside its limits or the
         # error drives it back inside.
         if low < unsaturated < high or (unsaturated >= high) == (error < 0.0):
-            self.integral = min(max(self.integral + p.ki * error * dt, low), high)
-        self.duty = min(max(p.kp * error + self.integral, low), high)
+            self.integral = min(max(self.integral + increment, low), high)
+        self.duty = min(max(proportional + self.integral, low), high)
         return self.duty
 
     def _limits(self) -> tuple[float, float]:
