@@ -1,6 +1,7 @@
 """Closed loop with the real plant: torque, direction, speed loop, miswiring, stuck sensors."""
 
 import itertools
+import math
 
 import numpy as np
 import pytest
@@ -107,3 +108,43 @@ def test_swapped_halls_give_a_clear_fault_not_a_wrong_drive(motor, hall_count, p
         assert not st.gates_enabled and st.active_fault.kind in GATES_OFF, (angle, st)
         assert abs(loop.plant.measurement().omega_m) < 0.25 * motor.rated_speed
         assert str(st.active_fault)                         # names the code and the time
+
+
+@pytest.mark.parametrize('hall_count', [3, 6])
+@pytest.mark.parametrize('load', [None, 1.0])
+def test_holding_zero_speed_under_a_constant_load_is_not_a_wiring_fault(motor, hall_count, load):
+    # bldc_demo --speed 0 [--load 1]: the speed loop holds the rotor against the load, and in
+    # 3-Hall mode it settles rocking across one sector boundary. That is not miswiring: no
+    # fault, gates on, and the rotor stays put instead of being driven backwards by the load.
+    params = load_params(load_mode='constant',
+                         load_torque=motor.rated_torque if load is None else load)
+    loop = run(params, hall_count=hall_count, speed=0.0, until=1.2)
+    st = loop.commutator.status
+    assert not st.faults and st.gates_enabled, [str(f) for f in st.faults]
+    fig = torque_figures(loop.plant.samples(), 0.4)
+    assert abs(fig['omega_mean']) < 0.5                       # rad/s: held, not dragged off
+    assert fig['mean'] == pytest.approx(params.load_torque, rel=0.05)
+    # Less than one electrical revolution of travel after the start-up transient.
+    theta_e = loop.plant.samples()['theta_e']
+    assert np.ptp(theta_e[loop.plant.samples()['t'] >= 0.4]) < 2 * np.pi
+
+
+@pytest.mark.parametrize('hall_count', [3, 6])
+@pytest.mark.parametrize('rounding', ['floor', 'nearest'])
+def test_times_rounded_to_nanoseconds_both_ways_give_the_unrounded_figures(motor, hall_count,
+                                                                           rounding):
+    # DDS carries times as integer nanoseconds: every time crossing between plant and
+    # commutator is rounded, down or to nearest. The tick grid and the deadlines must still be
+    # met (no stall at a wake time rounded onto the present) and the figures must not move.
+    def to_ns(t):
+        ns = math.floor(t * 1e9) if rounding == 'floor' else round(t * 1e9)
+        return ns * 1e-9
+
+    exact = run(motor, hall_count=hall_count, speed=motor.rated_speed, until=0.3, trace=False)
+    rounded = run(motor, hall_count=hall_count, speed=motor.rated_speed, until=0.3,
+                  trace=False, quantise_time=to_ns)
+    a = torque_figures(exact.plant.samples(), 0.2)
+    b = torque_figures(rounded.plant.samples(), 0.2)
+    assert b == pytest.approx(a, rel=1e-6)
+    assert rounded.updates < 1.05 * exact.updates              # no run of empty advances
+    assert not rounded.commutator.status.faults
