@@ -17,6 +17,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .hall_geometry import SENSOR_NAMES, HallLayout, code_to_sector
 
@@ -30,11 +31,11 @@ class Calibration:
     code_to_sector: dict[int, int]       # for hall_count
 
 
-def _wrap180(deg):
+def _wrap180(deg: ArrayLike) -> np.ndarray:
     return (np.asarray(deg) + 180.0) % 360.0 - 180.0
 
 
-def calibrate(sensor, level, theta_e, *, hall_count: int = 6,
+def calibrate(sensor: ArrayLike, level: ArrayLike, theta_e: ArrayLike, *, hall_count: int = 6,
               nominal: HallLayout | None = None) -> Calibration:
     """Recover each sensor's mounting offset and the code -> sector map.
 
@@ -69,7 +70,9 @@ def calibrate(sensor, level, theta_e, *, hall_count: int = 6,
     for s in range(6):
         mine = sensor == s
         if s >= hall_count and not np.any(mine):
-            offsets.append(0.0), spreads.append(0.0), counts.append(0)
+            offsets.append(0.0)
+            spreads.append(0.0)
+            counts.append(0)
             continue
         rising, falling = mine & (position == 1), mine & (position == 0)
         if not (np.any(rising) and np.any(falling)):

@@ -8,6 +8,7 @@ layout (calibration.py) yields its own map.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 from . import tables
@@ -24,13 +25,13 @@ class HallLayout:
 
     rising_deg: tuple[float, ...] = NOMINAL_RISING_DEG
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if len(self.rising_deg) != 6:
             raise ValueError(f'HallLayout.rising_deg needs 6 angles (HA HB HC HA\' HB\' HC\'), '
                              f'got {self.rising_deg!r}')
 
     @classmethod
-    def with_offsets(cls, offsets_deg) -> HallLayout:
+    def with_offsets(cls, offsets_deg: Iterable[float]) -> HallLayout:
         """The nominal layout with each sensor moved by its mounting error [deg]."""
         offsets = tuple(float(o) for o in offsets_deg)
         if len(offsets) != 6:

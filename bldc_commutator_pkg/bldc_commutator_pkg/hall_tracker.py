@@ -85,7 +85,7 @@ class HallTracker:
         self.fault_counts: dict[FaultKind, int] = dict.fromkeys(FaultKind, 0)  # never drop
         self.raw_code: object = None    # last code as handed in (for the caller's quiet path)
         self.deadline = math.inf        # next synthesised edge or recovery, whichever first
-        self._map = {c: (k,) for k, c in enumerate(self.codes)}
+        self._map: dict[int, tuple[int, ...]] = {c: (k,) for k, c in enumerate(self.codes)}
         self._last_step = 0
         self._t_last_step = -math.inf
         self._alternations = 0
@@ -138,7 +138,8 @@ class HallTracker:
 
     # -- steps --------------------------------------------------------------------------------
 
-    def _on_change(self, t, code, command, omega_e, demand_omega_e, out: TrackerUpdate) -> None:
+    def _on_change(self, t: float, code: int, command: int, omega_e: float,
+                   demand_omega_e: float, out: TrackerUpdate) -> None:
         toggled = 0 if self.last_code is None else code ^ self.last_code
         self.last_code = code
         self._synth_at = math.inf
@@ -182,16 +183,21 @@ class HallTracker:
         boundary = (self._unwrapped() + (0 if step > 0 else 1)) * self.width
         out.edges.append((t, boundary + tables.SECTOR_START_DEG))
 
+    def _current(self) -> int:
+        """The sector, for the steps that run only while it is known."""
+        assert self.sector is not None
+        return self.sector
+
     def _move(self, step: int) -> None:
-        total = self.sector + step
+        total = self._current() + step
         self.turns += total // self.sectors
         self.sector = total % self.sectors
 
     def _unwrapped(self) -> int:
-        return self.sector + self.turns * self.sectors
+        return self._current() + self.turns * self.sectors
 
     def _target(self, step: int) -> int:
-        return (self.sector + step) % self.sectors
+        return (self._current() + step) % self.sectors
 
     def _step_to(self, candidates: tuple[int, ...]) -> tuple[int, int]:
         """(move from the current sector, sectors skipped) to the nearest candidate.
@@ -199,21 +205,23 @@ class HallTracker:
         In the degraded mode the current sector may be one of a pair whose synthesised edge has
         not come yet, so the distance is measured from the nearer member of the pair.
         """
-        best = None
+        sector = self._current()
+        best: tuple[int, int] | None = None
         for c in candidates:
-            for origin in self._pair_of(self.sector):
+            for origin in self._pair_of(sector):
                 d = self._signed(c - origin)
                 if d != 0 and (best is None or abs(d) < abs(best[1])):
                     best = (c, d)
         if best is None:
             return 0, 0
-        return self._signed(best[0] - self.sector), abs(best[1])
+        return self._signed(best[0] - sector), abs(best[1])
 
     def _signed(self, d: int) -> int:
         d %= self.sectors
         return d - self.sectors if d > self.sectors // 2 else d
 
-    def _resync(self, t, candidates, command, out: TrackerUpdate) -> None:
+    def _resync(self, t: float, candidates: tuple[int, ...], command: int,
+                out: TrackerUpdate) -> None:
         # An ambiguous pair: assume the rotor just entered it in the commanded direction.
         self.sector = candidates[0] if command >= 0 or len(candidates) == 1 else candidates[-1]
         self._last_step = 0
@@ -223,14 +231,15 @@ class HallTracker:
         if self.fault is not None:
             self.recovery_at = t + self.recovery_hold
 
-    def _invalid(self, t, code, out: TrackerUpdate) -> None:
+    def _invalid(self, t: float, code: int, out: TrackerUpdate) -> None:
         rule = ('000 and 111 are never valid with 3 Halls' if self.hall_count == 3
                 else 'not one of the 12 valid 6-Hall codes')
         self._raise(out, FaultKind.INVALID_CODE, t, code, None,
                     f'invalid Hall code {format_code(code, self.hall_count)} ({rule})')
         self.sector = None
 
-    def _raise(self, out, kind, t, code, sensor, message) -> None:
+    def _raise(self, out: TrackerUpdate, kind: FaultKind, t: float, code: int,
+               sensor: int | None, message: str) -> None:
         fault = Fault(kind=kind, t=t, code=code, sensor=sensor, message=message)
         self.faults.append(fault)
         self.fault_counts[kind] += 1
@@ -252,7 +261,8 @@ class HallTracker:
 
     # -- miswiring ----------------------------------------------------------------------------
 
-    def _check_chatter(self, t, code, step, command, demand_omega_e, out) -> None:
+    def _check_chatter(self, t: float, code: int, step: int, command: int,
+                       demand_omega_e: float, out: TrackerUpdate) -> None:
         """Swapped sensors make a boundary where the torque changes sign: the rotor is pushed
         back across it from both sides and stays there however hard it is driven. A correctly
         wired rotor may rock across a boundary too (holding still against a load), so the
@@ -294,7 +304,8 @@ class HallTracker:
         """The sectors the degraded code cannot tell from `sector` (itself included)."""
         return self._map[self._masked(self.codes[sector])]
 
-    def _diagnose_stuck(self, t, code, toggled, omega_e, out: TrackerUpdate) -> bool:
+    def _diagnose_stuck(self, t: float, code: int, toggled: int, omega_e: float,
+                        out: TrackerUpdate) -> bool:
         """A sensor that misses its edge shows, one sector later, as the code two sectors on
         with that sensor's bit wrong, the edge seen being the one that starts the arrival
         sector, about two sector widths of travel after the last edge. Only that pattern, in
@@ -331,7 +342,7 @@ class HallTracker:
         self._raise(out, FaultKind.SENSOR_FAILED, t, code, sensor,
                     f'{SENSOR_NAMES[sensor]} stuck at {level}: it missed its edge before '
                     f'sector {sector}; commutating on the other five sensors')
-        step = self._signed(sector - self.sector)
+        step = self._signed(sector - self._current())
         self._edge(t, step, out)
         self._last_step = step
         return True
@@ -339,7 +350,7 @@ class HallTracker:
     def _schedule_synth(self, t: float, step: int, omega_e: float) -> None:
         """Entering an ambiguous pair at its near end: the edge between the two is lost, so
         expect it one sector width later at the estimated speed."""
-        pair = self._pair_of(self.sector)
+        pair = self._pair_of(self._current())
         direction = 1 if step > 0 else -1
         if len(pair) < 2 or omega_e == 0.0 or self._target(direction) not in pair:
             return
@@ -348,7 +359,7 @@ class HallTracker:
 
     # -- input --------------------------------------------------------------------------------
 
-    def _mode_code(self, t: float, raw_code) -> int:
+    def _mode_code(self, t: float, raw_code: object) -> int:
         if type(raw_code) is not int:
             raw_code = self._whole_code(t, raw_code)
         if not 0 <= raw_code < (1 << self.inputs):
@@ -356,7 +367,7 @@ class HallTracker:
                              f'code (an integer in [0, {(1 << self.inputs) - 1}])')
         return raw_code >> (self.inputs - self.hall_count)   # a 6-Hall set in 3-Hall mode
 
-    def _whole_code(self, t: float, raw_code) -> int:
+    def _whole_code(self, t: float, raw_code: object) -> int:
         """An integer-valued number as an int; anything else refused, naming what it was."""
         expected = f'a {self.inputs}-sensor code (an integer in [0, {(1 << self.inputs) - 1}])'
         if isinstance(raw_code, bool) or not isinstance(raw_code, numbers.Real):

@@ -11,7 +11,7 @@ from .params import SpeedLoopParams
 
 
 class SpeedLoop:
-    def __init__(self, params: SpeedLoopParams):
+    def __init__(self, params: SpeedLoopParams) -> None:
         self.params = params
         self.reset()
 
@@ -19,9 +19,9 @@ class SpeedLoop:
         self.target = 0.0            # rad/s, the set-point asked for
         self.reference = 0.0         # rad/s, the rate-limited set-point the PI follows
         self.integral = 0.0          # duty
-        self.open_loop_duty = None   # signed duty, or None in speed mode
+        self.open_loop_duty: float | None = None   # signed duty, or None in speed mode
         self.duty = 0.0              # last output, signed
-        self._t = None
+        self._t: float | None = None
 
     def set_speed(self, omega_ref: float) -> None:
         """Speed mode with set-point omega_ref [rad/s mechanical]; the sign is the direction."""
