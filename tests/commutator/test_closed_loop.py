@@ -129,6 +129,20 @@ def test_holding_zero_speed_under_a_constant_load_is_not_a_wiring_fault(motor, h
     assert np.ptp(theta_e[loop.plant.samples()['t'] >= 0.4]) < 2 * np.pi
 
 
+class NanosecondClock:
+    """Times as integer nanoseconds (DDS), rounded down or to nearest. A loop that stalls
+    (advancing by zero over and over) fails on the call budget instead of hanging."""
+
+    def __init__(self, rounding, budget=200_000):
+        self.rounding, self.budget = rounding, budget
+
+    def __call__(self, t):
+        self.budget -= 1
+        assert self.budget > 0, f'the loop stalled at t={t!r} s'
+        ns = math.floor(t * 1e9) if self.rounding == 'floor' else round(t * 1e9)
+        return ns * 1e-9
+
+
 @pytest.mark.parametrize('hall_count', [3, 6])
 @pytest.mark.parametrize('rounding', ['floor', 'nearest'])
 def test_times_rounded_to_nanoseconds_both_ways_give_the_unrounded_figures(motor, hall_count,
@@ -136,9 +150,7 @@ def test_times_rounded_to_nanoseconds_both_ways_give_the_unrounded_figures(motor
     # DDS carries times as integer nanoseconds: every time crossing between plant and
     # commutator is rounded, down or to nearest. The tick grid and the deadlines must still be
     # met (no stall at a wake time rounded onto the present) and the figures must not move.
-    def to_ns(t):
-        ns = math.floor(t * 1e9) if rounding == 'floor' else round(t * 1e9)
-        return ns * 1e-9
+    to_ns = NanosecondClock(rounding)
 
     exact = run(motor, hall_count=hall_count, speed=motor.rated_speed, until=0.3, trace=False)
     rounded = run(motor, hall_count=hall_count, speed=motor.rated_speed, until=0.3,
@@ -148,3 +160,20 @@ def test_times_rounded_to_nanoseconds_both_ways_give_the_unrounded_figures(motor
     assert b == pytest.approx(a, rel=1e-6)
     assert rounded.updates < 1.05 * exact.updates              # no run of empty advances
     assert not rounded.commutator.status.faults
+
+
+def test_dead_time_waits_with_times_rounded_down_to_nanoseconds_still_progress(motor):
+    # A dead-time release is never early, so a wake time rounded down onto the present must
+    # make the loop step to the next nanosecond, not advance by zero over and over.
+    floor_ns = NanosecondClock('floor')
+    loop = run(fan_load(motor), hall_count=3, speed=120.0, until=0.2, quantise_time=floor_ns,
+               speed_loop=SpeedLoopParams(reverse_braking=True),
+               commutator_params=CommutatorParams(hall_count=3, dead_time=2.0000000003e-6))
+    loop.commutator.set_speed(-120.0)
+    loop.run_until(0.4)
+    assert loop.commutator.status.direction == -1 and not loop.commutator.status.faults
+    tr = loop.trace.arrays()
+    gaps = np.diff(tr['t'])[~tr['duties'].any(axis=1)[:-1] & (tr['t'][:-1] > 0.2)]
+    # The wait is the dead time up to the next whole nanosecond, never shorter.
+    assert np.any((gaps >= 2e-6) & (gaps <= 2.0000000003e-6 + 1.01e-9))
+    assert np.all(np.diff(tr['t']) >= 0.0) and loop.updates < 5000

@@ -134,3 +134,20 @@ def test_stuck_sensor_is_named_and_the_other_five_keep_the_sector(sensor, omega_
     # After that the sector is right everywhere but in ticks straddling an edge.
     assert wrong_deg <= 2 * deg_per_tick * 12 * 10
     assert tr.gates_enabled
+
+
+def test_rocking_while_the_command_asks_for_no_travel_is_not_a_wiring_fault():
+    # Holding still against a load the rotor may rock across a boundary as long as it likes;
+    # the same rocking while the command asks for travel latches, once more than two sectors
+    # of travel were asked for (here 0.36 sector per 1 ms step: at the sixth reversal).
+    width = math.radians(tables.sector_width_deg(3))
+    for demand, latched in ((0.0, False), (2.5 * width / 7e-3, True)):
+        tr = tracker(3, chatter=4)
+        faults = []
+        for i, code in enumerate([0b101, 0b100] * 20):
+            faults += tr.update(i * 1e-3, code, 1, 0.0, demand).faults
+        assert [f.kind for f in faults] == ([FaultKind.WIRING] if latched else []), demand
+        if latched:
+            assert faults[0].t == pytest.approx(7e-3)
+            assert 'asked for 2.1 sectors of travel' in faults[0].message
+            assert 'miswired' in faults[0].message
