@@ -146,7 +146,7 @@ class Commutator:
         loop = self.loop
         tracker = self.tracker
         duty = loop.duty
-        if (hall_code == tracker.raw_code and type(hall_code) is int
+        if (type(hall_code) is int and hall_code == tracker.raw_code
                 and t < tracker.deadline - TIME_TOLERANCE):
             # Quiet path: the code has not changed and nothing of the tracker's is due.
             sector = tracker.sector if tracker.gates_enabled else None

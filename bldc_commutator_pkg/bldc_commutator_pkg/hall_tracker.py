@@ -43,6 +43,8 @@ FAULT_HISTORY = 64                # faults kept in HallTracker.faults (counts ar
 
 @dataclass
 class TrackerUpdate:
+    """What one HallTracker.update() saw."""
+
     sector: int | None                   # None: position unknown (gates must stay off)
     edges: list[tuple[float, float]] = field(default_factory=list)  # (t, unwrapped boundary deg)
     faults: list[Fault] = field(default_factory=list)

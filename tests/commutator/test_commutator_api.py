@@ -117,3 +117,10 @@ def test_fault_history_is_bounded_and_the_counts_never_drop():
     assert st.fault_counts[FaultKind.WIRING] == 0
     c.reset()
     assert not c.status.faults and c.status.fault_counts[FaultKind.INVALID_CODE] == 0
+
+
+def test_an_array_for_a_hall_code_is_refused_clearly():
+    c = Commutator(CommutatorParams(hall_count=3))
+    c.update(0.001, 0b101)
+    with pytest.raises(ValueError, match=r'Hall code array\(\[5, 4\]\) \(ndarray\) at t=0.002'):
+        c.update(0.002, np.array([5, 4]))
