@@ -11,7 +11,7 @@ from .params import SpeedLoopParams
 
 
 class SpeedLoop:
-    def __init__(self, params: SpeedLoopParams):
+    def __init__(self, params: SpeedLoopParams) -> None:
         self.params = params
         self.reset()
 
@@ -19,9 +19,9 @@ class SpeedLoop:
         self.target = 0.0            # rad/s, the set-point asked for
         self.reference = 0.0         # rad/s, the rate-limited set-point the PI follows
         self.integral = 0.0          # duty
-        self.open_loop_duty = None   # signed duty, or None in speed mode
+        self.open_loop_duty: float | None = None   # signed duty, or None in speed mode
         self.duty = 0.0              # last output, signed
-        self._t = None
+        self._t: float | None = None
 
     def set_speed(self, omega_ref: float) -> None:
         """Speed mode with set-point omega_ref [rad/s mechanical]; the sign is the direction."""
@@ -39,22 +39,25 @@ class SpeedLoop:
 
     def step(self, t: float, omega_m: float) -> float:
         """One control tick at time t with measured speed omega_m [rad/s]; signed duty."""
-        p = self.params
         dt = 0.0 if self._t is None else t - self._t
         self._t = t
         if self.open_loop_duty is not None:
             self.duty = self.open_loop_duty
             return self.duty
+        p = self.params
         max_change = p.setpoint_rate_limit * dt
-        self.reference += min(max(self.target - self.reference, -max_change), max_change)
+        reference = self.reference = self.reference + min(
+            max(self.target - self.reference, -max_change), max_change)
         low, high = self._limits()
-        error = self.reference - omega_m
-        unsaturated = p.kp * error + self.integral + p.ki * error * dt
+        error = reference - omega_m
+        proportional = p.kp * error
+        increment = p.ki * error * dt
+        unsaturated = proportional + self.integral + increment
         # Anti-windup by clamping: integrate only while the output is inside its limits or the
         # error drives it back inside.
         if low < unsaturated < high or (unsaturated >= high) == (error < 0.0):
-            self.integral = min(max(self.integral + p.ki * error * dt, low), high)
-        self.duty = min(max(p.kp * error + self.integral, low), high)
+            self.integral = min(max(self.integral + increment, low), high)
+        self.duty = min(max(proportional + self.integral, low), high)
         return self.duty
 
     def _limits(self) -> tuple[float, float]:

@@ -1,6 +1,7 @@
 """Closed loop with the real plant: torque, direction, speed loop, miswiring, stuck sensors."""
 
 import itertools
+import math
 
 import numpy as np
 import pytest
@@ -107,3 +108,72 @@ def test_swapped_halls_give_a_clear_fault_not_a_wrong_drive(motor, hall_count, p
         assert not st.gates_enabled and st.active_fault.kind in GATES_OFF, (angle, st)
         assert abs(loop.plant.measurement().omega_m) < 0.25 * motor.rated_speed
         assert str(st.active_fault)                         # names the code and the time
+
+
+@pytest.mark.parametrize('hall_count', [3, 6])
+@pytest.mark.parametrize('load', [None, 1.0])
+def test_holding_zero_speed_under_a_constant_load_is_not_a_wiring_fault(motor, hall_count, load):
+    # bldc_demo --speed 0 [--load 1]: the speed loop holds the rotor against the load, and in
+    # 3-Hall mode it settles rocking across one sector boundary. That is not miswiring: no
+    # fault, gates on, and the rotor stays put instead of being driven backwards by the load.
+    params = load_params(load_mode='constant',
+                         load_torque=motor.rated_torque if load is None else load)
+    loop = run(params, hall_count=hall_count, speed=0.0, until=1.2)
+    st = loop.commutator.status
+    assert not st.faults and st.gates_enabled, [str(f) for f in st.faults]
+    fig = torque_figures(loop.plant.samples(), 0.4)
+    assert abs(fig['omega_mean']) < 0.5                       # rad/s: held, not dragged off
+    assert fig['mean'] == pytest.approx(params.load_torque, rel=0.05)
+    # Less than one electrical revolution of travel after the start-up transient.
+    theta_e = loop.plant.samples()['theta_e']
+    assert np.ptp(theta_e[loop.plant.samples()['t'] >= 0.4]) < 2 * np.pi
+
+
+class NanosecondClock:
+    """Times as integer nanoseconds (DDS), rounded down or to nearest. A loop that stalls
+    (advancing by zero over and over) fails on the call budget instead of hanging."""
+
+    def __init__(self, rounding, budget=200_000):
+        self.rounding, self.budget = rounding, budget
+
+    def __call__(self, t):
+        self.budget -= 1
+        assert self.budget > 0, f'the loop stalled at t={t!r} s'
+        ns = math.floor(t * 1e9) if self.rounding == 'floor' else round(t * 1e9)
+        return ns * 1e-9
+
+
+@pytest.mark.parametrize('hall_count', [3, 6])
+@pytest.mark.parametrize('rounding', ['floor', 'nearest'])
+def test_times_rounded_to_nanoseconds_both_ways_give_the_unrounded_figures(motor, hall_count,
+                                                                           rounding):
+    # DDS carries times as integer nanoseconds: every time crossing between plant and
+    # commutator is rounded, down or to nearest. The tick grid and the deadlines must still be
+    # met (no stall at a wake time rounded onto the present) and the figures must not move.
+    to_ns = NanosecondClock(rounding)
+
+    exact = run(motor, hall_count=hall_count, speed=motor.rated_speed, until=0.3, trace=False)
+    rounded = run(motor, hall_count=hall_count, speed=motor.rated_speed, until=0.3,
+                  trace=False, quantise_time=to_ns)
+    a = torque_figures(exact.plant.samples(), 0.2)
+    b = torque_figures(rounded.plant.samples(), 0.2)
+    assert b == pytest.approx(a, rel=1e-6)
+    assert rounded.updates < 1.05 * exact.updates              # no run of empty advances
+    assert not rounded.commutator.status.faults
+
+
+def test_dead_time_waits_with_times_rounded_down_to_nanoseconds_still_progress(motor):
+    # A dead-time release is never early, so a wake time rounded down onto the present must
+    # make the loop step to the next nanosecond, not advance by zero over and over.
+    floor_ns = NanosecondClock('floor')
+    loop = run(fan_load(motor), hall_count=3, speed=120.0, until=0.2, quantise_time=floor_ns,
+               speed_loop=SpeedLoopParams(reverse_braking=True),
+               commutator_params=CommutatorParams(hall_count=3, dead_time=2.0000000003e-6))
+    loop.commutator.set_speed(-120.0)
+    loop.run_until(0.4)
+    assert loop.commutator.status.direction == -1 and not loop.commutator.status.faults
+    tr = loop.trace.arrays()
+    gaps = np.diff(tr['t'])[~tr['duties'].any(axis=1)[:-1] & (tr['t'][:-1] > 0.2)]
+    # The wait is the dead time up to the next whole nanosecond, never shorter.
+    assert np.any((gaps >= 2e-6) & (gaps <= 2.0000000003e-6 + 1.01e-9))
+    assert np.all(np.diff(tr['t']) >= 0.0) and loop.updates < 5000
