@@ -45,8 +45,8 @@ class Interlock:
         """
         if self._settled and pattern is not None and pattern is self._pattern \
                 and type(wanted) is tuple:
-            self._out = wanted                    # type: ignore[assignment]
-            return wanted, math.inf               # type: ignore[return-value]
+            self._out = wanted
+            return wanted, math.inf
         self._pattern = pattern
         if pattern is None or type(wanted) is not tuple:
             wanted = tuple([float(w) for w in wanted])

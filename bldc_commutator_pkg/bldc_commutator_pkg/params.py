@@ -34,8 +34,9 @@ SPECS: dict[str, Spec] = by_name((
          default=0.05, low=1e-6, high=10.0),
     Spec('recovery_hold', 's', 'after a Hall fault, gates stay off until the code has been '
          'valid this long', default=5e-4, low=0.0, high=1.0),
-    Spec('chatter_edges', 'edges', 'back-and-forth steps across one sector boundary under a '
-         'steady command that mean miswired Halls (latched fault)',
+    Spec('chatter_edges', 'edges', 'back-and-forth steps across one sector boundary, while '
+         'the command asks for more than two sectors of travel, that mean miswired Halls '
+         '(latched fault)',
          kind=int, default=4, low=2, high=100),
     Spec('retry_limit', 'faults', 'gates-off Hall faults recovered automatically without a '
          'clean electrical revolution between them; one more latches a wiring fault',

@@ -112,7 +112,7 @@ def steady_figures(loop: ClosedLoop, args: argparse.Namespace) -> dict[str, floa
         'omega_drift': float(abs(speed[half:].mean() - speed[:half].mean())),
         'duty_max': float(duty.max()) if duty.size else 0.0,
         'duty_min': float(duty.min()) if duty.size else 0.0,
-        'faults': float(len(loop.commutator.status.faults)),
+        'faults': float(sum(loop.commutator.status.fault_counts.values())),
     }
 
 
