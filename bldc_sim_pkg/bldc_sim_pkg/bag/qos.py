@@ -1,0 +1,68 @@
+"""QoS profiles as rosbag2 stores them (no rclpy): dicts with lower-case policy names.
+
+`offered_qos_profiles` is a YAML list of such dicts, in metadata.yaml (version 9) as a list and
+in the MCAP channel metadata as the same list dumped to a string. Durations are
+`{sec, nsec}`; rosbag2 writes "infinite" as sec 2147483647, nsec 4294967295.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import yaml
+
+INFINITE = {'sec': 2147483647, 'nsec': 4294967295}
+_ENUMS = {
+    'history': ('system_default', 'keep_last', 'keep_all', 'unknown'),
+    'reliability': ('system_default', 'reliable', 'best_effort', 'unknown', 'best_available'),
+    'durability': ('system_default', 'transient_local', 'volatile', 'unknown', 'best_available'),
+    'liveliness': ('system_default', 'automatic', '', 'manual_by_topic', 'unknown',
+                   'best_available'),
+}
+_DURATIONS = ('deadline', 'lifespan', 'liveliness_lease_duration')
+
+
+def default_qos(*, reliability: str = 'reliable', durability: str = 'volatile',
+                history: str = 'keep_last', depth: int = 10) -> dict[str, Any]:
+    return {
+        'history': history, 'depth': depth, 'reliability': reliability,
+        'durability': durability, 'deadline': dict(INFINITE), 'lifespan': dict(INFINITE),
+        'liveliness': 'automatic', 'liveliness_lease_duration': dict(INFINITE),
+        'avoid_ros_namespace_conventions': False,
+    }
+
+
+def normalize_qos(profile: dict[str, Any]) -> dict[str, Any]:
+    """A profile with enum policies as lower-case names (accepts rosbag2's older integers)."""
+    out = default_qos()
+    for key, value in profile.items():
+        if key in _ENUMS and isinstance(value, int):
+            names = _ENUMS[key]
+            value = names[value] if 0 <= value < len(names) else 'unknown'
+        elif key in _ENUMS and isinstance(value, str):
+            value = value.lower()
+        elif key in _DURATIONS and isinstance(value, dict):
+            value = {'sec': int(value.get('sec', 0)), 'nsec': int(value.get('nsec', 0))}
+        out[key] = value
+    return out
+
+
+def qos_to_yaml(profiles: list[dict[str, Any]]) -> str:
+    """The channel-metadata string form of a list of profiles."""
+    return yaml.safe_dump([normalize_qos(p) for p in profiles], default_flow_style=False,
+                          sort_keys=False).strip()
+
+
+def qos_from_yaml(text: str | list | None) -> list[dict[str, Any]]:
+    """Profiles from metadata.yaml (a list, or a string at version <= 8) or a channel's
+    metadata string; [] for none or unreadable text."""
+    if not text:
+        return []
+    if isinstance(text, str):
+        try:
+            text = yaml.safe_load(text)
+        except yaml.YAMLError:
+            return []
+    if not isinstance(text, list):
+        return []
+    return [normalize_qos(p) for p in text if isinstance(p, dict)]
