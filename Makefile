@@ -23,7 +23,13 @@ $(STAMP): requirements.lock $(foreach p,$(PKGS),$(p)/setup.py)
 demo: $(STAMP)
 	$(BIN)/bldc_demo
 
-test: $(STAMP)
+# Independent bag readers (rosbags, mcap-ros2-support) are the bag tests' oracles: test only.
+TEST_STAMP := $(VENV)/.installed-test
+$(TEST_STAMP): $(STAMP) requirements-test.lock
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -c requirements.lock -r requirements-test.lock
+	@touch $@
+
+test: $(STAMP) $(TEST_STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest
 

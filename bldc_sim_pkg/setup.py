@@ -25,6 +25,10 @@ setup(
     entry_points={
         'console_scripts': [
             'bldc_demo = bldc_sim_pkg.cli.demo:main',
+            # recording and replay (bldc_bag; the nodes alone for ros2 run)
+            'bldc_bag = bldc_sim_pkg.cli.bag:main',
+            'recorder_node = bldc_sim_pkg.nodes.recorder_node:main',
+            'player_node = bldc_sim_pkg.nodes.player_node:main',
         ],
     },
 )

@@ -131,6 +131,7 @@ def scan_file(path: str | os.PathLike, *, validate_crcs: bool = True,
                        f'({type(exc).__name__}: {exc})'.replace('\n', ' ')
     if not scan.profile:
         raise BagError(f'{path}: no MCAP header (truncated or corrupt file)')
+    scan.compression = _safe_chunk_compressions(path)
     return scan
 
 
@@ -215,9 +216,10 @@ class Bag:
         problems += [f'{s.path.name}: no summary (recording was cut short)'
                      for s in scans if not s.complete and not s.problem]
         custom = {}
+        bare = self.path.is_file()
         if self.metadata is not None:
             custom = dict(self.metadata.get('custom_data') or {})
-        else:
+        elif not bare:
             problems.append('no metadata.yaml (recording was cut short)')
         loss = None
         if LOSS_KEY in custom:
@@ -230,8 +232,15 @@ class Bag:
             start=min(starts) if starts else 0, end=max(ends) if ends else 0,
             size=sum(s.size for s in scans), compression=','.join(sorted(compression)),
             has_metadata=self.metadata is not None,
-            complete=self.metadata is not None and all(s.complete for s in scans),
+            complete=(self.metadata is not None or bare) and not problems,
             problems=problems, loss=loss, custom_data=custom)
+
+    def require_complete(self) -> None:
+        """Raise BagError if the bag was cut short or is damaged."""
+        info = self.info()
+        if info.problems:
+            raise BagError(f'{self.path}: incomplete or damaged bag ({info.problems[0]}); '
+                           'bldc_bag reindex repairs a cut-short recording')
 
     def messages(self, topics: Iterable[str] | None = None,
                  start_time: int | None = None) -> Iterator[BagMessage]:

@@ -72,7 +72,9 @@ class _FileInfo:
 
 def metadata_dict(*, files: list[dict], topics: list[TopicInfo], compression: str,
                   custom_data: dict[str, str]) -> dict:
-    """The `rosbag2_bagfile_information` document (version 9)."""
+    """The `rosbag2_bagfile_information` document (version 9); `compression` is the chunk
+    compression, recorded in the MCAP chunks themselves."""
+    del compression
     starts = [f['starting_time']['nanoseconds_since_epoch'] for f in files if f['message_count']]
     ends = [f['starting_time']['nanoseconds_since_epoch'] + f['duration']['nanoseconds']
             for f in files if f['message_count']]
@@ -91,8 +93,11 @@ def metadata_dict(*, files: list[dict], topics: list[TopicInfo], compression: st
             },
             'message_count': t.count,
         } for t in topics],
-        'compression_format': '' if compression == 'none' else compression,
-        'compression_mode': '' if compression == 'none' else 'message',
+        # Chunk compression is the MCAP storage's own (as with rosbag2's mcap storage
+        # preset): rosbag2's file/message compression fields stay empty, or readers would
+        # try to decompress every message again.
+        'compression_format': '',
+        'compression_mode': '',
         'relative_file_paths': [f['path'] for f in files],
         'files': files,
         'custom_data': dict(custom_data),

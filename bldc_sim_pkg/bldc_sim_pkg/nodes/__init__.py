@@ -1,1 +1,2 @@
-"""ROS 2 nodes of the simulator (plant, recorder, player): messages in, library call, messages out."""
+"""ROS 2 nodes of the simulator (plant, recorder, player): messages in, library call,
+messages out."""

@@ -1,0 +1,230 @@
+"""bldc_bag: record, play, inspect, export, check and repair rosbag2 MCAP bags, in the shape
+of `ros2 bag`.
+
+  bldc_bag record [TOPIC ...] [-a] [-e REGEX] [-o DIR] [...]   record topics into a new bag
+  bldc_bag play BAG [--rate R] [--loop] [...]                  publish a bag's messages
+  bldc_bag info BAG                                            topics, counts, duration, loss
+  bldc_bag export BAG TOPIC [-o FILE.csv]                      one topic to CSV
+  bldc_bag check BAG                                           validate every record
+  bldc_bag reindex BAG                                         repair a cut-short recording
+
+Every user mistake is one line on stderr and exit code 2. `record` and `play` take ROS
+arguments after `--ros-args`.
+"""
+
+from __future__ import annotations
+
+import csv
+import datetime
+import sys
+
+from ..bag import BagError, check_bag, open_bag, reindex_bag
+from ..bag.reader import Bag, BagInfo
+from .argtypes import OneLineParser
+
+COMMANDS = ('record', 'play', 'info', 'export', 'check', 'reindex')
+
+
+def _fail(command: str, message: str) -> int:
+    print(f'bldc_bag {command}: error: {message}', file=sys.stderr)
+    return 2
+
+
+def _stamp(ns: int) -> str:
+    return datetime.datetime.fromtimestamp(ns / 1e9, tz=datetime.UTC).strftime(
+        '%Y-%m-%d %H:%M:%S.%f UTC') + f' ({ns / 1e9:.9f})'
+
+
+def format_info(info: BagInfo) -> str:
+    lines = [
+        f'Bag:          {info.path}',
+        f'Files:        {", ".join(s.path.name for s in info.files)}',
+        f'Size:         {info.size} bytes ({info.size / 2**20:.2f} MiB)',
+        'Storage:      mcap (profile ros2)',
+        f'Compression:  {info.compression}',
+        f'Duration:     {info.duration / 1e9:.6f} s',
+        f'Start:        {_stamp(info.start)}' if info.message_count else 'Start:        -',
+        f'End:          {_stamp(info.end)}' if info.message_count else 'End:          -',
+        f'Messages:     {info.message_count}',
+        'Complete:     ' + ('yes' if info.complete else 'no (run bldc_bag reindex)'),
+    ]
+    if info.lossless is None:
+        lines.append('Lossless:     unknown (no recorder loss counts in metadata.yaml)')
+    else:
+        lost = sum(v.get('lost', 0) for v in info.loss.values())
+        lines.append('Lossless:     ' + ('yes' if info.lossless else f'no ({lost} lost)'))
+    lines.append('Topics:')
+    width = max((len(n) for n in info.topics), default=0)
+    for name, topic in info.topics.items():
+        loss = ''
+        if info.loss and name in info.loss:
+            entry = info.loss[name]
+            loss = f' | received {entry.get("received")}, lost {entry.get("lost")}'
+        lines.append(f'  {name:<{width}} | {topic.type} | {info.counts.get(name, 0)} msgs'
+                     f'{loss}')
+    for problem in info.problems:
+        lines.append(f'Problem:      {problem}')
+    return '\n'.join(lines)
+
+
+def cmd_info(argv: list[str]) -> int:
+    ap = OneLineParser(prog='bldc_bag info', description='Summarise a bag.')
+    ap.add_argument('bag', help='bag directory or .mcap file')
+    opts = ap.parse_args(argv)
+    bag = open_bag(opts.bag)
+    print(format_info(bag.info()), flush=True)
+    bag.require_complete()
+    return 0
+
+
+def cmd_check(argv: list[str]) -> int:
+    ap = OneLineParser(prog='bldc_bag check',
+                       description='Validate a bag: every record (CRCs), and metadata.yaml '
+                       'against the files. Exit 0 if sound, 2 with the problems.')
+    ap.add_argument('bag', help='bag directory or .mcap file')
+    opts = ap.parse_args(argv)
+    problems = check_bag(opts.bag)
+    if problems:
+        raise BagError(f'{opts.bag}: ' + '; '.join(problems))
+    print(f'{opts.bag}: ok')
+    return 0
+
+
+def cmd_reindex(argv: list[str]) -> int:
+    ap = OneLineParser(prog='bldc_bag reindex',
+                       description='Repair a bag whose recording was cut short (e.g. killed): '
+                       'rewrite unfinished .mcap files up to their last complete chunk '
+                       '(originals kept as .unfinished) and rebuild metadata.yaml.')
+    ap.add_argument('bag', help='bag directory')
+    opts = ap.parse_args(argv)
+    for line in reindex_bag(opts.bag):
+        print(line)
+    return 0
+
+
+def telemetry_rows(msg) -> tuple[list[str], list[list[float]]] | None:
+    """(columns, rows) of a batched telemetry Float64MultiArray, or None if it is not one.
+
+    Convention: layout.dim[0] is the samples (size = number of rows), layout.dim[1].label is
+    the comma-separated column names (size = number of columns); data is row-major,
+    starting at layout.data_offset."""
+    dims = msg.layout.dim
+    if len(dims) != 2 or ',' not in dims[1].label and dims[1].size != 1:
+        return None
+    columns = [c.strip() for c in dims[1].label.split(',')]
+    rows, cols = int(dims[0].size), int(dims[1].size)
+    if len(columns) != cols:
+        return None
+    data = msg.data
+    off = int(msg.layout.data_offset)
+    if off + rows * cols > len(data):
+        return None
+    return columns, [list(data[off + r * cols: off + (r + 1) * cols]) for r in range(rows)]
+
+
+def flatten(msg, prefix: str = '') -> dict[str, object]:
+    """Fields of a ROS message as column -> value (nested names joined with '.', sequences
+    of numbers joined with spaces)."""
+    out: dict[str, object] = {}
+    for name in msg.get_fields_and_field_types():
+        value = getattr(msg, name)
+        key = prefix + name
+        if hasattr(value, 'get_fields_and_field_types'):
+            out.update(flatten(value, key + '.'))
+        elif isinstance(value, str | bytes | bool | int | float):
+            out[key] = value
+        else:
+            items = list(value)
+            if items and hasattr(items[0], 'get_fields_and_field_types'):
+                out[key] = repr(items)
+            else:
+                out[key] = ' '.join(str(v) for v in items)
+    return out
+
+
+def cmd_export(argv: list[str]) -> int:
+    ap = OneLineParser(prog='bldc_bag export',
+                       description='Write one topic to CSV: columns log_time, publish_time '
+                       '(ns) and the message fields; a batched telemetry Float64MultiArray '
+                       '(dim[0] samples, dim[1] label "col1,col2,...") gives one row per '
+                       'sample.')
+    ap.add_argument('bag', help='bag directory or .mcap file')
+    ap.add_argument('topic', help='topic to export')
+    ap.add_argument('-o', '--output', help='CSV file to create (default: stdout); an existing '
+                    'file is refused')
+    opts = ap.parse_args(argv)
+    bag: Bag = open_bag(opts.bag)
+    bag.require_complete()
+    topics = bag.topics
+    if opts.topic not in topics:
+        raise BagError(f'{opts.bag}: no topic {opts.topic} (topics: '
+                       f'{", ".join(topics) or "none"})')
+    from rclpy.serialization import deserialize_message
+
+    from ..nodes.recorder_node import message_class
+    try:
+        cls = message_class(topics[opts.topic].type)
+    except (ImportError, AttributeError, ValueError):
+        raise BagError(f'{opts.topic}: type {topics[opts.topic].type} is not installed') \
+            from None
+    if opts.output:
+        try:
+            out = open(opts.output, 'x', newline='')  # noqa: SIM115
+        except FileExistsError:
+            raise BagError(f'{opts.output} already exists: refusing to overwrite it') from None
+    else:
+        out = sys.stdout
+    try:
+        writer = csv.writer(out)
+        header = None
+        for m in bag.messages(topics=[opts.topic]):
+            msg = deserialize_message(m.data, cls)
+            batch = telemetry_rows(msg) if cls.__name__ == 'Float64MultiArray' else None
+            if batch is not None:
+                columns, rows = batch
+                if header is None:
+                    header = ['log_time', 'publish_time', *columns]
+                    writer.writerow(header)
+                for row in rows:
+                    writer.writerow([m.log_time, m.publish_time, *(repr(v) for v in row)])
+                continue
+            fields = flatten(msg)
+            if header is None:
+                header = ['log_time', 'publish_time', *fields]
+                writer.writerow(header)
+            writer.writerow([m.log_time, m.publish_time, *fields.values()])
+    finally:
+        if out is not sys.stdout:
+            out.close()
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if not argv or argv[0] in ('-h', '--help'):
+        print(__doc__.strip())
+        return 0 if argv else 2
+    command, rest = argv[0], argv[1:]
+    if command not in COMMANDS:
+        return _fail(command, f'unknown command (choose from {", ".join(COMMANDS)})')
+    try:
+        if command == 'record':
+            from ..nodes.recorder_node import main as record_main
+            return record_main(rest)
+        if command == 'play':
+            from ..nodes.player_node import main as play_main
+            return play_main(rest)
+        return {'info': cmd_info, 'check': cmd_check, 'reindex': cmd_reindex,
+                'export': cmd_export}[command](rest)
+    except BagError as exc:
+        return _fail(command, str(exc))
+    except BrokenPipeError:
+        return 0
+    except OSError as exc:
+        return _fail(command, f'{exc.filename or ""}: {exc.strerror or exc}')
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == '__main__':
+    sys.exit(main())
