@@ -219,8 +219,6 @@ def build_parser(prog: str = 'bldc_bag record') -> OneLineParser:
                     help='subscription KEEP_LAST depth (default 1000)')
     ap.add_argument('--start-paused', action='store_true',
                     help='subscribe but write nothing until SIGUSR1 or the ~/resume service')
-    ap.add_argument('--executor', choices=('events', 'single'), default='events',
-                    help='rclpy executor (default events: rclpy.experimental.EventsExecutor)')
     ap.add_argument('--use-sim-time', action='store_true',
                     help='log_time from /clock (the use_sim_time parameter)')
     ap.add_argument('--discovery-interval', type=nonnegative_float, default=0.25,
@@ -267,11 +265,9 @@ def main(args: list[str] | None = None) -> int:
                             start_paused=opts.start_paused, flush_interval=opts.flush_interval,
                             discovery_interval=opts.discovery_interval or 0.25)
         signal.signal(signal.SIGUSR1, lambda signum, frame: node.resume())
-        if opts.executor == 'events':
-            from rclpy.experimental import EventsExecutor
-            executor = EventsExecutor()
-        else:
-            executor = rclpy.executors.SingleThreadedExecutor()
+        # SingleThreadedExecutor: rclpy 7.1's EventsExecutor fails (SystemError) on raw
+        # subscriptions whose callback takes the message info.
+        executor = rclpy.executors.SingleThreadedExecutor()
         executor.add_node(node)
         print(f'recording to {writer.path}' + (' (paused)' if opts.start_paused else ''),
               file=sys.stderr, flush=True)
