@@ -17,9 +17,9 @@ import numpy as np
 from bldc_commutator_pkg import Commutator, CommutatorParams, SpeedLoopParams
 from bldc_commutator_pkg.conventions import PWM_SCHEMES
 
+from ..argtypes import finite_float, positive_float, user_error
 from ..closed_loop import ClosedLoop
 from ..plant import ParameterError, PlantError, load_params
-from .args import finite_float, positive_float, user_error
 
 MAX_DURATION = 30.0          # s simulated per mode: a longer run belongs in a script
 PROGRESS_AFTER = 3.0         # s of wall time before progress is shown

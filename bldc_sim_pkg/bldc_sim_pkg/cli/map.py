@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from ..analysis import sweep
+from ..argtypes import positive_int, user_error
 from ..plant import ParameterError, load_params
-from .args import positive_int, user_error
 
 MAX_POINTS = 2000
 
