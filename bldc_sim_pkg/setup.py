@@ -27,6 +27,7 @@ setup(
         'console_scripts': [
             'bldc_demo = bldc_sim_pkg.cli.demo:main',
             'bldc_map = bldc_sim_pkg.cli.map:main',
+            'bldc_compare = bldc_sim_pkg.cli.compare:main',
             # recording and replay (bldc_bag; the nodes alone for ros2 run)
             'bldc_bag = bldc_sim_pkg.cli.bag:main',
             'recorder_node = bldc_sim_pkg.nodes.recorder_node:main',

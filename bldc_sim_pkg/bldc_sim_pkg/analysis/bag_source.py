@@ -1,0 +1,105 @@
+"""Runs from bags: the plant node's telemetry batches and the two nodes' descriptions.
+
+A bag of one drive holds (relative to the drive's namespace):
+- `telemetry` (std_msgs/Float64MultiArray batches: dim[0] the samples, dim[1].label the
+  comma-separated column names, row-major) — the 20 kHz samples;
+- `plant_description` and `commutator_description` (std_msgs/String, YAML, published once
+  with transient-local durability): the parameters the run was made with.
+The analysis reads them through the bag reader and its own CDR decoding, so it needs no ROS.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from ..bag import BagError, cdr, open_bag
+from .runs import Run, RunError
+
+TELEMETRY = 'telemetry'
+PLANT_DESCRIPTION = 'plant_description'
+COMMUTATOR_DESCRIPTION = 'commutator_description'
+FLOAT64_MULTIARRAY = 'std_msgs/msg/Float64MultiArray'
+STRING = 'std_msgs/msg/String'
+
+
+def _topic(topics: dict[str, Any], name: str, namespace: str | None, source: str) -> str | None:
+    """The one topic called `name` (under `namespace` if given), or None."""
+    if namespace is not None:
+        full = f'{namespace.rstrip("/")}/{name}'
+        return full if full in topics else None
+    found = [t for t in topics if t == f'/{name}' or t.endswith(f'/{name}')]
+    if len(found) > 1:
+        raise RunError(f'{source}: {len(found)} {name} topics ({", ".join(sorted(found))}); '
+                       f'say which drive with a namespace')
+    return found[0] if found else None
+
+
+def _description(bag: Any, topic: str | None, source: str) -> dict[str, Any]:
+    if topic is None:
+        return {}
+    for message in bag.messages([topic]):
+        try:
+            document = yaml.safe_load(cdr.string(message.data, topic))
+        except yaml.YAMLError as exc:
+            raise RunError(f'{source}: {topic} is not YAML: {exc}') from None
+        return document if isinstance(document, dict) else {}
+    return {}
+
+
+def run_from_bag(path: str | Path, *, label: str | None = None,
+                 namespace: str | None = None) -> Run:
+    """The run recorded in a bag (a bag directory or a bare .mcap)."""
+    source = str(path)
+    bag = open_bag(path)
+    bag.require_complete()
+    topics = bag.topics
+    telemetry = _topic(topics, TELEMETRY, namespace, source)
+    if telemetry is None:
+        raise RunError(f'{source}: no torque data: the bag has no {TELEMETRY} topic (topics: '
+                       f'{", ".join(sorted(topics)) or "none"})')
+    if topics[telemetry].type != FLOAT64_MULTIARRAY:
+        raise RunError(f'{source}: {telemetry} is {topics[telemetry].type}, not '
+                       f'{FLOAT64_MULTIARRAY}')
+    columns, blocks = None, []
+    for message in bag.messages([telemetry]):
+        batch = cdr.float64_multiarray(message.data, telemetry)
+        if len(batch.dims) != 2:
+            raise RunError(f'{source}: {telemetry} batches need 2 dimensions (samples, columns)')
+        names = tuple(batch.dims[1].label.split(','))
+        if columns is None:
+            columns = names
+        elif names != columns:
+            raise RunError(f'{source}: {telemetry} changes its columns mid-run')
+        rows, width = batch.dims[0].size, batch.dims[1].size
+        if width != len(names) or batch.data.size < batch.data_offset + rows * width:
+            raise RunError(f'{source}: a {telemetry} batch does not match its layout')
+        blocks.append(batch.data[batch.data_offset:batch.data_offset + rows * width]
+                      .reshape(rows, width))
+    if columns is None or not blocks:
+        raise RunError(f'{source}: no torque data: {telemetry} holds no samples')
+    data = np.concatenate(blocks)
+    table = {name: data[:, j] for j, name in enumerate(columns)}
+    if 'hall_code' in table:
+        table['hall_code'] = table['hall_code'].astype(np.int64)
+    plant = _description(bag, _topic(topics, PLANT_DESCRIPTION, namespace, source), source)
+    commutator = _description(bag, _topic(topics, COMMUTATOR_DESCRIPTION, namespace, source),
+                              source)
+    params = plant.get('parameters')
+    if not isinstance(params, dict):
+        raise RunError(f'{source}: no {PLANT_DESCRIPTION}: the motor of the run is unknown')
+    mode = commutator.get('parameters', {}).get('hall_count')
+    if mode not in (3, 6):
+        raise RunError(f'{source}: no {COMMUTATOR_DESCRIPTION}: the commutation mode is unknown')
+    options = plant.get('options', {})
+    carrier = options.get('carrier_hz') if options.get('pwm') == 'switching' else None
+    return Run(label=label or f'{mode}-Hall', columns=table, params=params, hall_count=mode,
+               source=source, carrier_hz=carrier,
+               speed_setpoint=commutator.get('speed_setpoint'),
+               notes={'plant': plant, 'commutator': commutator})
+
+
+__all__ = ['BagError', 'run_from_bag']

@@ -1,0 +1,64 @@
+"""bldc_compare: two or more recorded runs in, the ripple comparison table and a report with
+plots out. The first bag is the reference the changes are given against."""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+from pathlib import Path
+
+from ..analysis.bag_source import run_from_bag
+from ..analysis.compare import compare, comparison_rows, headline, text_table, write_report
+from ..analysis.runs import RunError
+from ..argtypes import OneLineParser, nonnegative_float, user_error
+from ..bag import BagError
+
+
+def parse_args(argv: list[str]):
+    ap = OneLineParser(prog='bldc_compare', description=__doc__)
+    ap.add_argument('bags', nargs='+', type=Path, help='bag directories (or bare .mcap files)')
+    ap.add_argument('--labels', default=None,
+                    help='comma-separated names for the runs (default: the commutation mode)')
+    ap.add_argument('--namespace', default=None,
+                    help='the drive to analyse when a bag holds several (e.g. /left_wheel)')
+    ap.add_argument('--start', type=nonnegative_float, default=None,
+                    help='analyse from this time [s] instead of the detected steady state')
+    ap.add_argument('--end', type=nonnegative_float, default=None,
+                    help='analyse up to this time [s] (with --start)')
+    ap.add_argument('-o', '--out', type=Path, default=None,
+                    help='write report.md and its plots into this folder (created)')
+    args = ap.parse_args(argv)
+    if len(args.bags) < 2:
+        ap.error('a comparison needs two or more bags')
+    labels = args.labels.split(',') if args.labels else [None] * len(args.bags)
+    if len(labels) != len(args.bags):
+        ap.error(f'--labels names {len(labels)} runs for {len(args.bags)} bags')
+    if args.end is not None and (args.start is None or args.end <= args.start):
+        ap.error('--end needs a --start before it')
+    args.labels = labels
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(sys.argv[1:] if argv is None else argv)
+    try:
+        runs = [run_from_bag(path, label=label, namespace=args.namespace)
+                for path, label in zip(args.bags, args.labels, strict=True)]
+        if len({run.label for run in runs}) != len(runs):      # e.g. two 6-Hall runs
+            runs = [dataclasses.replace(run, label=f'{run.label} ({path.name})')
+                    for run, path in zip(runs, args.bags, strict=True)]
+        window = {} if args.start is None else {'t_start': args.start, 't_end': args.end}
+        analyses = compare(runs, **window)
+    except (BagError, RunError) as exc:
+        return user_error('bldc_compare', exc)
+    print(text_table(comparison_rows(analyses)))
+    print(headline(analyses))
+    if args.out is not None:
+        report = write_report(analyses, args.out, title='Ripple comparison',
+                              notes=[f'bags: {", ".join(str(b) for b in args.bags)}'])
+        print(f'report: {report}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
