@@ -14,6 +14,20 @@ update time is at most TIME_TOLERANCE (1.5 ns) before it, so a caller that round
 integer nanoseconds, down or to nearest, still meets them at the rounded wake time. The
 dead-time release alone is strict (a dead time is a minimum): a caller whose clock rounded the
 wake time down must step on to its next clock instant (ClosedLoop does).
+
+Control modes (CurrentLoopParams.control_mode). 'voltage' (the default): the speed loop's PI
+sets the duty at each control tick, as above. 'current': the ticks are the current loop's
+(current_rate_hz, 20 kHz by default); at each the current PI turns the error between the
+current reference and the feedback (feedback.py) into the duty, and every
+current_rate_hz / control_rate_hz ticks the cascade speed loop sets the current reference.
+'torque': as 'current' with the reference set_torque(T) / (2 ke) and no speed loop. These need
+the phase currents at each current-loop tick: update(t, code, currents=(ia, ib, ic)).
+
+Saturation during commutation. A commutation opens at a sector change that turns a phase on,
+takes in the phases turned off until the next such change, and ends when each of them carries
+no current (|i| <= COMMUTATION_END_CURRENT, at a tick) or at the next commutation. It counts as
+saturated if at any current-loop tick within it the PI asked for the full duty (duty_max):
+there the current loop has lost control and the full-bus analysis of the paper applies.
 """
 
 from __future__ import annotations
@@ -26,15 +40,28 @@ from types import MappingProxyType
 from typing import NamedTuple
 
 from . import pwm, tables
+from .current_loop import CurrentLoop
 from .faults import Fault, FaultKind
+from .feedback import (
+    HIGH_SWITCH,
+    LOW_SWITCH,
+    FeedbackFunction,
+    FeedbackInput,
+    TorqueEstimate,
+    dc_link_current,
+    peak_phase_current,
+)
 from .hall_geometry import HallLayout
 from .hall_tracker import TIME_TOLERANCE, HallTracker
 from .interlock import ALL_OFF, Duties, Interlock
-from .params import CommutatorParams, SpeedLoopParams
+from .params import CommutatorParams, CurrentLoopParams, ParameterError, SpeedLoopParams
 from .speed_estimator import SpeedEstimator
 from .speed_loop import SpeedLoop
 
-__all__ = ['TIME_TOLERANCE', 'Commutator', 'CommutatorOutput', 'CommutatorStatus']
+__all__ = ['COMMUTATION_END_CURRENT', 'TIME_TOLERANCE', 'Commutator', 'CommutatorOutput',
+           'CommutatorStatus']
+
+COMMUTATION_END_CURRENT = 0.01      # A: a phase turned off carries no current below this
 
 
 ALL_OFF_TEMPLATE = (pwm.OFF,) * 6
@@ -63,6 +90,15 @@ class CommutatorStatus(NamedTuple):
     failed_sensor: int | None           # 0..5 = HA HB HC HA' HB' HC' in the 6-Hall degraded mode
     interlock_conflicts: int            # requests the interlock had to refuse
     fault_counts: Mapping[FaultKind, int]   # every fault since power-on or reset, by kind
+    # The current-regulated modes (zeros in voltage mode):
+    control_mode: str = 'voltage'
+    current_reference: float = 0.0      # A, signed: speed-loop output or torque / (2 ke)
+    current_feedback: float = 0.0       # A, the last feedback sample, in the torque direction
+    current_ticks: int = 0              # current-loop ticks run
+    saturated_ticks: int = 0            # of them, ticks where the PI asked for duty_max
+    commutations: int = 0               # commutations seen (see the module docstring)
+    saturated_commutations: int = 0     # of them, those with a saturated tick
+    torque_clipped: bool = False        # the torque command exceeds 2 ke current_limit
 
 
 class Commutator:
@@ -78,9 +114,12 @@ class Commutator:
 
     def __init__(self, params: CommutatorParams | None = None,
                  speed_loop: SpeedLoopParams | None = None, *,
-                 layout: HallLayout | None = None) -> None:
+                 layout: HallLayout | None = None,
+                 current_loop: CurrentLoopParams | None = None,
+                 feedback: FeedbackFunction | None = None) -> None:
         self.params = params if params is not None else CommutatorParams()
         self.loop_params = speed_loop if speed_loop is not None else SpeedLoopParams()
+        self.current_params = current_loop if current_loop is not None else CurrentLoopParams()
         p = self.params
         self.layout = layout if layout is not None else HallLayout()
         self.tracker = HallTracker(hall_count=p.hall_count, inputs=p.inputs, layout=self.layout,
@@ -100,6 +139,12 @@ class Commutator:
             for direction in (1, -1)}
         self._pickers = {template: operator.itemgetter(*template)
                          for templates in self._templates.values() for template in templates}
+        self._regulated = self.current_params.regulated
+        if self._regulated:
+            self._set_up_current_loop(feedback)
+        elif feedback is not None:
+            raise ParameterError("a feedback function needs CurrentLoopParams(control_mode="
+                                 "'current' or 'torque'); control_mode is 'voltage'")
         self.reset()
 
     def reset(self) -> None:
@@ -118,16 +163,208 @@ class Commutator:
         self._tick_due = -math.inf        # from when it counts as reached (TIME_TOLERANCE)
         self._duties_key: tuple[tuple[int, ...], float] | None = None
         self._duties: Duties = ALL_OFF
+        if self._regulated:
+            self._reset_current_loop()
+
+    # -- the current-regulated modes ---------------------------------------------------------
+    def _set_up_current_loop(self, feedback: FeedbackFunction | None) -> None:
+        cp = self.current_params
+        ratio = cp.current_rate_hz / self.loop_params.control_rate_hz
+        if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-9:
+            raise ParameterError(
+                f'parameter current_rate_hz ({cp.current_rate_hz:g} Hz) must be a whole '
+                f'multiple of control_rate_hz ({self.loop_params.control_rate_hz:g} Hz): the '
+                f'speed loop runs every n-th current-loop tick')
+        self._speed_every = round(ratio)
+        self._period = 1.0 / cp.current_rate_hz
+        self.loop = SpeedLoop(self.loop_params, kp=cp.speed_kp_current,
+                              ki=cp.speed_ki_current, limit=cp.current_limit)
+        self.current_loop = CurrentLoop(cp.current_kp, cp.current_ki, self.loop_params.duty_max)
+        self.torque_estimate = TorqueEstimate(cp.ke, cp.emf_shape, cp.flat_top_deg)
+        if feedback is not None and not callable(feedback):
+            raise ParameterError(f'feedback must be a function of a FeedbackInput returning '
+                                 f'amperes, got {feedback!r}')
+        builtin: dict[str, FeedbackFunction] = {
+            'dc_link': dc_link_current, 'phase_peak': peak_phase_current,
+            'torque_estimate': self.torque_estimate}
+        self.feedback: FeedbackFunction = (feedback if feedback is not None
+                                           else builtin[cp.current_feedback])
+        self._sector_width_rad = math.radians(tables.sector_width_deg(self.params.hall_count))
+        # Legs (0 A, 1 B, 2 C) that conduct in each sector, per direction.
+        self._legs = {
+            direction: tuple(frozenset(k for k in range(3)
+                                       if template[HIGH_SWITCH[k]] != pwm.OFF
+                                       or template[LOW_SWITCH[k]] != pwm.OFF)
+                             for template in self._templates[direction])
+            for direction in (1, -1)}
+
+    def _reset_current_loop(self) -> None:
+        self.current_loop.reset()
+        self._torque_command = getattr(self, '_torque_command', 0.0)
+        self._reference = (self._torque_reference() if self.current_params.control_mode
+                           == 'torque' else 0.0)
+        self._feedback_value = 0.0
+        self._applied: Duties = ALL_OFF
+        self._last_edge: tuple[float, float] | None = None   # (t, boundary deg unwrapped)
+        self._tick_count = 0
+        self._current_ticks = 0
+        self._saturated_ticks = 0
+        self._commutations = 0
+        self._saturated_commutations = 0
+        self._legs_before: frozenset[int] | None = None
+        self._window_open = False
+        self._window_saturated = False
+        self._window_released: set[int] = set()
+
+    def _torque_reference(self) -> float:
+        cp = self.current_params
+        amps = self._torque_command / (2.0 * cp.ke)
+        return min(max(amps, -cp.current_limit), cp.current_limit)
+
+    def set_torque(self, torque: float) -> None:
+        """Torque mode: the torque command [N*m], signed (negative runs the reverse table).
+        The current reference is torque / (2 ke) within +-current_limit."""
+        if self.current_params.control_mode != 'torque':
+            raise ValueError(f"set_torque needs CurrentLoopParams(control_mode='torque'); "
+                             f"control_mode is {self.current_params.control_mode!r}")
+        if isinstance(torque, bool) or not isinstance(torque, numbers.Real) \
+                or not math.isfinite(torque):
+            raise ValueError(f'torque command must be a finite number of N*m, got {torque!r}')
+        self._torque_command = float(torque)
+        self._reference = self._torque_reference()
+
+    def _angle_estimate(self, t: float, sector: int) -> float:
+        """Electrical angle [rad]: the last real Hall edge's boundary, moved on at the speed
+        estimate for the time since, by at most one sector (the next edge has not come)."""
+        width = self._sector_width_rad
+        edge = self._last_edge
+        if edge is None:             # no edge yet: the middle of the sector the code says
+            return math.radians(tables.sector_start_deg(self.params.hall_count, sector)) \
+                + 0.5 * width
+        t_edge, boundary_deg = edge
+        travel = self.estimator.average_omega_e() * (t - t_edge)
+        return math.radians(boundary_deg) + min(max(travel, -width), width)
+
+    def _commutation_bookkeeping(self, sector: int, direction: int) -> None:
+        legs = self._legs[direction][sector]
+        before = self._legs_before
+        self._legs_before = legs
+        if before is None or legs == before:
+            return
+        if legs - before or not self._window_open:        # a phase turned on: a new one
+            self._commutations += 1
+            self._window_open = True
+            self._window_saturated = False
+            self._window_released = set(before - legs)
+        else:                                              # a release within it (12 states)
+            self._window_released |= before - legs
+
+    def _current_tick(self, t: float, sector: int | None,
+                      currents: tuple[float, float, float] | None) -> None:
+        if currents is None:
+            raise ValueError(f'update at t={t!r} s: currents=(ia, ib, ic) [A] are needed at '
+                             f'every current-loop tick in control_mode '
+                             f'{self.current_params.control_mode!r}')
+        if (self.current_params.control_mode == 'current'
+                and self._tick_count % self._speed_every == 0):
+            self._reference = self.loop.step(t, self.estimator.omega_m(t))
+        self._tick_count += 1
+        if sector is None:
+            return
+        reference = self._reference
+        direction = 1 if reference >= 0.0 else -1
+        feedback = self.feedback
+        sample = FeedbackInput(
+            t, currents, self._applied, direction,
+            self._angle_estimate(t, sector) if feedback is self.torque_estimate
+            or feedback not in (dc_link_current, peak_phase_current) else math.nan,
+            self.estimator.omega_m(t))
+        value = self._feedback_value = float(feedback(sample))
+        loop = self.current_loop
+        loop.step(t, abs(reference), value)
+        self._current_ticks += 1
+        if loop.saturated:
+            self._saturated_ticks += 1
+        if self._window_open:
+            if loop.saturated and not self._window_saturated:
+                self._window_saturated = True
+                self._saturated_commutations += 1
+            released = self._window_released
+            if released and all(abs(currents[k]) <= COMMUTATION_END_CURRENT for k in released):
+                self._window_open = False
+
+    def _update_regulated(self, t: float, hall_code: int,
+                          currents: tuple[float, float, float] | None) -> CommutatorOutput:
+        tracker = self.tracker
+        reference = self._reference
+        if (type(hall_code) is int and hall_code == tracker.raw_code
+                and t < tracker.deadline - TIME_TOLERANCE):
+            sector = tracker.sector if tracker.gates_enabled else None
+            tracker_wake = tracker.deadline
+            faults: tuple[Fault, ...] = ()
+        else:
+            command = 1 if reference > 0.0 else (-1 if reference < 0.0 else 0)
+            if self.current_params.control_mode == 'current':
+                demand = abs(self.loop.reference) * self.params.pole_pairs
+            else:
+                demand = math.inf
+            seen = tracker.update(t, hall_code, command, self.estimator.average_omega_e(),
+                                  demand)
+            faults = tuple(seen.faults)
+            if any(f.kind.gates_off for f in faults):
+                self.estimator.reset()
+                self._last_edge = None
+                self.current_loop.reset()
+            for t_edge, boundary in seen.edges:
+                self.estimator.edge(t_edge, boundary)
+                self._last_edge = (t_edge, boundary)
+            sector = seen.sector
+            tracker_wake = seen.wake_time
+        direction = 1 if self._reference >= 0.0 else -1
+        if sector is not None and self._reference != 0.0:
+            self._commutation_bookkeeping(sector, direction)
+        if t >= self._tick_due:
+            self._current_tick(t, sector, currents)
+            direction = 1 if self._reference >= 0.0 else -1
+            self._tick_index += 1
+            if self._tick_origin + self._tick_index * self._period - TIME_TOLERANCE <= t:
+                self._tick_origin = t
+                self._tick_index = 1
+            self._next_tick = self._tick_origin + self._tick_index * self._period
+            self._tick_due = self._next_tick - TIME_TOLERANCE
+        duty = self.current_loop.duty
+        template: tuple[int, ...]
+        if sector is None or duty == 0.0 or self._reference == 0.0:
+            wanted, template = ALL_OFF, ALL_OFF_TEMPLATE
+        else:
+            template = self._templates[direction][sector]
+            key = (template, direction * duty)
+            if key != self._duties_key:
+                self._duties = self._pickers[template]((0.0, duty, 1.0))
+                self._duties_key = key
+            wanted = self._duties
+        duties, release = self.interlock.apply(t, wanted, template)
+        self._applied = duties
+        wake = min(self._next_tick, release, tracker_wake)
+        return CommutatorOutput(duties, wake, sector, faults)
 
     def set_speed(self, omega_ref: float) -> None:
-        """Speed mode: set-point [rad/s mechanical]; negative runs the reverse table."""
+        """Speed mode: set-point [rad/s mechanical]; negative runs the reverse table. In
+        control_mode 'current' the speed loop sets the current loop's reference."""
+        if self.current_params.control_mode == 'torque':
+            raise ValueError("set_speed needs control_mode 'voltage' or 'current'; "
+                             "control_mode is 'torque' (use set_torque)")
         self.loop.set_speed(omega_ref)
 
     def set_duty(self, duty: float) -> None:
-        """Open-loop mode: signed duty in [-duty_max, duty_max]."""
+        """Open-loop mode: signed duty in [-duty_max, duty_max] (voltage mode only)."""
+        if self._regulated:
+            raise ValueError(f"set_duty (open loop) needs control_mode 'voltage'; "
+                             f"control_mode is {self.current_params.control_mode!r}")
         self.loop.set_duty(duty)
 
-    def update(self, t: float, hall_code: int) -> CommutatorOutput:
+    def update(self, t: float, hall_code: int,
+               currents: tuple[float, float, float] | None = None) -> CommutatorOutput:
         """The gate duties from time t [s] on, for the Hall code now read.
 
         t: seconds, finite, never before the last update's (equal is fine: coincident edges).
@@ -136,6 +373,8 @@ class Commutator:
         again then at the latest, and at every Hall edge before it), the sector (None while
         the gates are off) and the faults this update raised. Bad input raises ValueError
         naming the value and the time.
+        currents: the phase currents (ia, ib, ic) [A] measured at t; needed at every
+        current-loop tick in the current and torque modes, ignored in voltage mode.
         """
         if type(t) is not float:
             t = self._checked_time(t)
@@ -143,6 +382,8 @@ class Commutator:
             raise ValueError(f'update time t={t!r} s must be finite and not before the last '
                              f'update (t={self._t!r} s)')
         self._t = t
+        if self._regulated:
+            return self._update_regulated(t, hall_code, currents)
         loop = self.loop
         tracker = self.tracker
         duty = loop.duty
@@ -203,9 +444,22 @@ class Commutator:
         count per kind since power-on or reset), recoveries and interlock refusals."""
         tr = self.tracker
         t = self._t if math.isfinite(self._t) else 0.0
+        regulated: dict[str, object] = {}
+        duty = self.loop.duty
+        if self._regulated:
+            direction = 1 if self._reference >= 0.0 else -1
+            duty = direction * self.current_loop.duty
+            cp = self.current_params
+            regulated = dict(
+                control_mode=cp.control_mode, current_reference=self._reference,
+                current_feedback=self._feedback_value, current_ticks=self._current_ticks,
+                saturated_ticks=self._saturated_ticks, commutations=self._commutations,
+                saturated_commutations=self._saturated_commutations,
+                torque_clipped=(cp.control_mode == 'torque'
+                                and abs(self._torque_command) > 2.0 * cp.ke * cp.current_limit))
         return CommutatorStatus(
-            sector=tr.sector, gates_enabled=tr.gates_enabled, duty=self.loop.duty,
+            sector=tr.sector, gates_enabled=tr.gates_enabled, duty=duty,
             omega_m=self.estimator.omega_m(t), direction=self.estimator.direction(),
             active_fault=tr.fault, faults=tuple(tr.faults), recoveries=tr.recoveries,
             failed_sensor=tr.failed_sensor, interlock_conflicts=self.interlock.conflicts,
-            fault_counts=MappingProxyType(dict(tr.fault_counts)))
+            fault_counts=MappingProxyType(dict(tr.fault_counts)), **regulated)  # type: ignore[arg-type]

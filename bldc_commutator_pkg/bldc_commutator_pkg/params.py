@@ -11,6 +11,7 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 from .conventions import HALL_COUNTS, PWM_SCHEMES
+from .emf_shape import EMF_SHAPES
 from .specs import ParameterError, Spec, by_name, default_field, markdown_table, validate_dataclass
 
 SPECS: dict[str, Spec] = by_name((
@@ -57,7 +58,50 @@ SPECS: dict[str, Spec] = by_name((
          kind=bool, default=False),
 ))
 
-__all__ = ['SPECS', 'CommutatorParams', 'ParameterError', 'SpeedLoopParams',
+# The current-regulated drive (control modes, the inner current loop, its feedback, the cascade
+# speed loop and the controller's model of the motor for the torque estimate). Kept apart from
+# SPECS so the voltage-mode parameter set, its docs and its node declarations stay as they were.
+CONTROL_MODES = ('voltage', 'current', 'torque')
+CURRENT_FEEDBACKS = ('dc_link', 'phase_peak', 'torque_estimate')
+
+CURRENT_LOOP_SPECS: dict[str, Spec] = by_name((
+    Spec('control_mode', '-', 'voltage: the speed loop sets the duty (no current loop); '
+         'current: the speed loop asks the current loop for a current; torque: a torque '
+         'command asks the current loop, no speed loop', kind=str, default='voltage',
+         choices=CONTROL_MODES),
+    Spec('current_feedback', '-', 'what the current loop regulates: dc_link (a single '
+         'low-side shunt during the on-time), phase_peak (largest phase current magnitude) or '
+         'torque_estimate (ke sum f(theta_hat) i_k / (2 ke)); a feedback function passed to '
+         'Commutator overrides it', kind=str, default='dc_link', choices=CURRENT_FEEDBACKS),
+    Spec('current_kp', '1/A', 'current-loop proportional gain: duty per A of error (default: '
+         '1 kHz bandwidth on the default motor, 2L/Ud * 2 pi 1000)',
+         default=0.1309, low=0.0, high=100.0),
+    Spec('current_ki', '1/(A*s)', 'current-loop integral gain: duty per A*s of accumulated '
+         'error (default: the PI zero on the line R/L pole, 2R/Ud * 2 pi 1000)',
+         default=52.36, low=0.0, high=1e7),
+    Spec('current_rate_hz', 'Hz', 'current-loop rate (control ticks), synchronous with the '
+         'PWM carrier; a whole multiple of the speed loop\'s control_rate_hz',
+         default=20e3, low=1.0, high=1e6, read_only=True),
+    Spec('current_limit', 'A', 'largest current reference (cascade speed-loop output or '
+         'torque command / (2 ke)); larger torque commands are clipped and counted',
+         default=30.0, low=0.0, high=1e4, low_open=True),
+    Spec('speed_kp_current', 'A/(rad/s)', 'cascade speed loop, proportional gain: A of '
+         'current reference per rad/s (mechanical) of error', default=0.24, low=0.0,
+         high=1e4),
+    Spec('speed_ki_current', 'A/rad', 'cascade speed loop, integral gain: A per rad of '
+         'accumulated speed error', default=24.0, low=0.0, high=1e6),
+    Spec('ke', 'V*s/rad', 'the controller\'s back-EMF constant (torque estimate and torque '
+         'command: T = 2 ke I in two-phase conduction)', default=0.1, low=0.0, low_open=True,
+         high=100.0),
+    Spec('emf_shape', '-', 'the controller\'s back-EMF shape f for the torque estimate',
+         kind=str, default='trapezoidal', choices=EMF_SHAPES),
+    Spec('flat_top_deg', 'deg (el.)', 'flat top of the trapezoidal back-EMF the torque '
+         'estimate assumes', default=120.0, low=0.0, high=180.0, low_open=True,
+         high_open=True),
+))
+
+__all__ = ['CONTROL_MODES', 'CURRENT_FEEDBACKS', 'CURRENT_LOOP_SPECS', 'SPECS',
+           'CommutatorParams', 'CurrentLoopParams', 'ParameterError', 'SpeedLoopParams',
            'parameter_table_markdown']
 
 
@@ -107,6 +151,34 @@ class SpeedLoopParams:
         validate_dataclass(self, SPECS)
 
 
+@dataclass(frozen=True)
+class CurrentLoopParams:
+    """The current-regulated drive; the default (control_mode 'voltage') leaves the
+    commutator exactly as it is without these parameters."""
+
+    control_mode: str = default_field(CURRENT_LOOP_SPECS['control_mode'])
+    current_feedback: str = default_field(CURRENT_LOOP_SPECS['current_feedback'])
+    current_kp: float = default_field(CURRENT_LOOP_SPECS['current_kp'])
+    current_ki: float = default_field(CURRENT_LOOP_SPECS['current_ki'])
+    current_rate_hz: float = default_field(CURRENT_LOOP_SPECS['current_rate_hz'])
+    current_limit: float = default_field(CURRENT_LOOP_SPECS['current_limit'])
+    speed_kp_current: float = default_field(CURRENT_LOOP_SPECS['speed_kp_current'])
+    speed_ki_current: float = default_field(CURRENT_LOOP_SPECS['speed_ki_current'])
+    ke: float = default_field(CURRENT_LOOP_SPECS['ke'])
+    emf_shape: str = default_field(CURRENT_LOOP_SPECS['emf_shape'])
+    flat_top_deg: float = default_field(CURRENT_LOOP_SPECS['flat_top_deg'])
+
+    def __post_init__(self) -> None:
+        validate_dataclass(self, CURRENT_LOOP_SPECS)
+
+    @property
+    def regulated(self) -> bool:
+        """True in the current and torque modes (an inner current loop runs)."""
+        return self.control_mode != 'voltage'
+
+
 def parameter_table_markdown(cls: Any) -> str:
-    """The README table of a parameter dataclass's fields, from SPECS."""
-    return markdown_table(SPECS[field.name] for field in fields(cls))
+    """The README table of a parameter dataclass's fields, from SPECS or
+    CURRENT_LOOP_SPECS."""
+    specs = {**SPECS, **CURRENT_LOOP_SPECS}
+    return markdown_table(specs[field.name] for field in fields(cls))

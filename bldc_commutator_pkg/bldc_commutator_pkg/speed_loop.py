@@ -1,6 +1,8 @@
 """Speed loop: set-point rate limit, PI with anti-windup, duty limits, or open-loop duty.
 
-The output is a signed duty: its sign picks the table direction, its size the PWM duty.
+The output is a signed duty: its sign picks the table direction, its size the PWM duty. In the
+current-regulated modes the same loop, with its own gains and limit (cascade), outputs a signed
+current reference [A] for the inner current loop instead.
 """
 
 from __future__ import annotations
@@ -11,8 +13,15 @@ from .params import SpeedLoopParams
 
 
 class SpeedLoop:
-    def __init__(self, params: SpeedLoopParams) -> None:
+    """params: the voltage-mode loop. kp, ki and limit, when given, replace params.kp, params.ki
+    and params.duty_max (the cascade loop: A per rad/s, A per rad, the current limit [A])."""
+
+    def __init__(self, params: SpeedLoopParams, *, kp: float | None = None,
+                 ki: float | None = None, limit: float | None = None) -> None:
         self.params = params
+        self.kp = params.kp if kp is None else kp
+        self.ki = params.ki if ki is None else ki
+        self.limit = params.duty_max if limit is None else limit
         self.reset()
 
     def reset(self) -> None:
@@ -50,8 +59,8 @@ class SpeedLoop:
             max(self.target - self.reference, -max_change), max_change)
         low, high = self._limits()
         error = reference - omega_m
-        proportional = p.kp * error
-        increment = p.ki * error * dt
+        proportional = self.kp * error
+        increment = self.ki * error * dt
         unsaturated = proportional + self.integral + increment
         # Anti-windup by clamping: integrate only while the output is inside its limits or the
         # error drives it back inside.
@@ -61,7 +70,7 @@ class SpeedLoop:
         return self.duty
 
     def _limits(self) -> tuple[float, float]:
-        d = self.params.duty_max
+        d = self.limit
         if self.params.reverse_braking:
             return -d, d
         # Without braking the output stays on the set-point's side of zero (it may coast).

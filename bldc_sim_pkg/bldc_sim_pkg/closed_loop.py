@@ -3,7 +3,9 @@
 The loop is: m = plant.advance(min(t_end, wake)); out = commutator.update(m.t, code);
 plant.set_duties(out.duties). The plant stops at every Hall edge, so the commutator sees each
 edge at its exact time; `wake` is the commutator's next control tick, dead-time release,
-synthesised edge or recovery deadline, or a fault the harness injects.
+synthesised edge or recovery deadline, or a fault the harness injects. Every update carries the
+measured phase currents (ia, ib, ic), which the current and torque modes' current loop reads
+at its ticks (the wake times, so the plant stops there) and voltage mode ignores.
 
 With `quantise_time` every time that crosses between the two is passed through it (e.g. to
 integer nanoseconds, as DDS carries them), and the loop always makes progress: a wake time
@@ -118,7 +120,7 @@ class ClosedLoop:
     def _step(self, m: Measurement) -> float:
         t = m.t if self.quantise_time is None else self.quantise_time(m.t)
         self._seen_code = self.harness.apply(m.t, m.hall_code)
-        out = self.commutator.update(t, self._seen_code)
+        out = self.commutator.update(t, self._seen_code, (m.ia, m.ib, m.ic))
         self.plant.set_duties(out.duties)
         self.updates += 1
         if self.trace is not None:
