@@ -176,6 +176,7 @@ class Commutator:
                 f'multiple of control_rate_hz ({self.loop_params.control_rate_hz:g} Hz): the '
                 f'speed loop runs every n-th current-loop tick')
         self._speed_every = round(ratio)
+        self._cascade = cp.control_mode == 'current'
         self._period = 1.0 / cp.current_rate_hz
         self.loop = SpeedLoop(self.loop_params, kp=cp.speed_kp_current,
                               ki=cp.speed_ki_current, limit=cp.current_limit)
@@ -265,21 +266,30 @@ class Commutator:
             raise ValueError(f'update at t={t!r} s: currents=(ia, ib, ic) [A] are needed at '
                              f'every current-loop tick in control_mode '
                              f'{self.current_params.control_mode!r}')
-        if (self.current_params.control_mode == 'current'
-                and self._tick_count % self._speed_every == 0):
+        if self._cascade and self._tick_count % self._speed_every == 0:
             self._reference = self.loop.step(t, self.estimator.omega_m(t))
         self._tick_count += 1
         if sector is None:
             return
         reference = self._reference
-        direction = 1 if reference >= 0.0 else -1
         feedback = self.feedback
-        sample = FeedbackInput(
-            t, currents, self._applied, direction,
-            self._angle_estimate(t, sector) if feedback is self.torque_estimate
-            or feedback not in (dc_link_current, peak_phase_current) else math.nan,
-            self.estimator.omega_m(t))
-        value = self._feedback_value = float(feedback(sample))
+        if feedback is dc_link_current:          # the built-ins inline (20 kHz in Python)
+            applied = self._applied
+            value = 0.0
+            for current, high, low in zip(currents, HIGH_SWITCH, LOW_SWITCH, strict=True):
+                if applied[high] > 0.0 or (applied[low] == 0.0 and current < 0.0):
+                    value += current
+        elif feedback is peak_phase_current:
+            ia, ib, ic = currents
+            value = max(abs(ia), abs(ib), abs(ic))
+        elif feedback is self.torque_estimate:
+            value = self.torque_estimate.torque(self._angle_estimate(t, sector), currents) \
+                * (1.0 if reference >= 0.0 else -1.0) / (2.0 * self.current_params.ke)
+        else:
+            value = float(feedback(FeedbackInput(
+                t, currents, self._applied, 1 if reference >= 0.0 else -1,
+                self._angle_estimate(t, sector), self.estimator.omega_m(t))))
+        self._feedback_value = value
         loop = self.current_loop
         loop.step(t, abs(reference), value)
         self._current_ticks += 1

@@ -3,9 +3,9 @@
 The loop is: m = plant.advance(min(t_end, wake)); out = commutator.update(m.t, code);
 plant.set_duties(out.duties). The plant stops at every Hall edge, so the commutator sees each
 edge at its exact time; `wake` is the commutator's next control tick, dead-time release,
-synthesised edge or recovery deadline, or a fault the harness injects. Every update carries the
-measured phase currents (ia, ib, ic), which the current and torque modes' current loop reads
-at its ticks (the wake times, so the plant stops there) and voltage mode ignores.
+synthesised edge or recovery deadline, or a fault the harness injects. In the current and torque
+modes every update carries the measured phase currents (currents=(ia, ib, ic)), which the
+current loop reads at its ticks (the wake times, so the plant stops there).
 
 With `quantise_time` every time that crosses between the two is passed through it (e.g. to
 integer nanoseconds, as DDS carries them), and the loop always makes progress: a wake time
@@ -115,12 +115,19 @@ class ClosedLoop:
         self.updates = 0
         self.quantise_time = quantise_time
         self._seen_code: int | None = None      # the code the commutator was last handed
+        # The current and torque modes read the phase currents at each update; voltage mode
+        # (and a commutator-like object without current_params) is called as update(t, code).
+        current_params = getattr(commutator, 'current_params', None)
+        self._wants_currents = bool(getattr(current_params, 'regulated', False))
         self._wake = self._step(self.plant.measurement())
 
     def _step(self, m: Measurement) -> float:
         t = m.t if self.quantise_time is None else self.quantise_time(m.t)
         self._seen_code = self.harness.apply(m.t, m.hall_code)
-        out = self.commutator.update(t, self._seen_code, (m.ia, m.ib, m.ic))
+        if self._wants_currents:
+            out = self.commutator.update(t, self._seen_code, currents=(m.ia, m.ib, m.ic))
+        else:
+            out = self.commutator.update(t, self._seen_code)
         self.plant.set_duties(out.duties)
         self.updates += 1
         if self.trace is not None:
