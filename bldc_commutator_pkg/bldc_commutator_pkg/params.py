@@ -83,7 +83,7 @@ CURRENT_LOOP_SPECS: dict[str, Spec] = by_name((
          'PWM carrier; a whole multiple of the speed loop\'s control_rate_hz',
          default=20e3, low=1.0, high=1e6, read_only=True),
     Spec('current_limit', 'A', 'largest current reference (cascade speed-loop output or '
-         'torque command / (2 ke)); larger torque commands are clipped and counted',
+         'torque command / (2 ke)); larger torque commands are clipped (status.torque_clipped)',
          default=30.0, low=0.0, high=1e4, low_open=True),
     Spec('speed_kp_current', 'A/(rad/s)', 'cascade speed loop, proportional gain: A of '
          'current reference per rad/s (mechanical) of error', default=0.24, low=0.0,
