@@ -179,7 +179,8 @@ class Commutator:
         self._cascade = cp.control_mode == 'current'
         self._period = 1.0 / cp.current_rate_hz
         self.loop = SpeedLoop(self.loop_params, kp=cp.speed_kp_current,
-                              ki=cp.speed_ki_current, limit=cp.current_limit)
+                              ki=cp.speed_ki_current, limit=cp.current_limit,
+                              rate_limit=cp.speed_rate_limit_current)
         self.current_loop = CurrentLoop(cp.current_kp, cp.current_ki, self.loop_params.duty_max)
         self.torque_estimate = TorqueEstimate(cp.ke, cp.emf_shape, cp.flat_top_deg)
         if feedback is not None and not callable(feedback):

@@ -86,10 +86,21 @@ CURRENT_LOOP_SPECS: dict[str, Spec] = by_name((
          'torque command / (2 ke)); larger torque commands are clipped (status.torque_clipped)',
          default=30.0, low=0.0, high=1e4, low_open=True),
     Spec('speed_kp_current', 'A/(rad/s)', 'cascade speed loop, proportional gain: A of '
-         'current reference per rad/s (mechanical) of error', default=0.24, low=0.0,
-         high=1e4),
+         'current reference per rad/s (mechanical) of error. Default: design_speed_gains on '
+         'the default motor. With an ideal inner loop the speed plant is 2 ke / (J s + B); the '
+         'Hall speed estimate averages one electrical revolution, a delay of about half of it '
+         'plus half an edge interval, tau = pi / (p w_min) (1 + 1 / (2 hall_count)) = 22.9 ms '
+         'at w_min = 40 rad/s, 3 Halls. Crossover wc = 1 / (3 tau) = 14.5 rad/s, '
+         'kp = J wc / (2 ke) = 0.0218', default=0.0218, low=0.0, high=1e4),
     Spec('speed_ki_current', 'A/rad', 'cascade speed loop, integral gain: A per rad of '
-         'accumulated speed error', default=24.0, low=0.0, high=1e6),
+         'accumulated speed error. Default: the PI zero a quarter of the crossover below it, '
+         'ki = kp wc / 4 = 0.0794 (phase margin atan(4) - wc tau = 57 deg at 40 rad/s, more '
+         'at higher speed)', default=0.0794, low=0.0, high=1e6),
+    Spec('speed_rate_limit_current', 'rad/s^2', 'cascade speed loop: fastest change of the '
+         'speed set-point it follows (replaces setpoint_rate_limit in control_mode current). '
+         'Default: a ramp the soft loop tracks, 400 rad/s^2 = 27 rad/s of tracking lag at '
+         'wc and 0.6 A of acceleration current J a / (2 ke) on the default motor',
+         default=400.0, low=1e-3, high=1e7),
     Spec('ke', 'V*s/rad', 'the controller\'s back-EMF constant (torque estimate and torque '
          'command: T = 2 ke I in two-phase conduction)', default=0.1, low=0.0, low_open=True,
          high=100.0),
@@ -164,6 +175,8 @@ class CurrentLoopParams:
     current_limit: float = default_field(CURRENT_LOOP_SPECS['current_limit'])
     speed_kp_current: float = default_field(CURRENT_LOOP_SPECS['speed_kp_current'])
     speed_ki_current: float = default_field(CURRENT_LOOP_SPECS['speed_ki_current'])
+    speed_rate_limit_current: float = default_field(
+        CURRENT_LOOP_SPECS['speed_rate_limit_current'])
     ke: float = default_field(CURRENT_LOOP_SPECS['ke'])
     emf_shape: str = default_field(CURRENT_LOOP_SPECS['emf_shape'])
     flat_top_deg: float = default_field(CURRENT_LOOP_SPECS['flat_top_deg'])

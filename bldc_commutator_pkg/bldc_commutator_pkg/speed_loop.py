@@ -11,14 +11,48 @@ import math
 
 from .params import SpeedLoopParams
 
+__all__ = ['SpeedLoop', 'design_speed_gains', 'speed_estimate_delay']
+
+
+def speed_estimate_delay(omega_m: float, pole_pairs: int, hall_count: int) -> float:
+    """The Hall speed estimate's delay [s] at omega_m [rad/s mechanical]: the average over one
+    electrical revolution lags by half of it, pi / (p w), and the estimate, new at each edge
+    only, by half an edge interval more, pi / (2 hall_count p w)."""
+    if not (math.isfinite(omega_m) and omega_m > 0.0):
+        raise ValueError(f'omega_m must be a positive speed in rad/s, got {omega_m!r}')
+    return math.pi / (pole_pairs * omega_m) * (1.0 + 1.0 / (2.0 * hall_count))
+
+
+def design_speed_gains(*, inertia: float, ke: float, pole_pairs: int, min_speed: float,
+                       hall_count: int = 3, delay_ratio: float = 3.0,
+                       zero_ratio: float = 4.0) -> tuple[float, float]:
+    """(speed_kp_current [A/(rad/s)], speed_ki_current [A/rad]) for the cascade speed loop.
+
+    With an ideal inner current loop the speed plant is 2 ke / (J s + B) (B << J wc: dropped).
+    The crossover wc = 1 / (delay_ratio tau) sits well below the speed estimate's delay
+    bandwidth 1 / tau at the lowest speed claimed (min_speed; hall_count 3 is the worst case),
+    kp = J wc / (2 ke) puts |L(j wc)| = 1, and the PI zero at wc / zero_ratio, ki = kp wc /
+    zero_ratio, leaves a phase margin of atan(zero_ratio) - wc tau (57 deg by default)."""
+    for name, value in (('inertia', inertia), ('ke', ke), ('min_speed', min_speed),
+                        ('delay_ratio', delay_ratio), ('zero_ratio', zero_ratio)):
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
+            raise ValueError(f'{name} must be a positive number, got {value!r}')
+    tau = speed_estimate_delay(min_speed, pole_pairs, hall_count)
+    omega_c = 1.0 / (delay_ratio * tau)
+    kp = inertia * omega_c / (2.0 * ke)
+    return kp, kp * omega_c / zero_ratio
+
 
 class SpeedLoop:
-    """params: the voltage-mode loop. kp, ki and limit, when given, replace params.kp, params.ki
-    and params.duty_max (the cascade loop: A per rad/s, A per rad, the current limit [A])."""
+    """params: the voltage-mode loop. kp, ki, limit and rate_limit, when given, replace
+    params.kp, params.ki, params.duty_max and params.setpoint_rate_limit (the cascade loop: A per
+    rad/s, A per rad, the current limit [A], its set-point ramp [rad/s^2])."""
 
     def __init__(self, params: SpeedLoopParams, *, kp: float | None = None,
-                 ki: float | None = None, limit: float | None = None) -> None:
+                 ki: float | None = None, limit: float | None = None,
+                 rate_limit: float | None = None) -> None:
         self.params = params
+        self.rate_limit = params.setpoint_rate_limit if rate_limit is None else rate_limit
         self.kp = params.kp if kp is None else kp
         self.ki = params.ki if ki is None else ki
         self.limit = params.duty_max if limit is None else limit
@@ -53,8 +87,7 @@ class SpeedLoop:
         if self.open_loop_duty is not None:
             self.duty = self.open_loop_duty
             return self.duty
-        p = self.params
-        max_change = p.setpoint_rate_limit * dt
+        max_change = self.rate_limit * dt
         reference = self.reference = self.reference + min(
             max(self.target - self.reference, -max_change), max_change)
         low, high = self._limits()

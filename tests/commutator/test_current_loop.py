@@ -28,6 +28,9 @@ from bldc_sim_pkg.plant.emf import shape_values
 
 FEEDBACKS = ('dc_link', 'phase_peak', 'torque_estimate')
 TICK = 1.0 / 20e3
+# Stiff cascade gains (the voltage loop's converted to amps): a fast start-up, stable at
+# 150 rad/s where these tests run, oscillating below ~160 rad/s (test_cascade_tuning.py).
+STIFF = dict(speed_kp_current=0.24, speed_ki_current=24.0, speed_rate_limit_current=2000.0)
 
 
 class Recorder:
@@ -252,7 +255,7 @@ def test_torque_estimate_in_the_cascade_under_load(hall_count):
     error against the plant's torque stays below 2 % of rated torque (the speed estimate lags
     under acceleration)."""
     params = load_params()
-    cp = CurrentLoopParams(control_mode='current', current_feedback='torque_estimate')
+    cp = CurrentLoopParams(control_mode='current', current_feedback='torque_estimate', **STIFF)
     recorder = Recorder(TorqueEstimate(cp.ke, cp.emf_shape, cp.flat_top_deg))
     commutator = Commutator(CommutatorParams(hall_count=hall_count), current_loop=cp,
                             feedback=recorder)
@@ -269,7 +272,7 @@ def test_torque_estimate_in_the_cascade_under_load(hall_count):
 def test_cascade_holds_the_speed_at_rated_load(feedback):
     params = load_params()
     commutator = Commutator(CommutatorParams(hall_count=6), current_loop=CurrentLoopParams(
-        control_mode='current', current_feedback=feedback))
+        control_mode='current', current_feedback=feedback, **STIFF))
     commutator.set_speed(150.0)
     loop = ClosedLoop(params, commutator)
     loop.run_until(0.45)
