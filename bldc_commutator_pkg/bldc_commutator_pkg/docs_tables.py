@@ -5,7 +5,12 @@ from __future__ import annotations
 
 from . import switches, tables
 from .hall_geometry import HallLayout, format_code, sector_codes
-from .params import CommutatorParams, SpeedLoopParams, parameter_table_markdown
+from .params import (
+    CommutatorParams,
+    CurrentLoopParams,
+    SpeedLoopParams,
+    parameter_table_markdown,
+)
 
 
 def _phases(state: tuple[str, ...]) -> str:
@@ -34,6 +39,7 @@ def all_markdown() -> dict[str, str]:
         'twelve_state': commutation_table_markdown(6),
         'commutator_params': parameter_table_markdown(CommutatorParams),
         'speed_loop_params': parameter_table_markdown(SpeedLoopParams),
+        'current_loop_params': parameter_table_markdown(CurrentLoopParams),
     }
 
 

@@ -51,3 +51,55 @@ def test_the_command_writes_the_map_and_refuses_nonsense(tmp_path):
                              capture_output=True, text=True, timeout=60)
         assert bad.returncode == 2 and 'Traceback' not in bad.stderr, argv
         assert bad.stderr.strip().splitlines()[-1].startswith('bldc_map: error: ')
+
+
+# -- the control mode as a dimension ----------------------------------------------------------
+
+def test_torque_control_points_reproduce_the_feedback_finding():
+    """Torque control at 100 rad/s, rated load (a fixed-speed plant commanded 2 N*m): with the
+    torque estimate 6 Halls lower the p-p ripple and the mean torque is the command within 1 %;
+    with the DC-link current they raise it (the issue's table). Counts are in the results."""
+    results = sweep.run_local(
+        sweep.grid([100.0], [2.0], 'torque', 'torque_estimate')
+        + sweep.grid([100.0], [2.0], 'torque', 'dc_link'), workers=2)
+    by = {(r['feedback'], r['hall_count']): r for r in results}
+    assert all(r['control'] == 'torque' for r in results)
+    estimate = sweep.cells([by['torque_estimate', 3], by['torque_estimate', 6]])[0]
+    shunt = sweep.cells([by['dc_link', 3], by['dc_link', 6]])[0]
+    assert estimate.valid and estimate.change_percent < -40
+    assert shunt.valid and shunt.change_percent > 20
+    for h in (3, 6):
+        assert by['torque_estimate', h]['mean_torque'] == pytest.approx(2.0, rel=0.01)
+        assert 0 <= by['torque_estimate', h]['saturated_commutations'] \
+            <= by['torque_estimate', h]['commutations'] > 10
+    assert by['torque_estimate', 3]['saturated_commutations'] == 0
+
+
+def test_current_control_point_holds_the_speed():
+    (result,) = sweep.run_local([sweep.Point(120.0, 2.0, 3, 'current', 'torque_estimate')], 1)
+    assert result['valid'], result['problem']
+    assert result['mean_speed'] == pytest.approx(120.0, rel=0.005)
+
+
+def test_points_refuse_a_feedback_without_a_current_loop():
+    with pytest.raises(ValueError, match='feedback'):
+        sweep.Point(100.0, 2.0, 3, 'voltage', 'dc_link')
+    with pytest.raises(ValueError, match='control'):
+        sweep.Point(100.0, 2.0, 3, 'speed')
+    with pytest.raises(ValueError, match='feedback'):
+        sweep.Point(100.0, 2.0, 3, 'torque', 'shunt')
+
+
+def test_the_command_carries_the_control_mode(tmp_path):
+    done = subprocess.run([sys.executable, '-m', 'bldc_sim_pkg.cli.map', '--speeds', '100',
+                           '--loads', '2', '--workers', '2', '--control', 'torque',
+                           '--feedback', 'torque_estimate', '--out', str(tmp_path)],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    text = (tmp_path / 'map.md').read_text()
+    assert 'torque control (torque_estimate feedback)' in text and 'fixed-speed plant' in text
+    header = (tmp_path / 'map.csv').read_text().splitlines()[0].split(',')
+    assert header[:2] == ['control', 'feedback'] and 'saturated_commutations' in header
+    bad = subprocess.run([sys.executable, '-m', 'bldc_sim_pkg.cli.map', '--feedback',
+                          'dc_link'], capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and '--feedback needs --control' in bad.stderr

@@ -98,7 +98,7 @@ def write_all(analyses: list[Analysis], folder: Path) -> dict[str, Path]:
 
 
 def ripple_map(found: list, speeds: list[float], loads: list[float], boundary_speed: float,
-               path: Path) -> None:
+               path: Path, control: str = 'voltage control') -> None:
     """The p-p ripple change of 6-Hall against 3-Hall over speed x load; cells where a mode
     could not do what was asked are crossed out and say why (S: duty saturated, V: speed not
     reached, T: never settled, X: stopped)."""
@@ -135,7 +135,8 @@ def ripple_map(found: list, speeds: list[float], loads: list[float], boundary_sp
     ax.set_yticks(np.arange(len(loads)) + 0.5)
     ax.set_yticklabels([f'{tl:.2f}' for tl in loads])
     ax.set(xlabel='speed set-point [rad/s]', ylabel='load torque [N m]')
-    ax.set_title('p-p torque ripple, 6-Hall vs 3-Hall [%] (blue: 6 Halls help)', pad=18)
+    ax.set_title(f'p-p torque ripple, 6-Hall vs 3-Hall [%] (blue: 6 Halls help), {control}',
+                 pad=18)
     fig.colorbar(mesh, ax=ax, extend='both', label='change of the per-period p-p ripple [%] '
                  '(grey: not compared)')
     fig.tight_layout()

@@ -1,5 +1,13 @@
 """Speed x load map: both commutation modes at every point, in-process closed loops in parallel.
 
+The control mode is a dimension of the point: 'voltage' (the speed loop sets the duty),
+'current' (the cascade: the speed loop asks the current loop for a current, with `feedback`),
+or 'torque' (the current loop alone, commanded the point's load torque, on a fixed-speed plant
+at the point's speed: the dynamometer of the issue's table; there the speed is imposed, so the
+load line decides nothing). In the regulated modes the point also reports the commutations
+during which the current loop saturated its duty, and counts as 'duty saturated' when the PI
+asked for the full duty at more than half of its ticks over the measured window.
+
 The sweep runs bldc_sim_pkg.closed_loop (the same plant and commutator libraries the ROS nodes
 run, which the node tests check for equality). Each point is independent and its result a
 plain dict, so points run on local processes or on a Dask cluster alike.
@@ -16,6 +24,11 @@ from typing import Any
 import numpy as np
 
 SETTLE_S = 0.35           # start-up: the 2000 rad/s^2 set-point ramp and the loop's settling
+# The cascade's soft speed loop (CurrentLoopParams.speed_kp_current) starts from standstill
+# against an active load in about 2 s; the torque mode needs only the current loop's.
+SETTLE_S_BY_CONTROL = {'voltage': SETTLE_S, 'current': 2.2, 'torque': 0.03}
+CONTROLS = ('voltage', 'current', 'torque')
+FEEDBACKS = ('dc_link', 'phase_peak', 'torque_estimate')
 MEASURE_PERIODS = 16      # electrical periods measured after it
 MAX_DURATION_S = 4.0
 
@@ -25,56 +38,114 @@ class Point:
     speed: float          # rad/s set-point
     load: float           # N*m, constant
     hall_count: int       # 3 or 6
+    control: str = 'voltage'    # voltage, current or torque (CurrentLoopParams.control_mode)
+    feedback: str = ''          # the current loop's feedback; '' in voltage mode
+
+    def __post_init__(self) -> None:
+        if self.control not in CONTROLS:
+            raise ValueError(f'control must be one of {CONTROLS}, got {self.control!r}')
+        if self.control == 'voltage' and self.feedback:
+            raise ValueError(f"feedback {self.feedback!r} needs control 'current' or 'torque'")
+        if self.control != 'voltage' and self.feedback not in FEEDBACKS:
+            raise ValueError(f'feedback must be one of {FEEDBACKS} in control '
+                             f'{self.control!r}, got {self.feedback!r}')
 
     def duration(self, pole_pairs: int) -> float:
         period = 2.0 * math.pi / (pole_pairs * max(abs(self.speed), 1e-9))
-        return min(SETTLE_S + (MEASURE_PERIODS + 4) * period, MAX_DURATION_S)
+        return min(SETTLE_S_BY_CONTROL[self.control] + (MEASURE_PERIODS + 4) * period,
+                   MAX_DURATION_S)
 
 
 def run_point(point: Point, motor_file: str | None = None) -> dict[str, Any]:
     """One closed loop; its figures and whether it did what was asked (a plain dict)."""
-    from bldc_commutator_pkg import Commutator, CommutatorParams, SpeedLoopParams
+    from bldc_commutator_pkg import (
+        Commutator,
+        CommutatorParams,
+        CurrentLoopParams,
+        SpeedLoopParams,
+    )
 
     from ..closed_loop import ClosedLoop
     from ..plant import PlantError, load_params
     from .compare import analyse
     from .runs import from_samples
 
-    params = load_params(motor_file, load_mode='constant', load_torque=point.load,
-                         overrides_from='map point')
+    if point.control == 'torque':
+        params = load_params(motor_file, load_mode='fixed_speed', fixed_speed=point.speed,
+                             overrides_from='map point')
+        current_loop = CurrentLoopParams(control_mode='torque', current_feedback=point.feedback,
+                                         ke=params.ke)
+    else:
+        params = load_params(motor_file, load_mode='constant', load_torque=point.load,
+                             overrides_from='map point')
+        current_loop = (CurrentLoopParams() if point.control == 'voltage' else
+                        CurrentLoopParams(control_mode='current',
+                                          current_feedback=point.feedback, ke=params.ke))
     loop_params = SpeedLoopParams()
     commutator = Commutator(CommutatorParams(hall_count=point.hall_count,
-                                             pole_pairs=params.pole_pairs), loop_params)
-    commutator.set_speed(point.speed)
-    loop = ClosedLoop(params, commutator, trace=True)
+                                             pole_pairs=params.pole_pairs), loop_params,
+                            current_loop=current_loop)
+    if point.control == 'torque':
+        commutator.set_torque(point.load)
+    else:
+        commutator.set_speed(point.speed)
+    loop = ClosedLoop(params, commutator, trace=point.control == 'voltage')
     result: dict[str, Any] = {**asdict(point), 'valid': False, 'problem': ''}
+    duration = point.duration(params.pole_pairs)
+    before = (0, 0, 0, 0)
     try:
-        loop.run_until(point.duration(params.pole_pairs))
+        if point.control != 'voltage':
+            # Stop at the start of the measured window for the counts (the analysis window
+            # starts at or after SETTLE_S_BY_CONTROL: the run's settled part).
+            loop.run_until(SETTLE_S_BY_CONTROL[point.control])
+            st = commutator.status
+            before = (st.saturated_commutations, st.commutations, st.saturated_ticks,
+                      st.current_ticks)
+        loop.run_until(duration)
     except PlantError as exc:
         result['problem'] = f'run stopped: {exc}'
         return result
-    run = from_samples(f'{point.hall_count}-Hall', loop.plant.samples(), params,
+    samples = loop.plant.samples()
+    if point.control == 'current':
+        # The analysis sees the settled part only: the start-up against the active load runs
+        # the rotor backwards, where the closed forms of the commutation have no meaning.
+        keep = samples['t'] >= SETTLE_S_BY_CONTROL['current']
+        samples = {name: values[keep] for name, values in samples.items()}
+    run = from_samples(f'{point.hall_count}-Hall', samples, params,
                        point.hall_count, speed_setpoint=point.speed)
     analysis = analyse(run)
     if analysis.figures is None:
         result['problem'] = 'not settled'
         return result
     result.update(analysis.figures.table_row())
-    assert loop.trace is not None
-    trace = loop.trace.arrays()
-    in_window = trace['t'] >= analysis.window.t_start
-    duty = np.abs(trace['duty'][in_window])
-    result['duty_max'] = float(duty.max()) if duty.size else 0.0
     problems = list(analysis.warnings)
-    if result['duty_max'] >= loop_params.duty_max:
+    if point.control == 'voltage':
+        assert loop.trace is not None
+        trace = loop.trace.arrays()
+        in_window = trace['t'] >= analysis.window.t_start
+        duty = np.abs(trace['duty'][in_window])
+        result['duty_max'] = float(duty.max()) if duty.size else 0.0
+        saturated = result['duty_max'] >= loop_params.duty_max
+    else:
+        # The counts over the measured window: the status before it, subtracted.
+        status = commutator.status
+        result['saturated_commutations'] = status.saturated_commutations - before[0]
+        result['commutations'] = status.commutations - before[1]
+        ticks = max(status.current_ticks - before[3], 1)
+        result['saturated_tick_share'] = (status.saturated_ticks - before[2]) / ticks
+        saturated = result['saturated_tick_share'] > 0.5
+    if saturated:
         problems.insert(0, 'duty saturated')
     result['problem'] = '; '.join(problems)
     result['valid'] = not problems
     return result
 
 
-def grid(speeds: Iterable[float], loads: Iterable[float]) -> list[Point]:
-    return [Point(float(s), float(tl), h) for s in speeds for tl in loads for h in (3, 6)]
+def grid(speeds: Iterable[float], loads: Iterable[float], control: str = 'voltage',
+         feedback: str = '') -> list[Point]:
+    """Both Hall modes at every speed x load, in one control mode (and feedback)."""
+    return [Point(float(s), float(tl), h, control, feedback) for s in speeds for tl in loads
+            for h in (3, 6)]
 
 
 def run_local(points: list[Point], workers: int, motor_file: str | None = None,

@@ -46,6 +46,14 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
                          '95 %% of the no-load speed Ud/(2 ke))')
     ap.add_argument('--loads', type=grid_spec, default=None,
                     help='constant loads [N*m], A:B:N or a list (default: 0 to 1.5 x rated, 7)')
+    ap.add_argument('--control', choices=sweep.CONTROLS, default='voltage',
+                    help='voltage: the speed loop sets the duty (default); current: the cascade '
+                         '(speed loop over the current loop); torque: the current loop alone, '
+                         'commanded the load torque on a fixed-speed plant at the point\'s '
+                         'speed')
+    ap.add_argument('--feedback', choices=sweep.FEEDBACKS, default=None,
+                    help='the current loop\'s feedback in --control current or torque '
+                         '(default dc_link)')
     ap.add_argument('--motor', default=None, help='motor parameter file (default: the '
                     'packaged default motor)')
     ap.add_argument('--workers', type=positive_int, default=os.cpu_count() or 1,
@@ -54,7 +62,19 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
                     help='Dask scheduler address (tcp://host:8786): run the points there')
     ap.add_argument('--out', type=Path, default=Path('out/map'),
                     help='folder for map.png, map.csv and map.md (default out/map)')
-    return ap.parse_args(argv)
+    args = ap.parse_args(argv)
+    if args.control == 'voltage':
+        if args.feedback is not None:
+            ap.error('--feedback needs --control current or torque')
+        args.feedback = ''
+    elif args.feedback is None:
+        args.feedback = 'dc_link'
+    return args
+
+
+def control_label(control: str, feedback: str) -> str:
+    """'voltage control', 'current control (dc_link feedback)', ..."""
+    return f'{control} control' + (f' ({feedback} feedback)' if feedback else '')
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -67,12 +87,13 @@ def main(argv: list[str] | None = None) -> int:
     speeds = args.speeds or [float(round(v, 2)) for v in np.linspace(0.05, 0.95, 8) * no_load]
     loads = args.loads or [float(round(v, 3)) for v in
                            np.linspace(0.0, 1.5, 7) * params.rated_torque]
-    points = sweep.grid(speeds, loads)
+    points = sweep.grid(speeds, loads, args.control, args.feedback)
+    label = control_label(args.control, args.feedback)
     if len(points) > MAX_POINTS:
         return user_error('bldc_map', f'{len(points)} runs asked for; at most {MAX_POINTS}')
     where = f'Dask at {args.scheduler}' if args.scheduler else f'{args.workers} local processes'
     print(f'bldc_map: {len(speeds)} speeds x {len(loads)} loads x 2 modes = {len(points)} '
-          f'closed loops on {where}')
+          f'closed loops on {where}, {label}')
     started = time.monotonic()
     try:
         if args.scheduler:
@@ -88,12 +109,24 @@ def main(argv: list[str] | None = None) -> int:
     write_csv(results, args.out / 'map.csv')
     from ..analysis import plots
     boundary = params.bus_voltage / (4.0 * params.ke)
-    plots.ripple_map(found, speeds, loads, boundary, args.out / 'map.png')
+    plots.ripple_map(found, speeds, loads, boundary, args.out / 'map.png', label)
     lines = list(sweep.summary(found))
     lines.insert(1, f'Ud = 4E at {boundary:.1f} rad/s: the high-speed region (Ud < 4E) is to '
                     'its right')
+    if args.control == 'torque':
+        lines.insert(2, 'torque control: at each point the current loop is commanded the '
+                        'load torque on a fixed-speed plant at the point\'s speed (the speed '
+                        'is imposed, not what the load line gives)')
+    if args.control != 'voltage':
+        lines.insert(2, 'saturated commutations (current loop at the full duty) over the '
+                        'measured window, 3-Hall / 6-Hall: ' + ', '.join(
+                            f'{c.speed:.0f} rad/s {c.load:.2f} N*m '
+                            f'{c.three.get("saturated_commutations", "-")}/'
+                            f'{c.three.get("commutations", "-")} and '
+                            f'{c.six.get("saturated_commutations", "-")}/'
+                            f'{c.six.get("commutations", "-")}' for c in found))
     (args.out / 'map.md').write_text(
-        '# Where 6 Halls help\n\n' + '\n'.join(f'- {line}' for line in lines) +
+        f'# Where 6 Halls help: {label}\n\n' + '\n'.join(f'- {line}' for line in lines) +
         '\n\nSweeps run the in-process closed loop (bldc_sim_pkg.closed_loop): the same plant '
         'and commutator libraries as the ROS nodes, which the node tests check for equality.\n'
         '\n![map](map.png)\n')
@@ -105,7 +138,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def write_csv(results: list[dict], path: Path) -> None:
     names = sorted({k for r in results for k in r}, key=lambda k: (k not in (
-        'speed', 'load', 'hall_count', 'valid', 'problem'), k))
+        'speed', 'load', 'hall_count', 'control', 'feedback', 'valid', 'problem'), k))
     with path.open('w', newline='') as f:
         writer = csv.DictWriter(f, fieldnames=names)
         writer.writeheader()
