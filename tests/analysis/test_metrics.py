@@ -137,3 +137,10 @@ def test_three_hall_commutations_match_the_exact_closed_form():
     # eq. 9 (which neglects 3IR) some 20 % shallower, as the plant tests found.
     assert np.mean(dips) == pytest.approx(np.mean(exact), rel=0.05)
     assert np.mean(eq9) / np.mean(dips) == pytest.approx(0.78, abs=0.05)
+
+
+def test_the_exact_commutation_time_has_no_value_where_nothing_drives_the_current_down():
+    # Regression: a braking run (line voltage below -2E) raised a math domain error.
+    from bldc_sim_pkg.analysis.closed_forms import exact_time
+    assert math.isnan(exact_time(10.0, -40.0, 10.0, MOTOR))
+    assert exact_time(10.0, 40.0, 10.0, MOTOR) > 0

@@ -33,8 +33,11 @@ def eq9_dip(current: float, line_voltage: float, emf: float, motor: Motor) -> fl
 
 
 def exact_time(current: float, line_voltage: float, emf: float, motor: Motor) -> float:
+    drive = line_voltage + 2.0 * emf
+    if drive <= 0.0:          # no voltage drives the outgoing current down (e.g. braking)
+        return math.nan
     return motor.inductance / motor.resistance * math.log1p(
-        3.0 * current * motor.resistance / (line_voltage + 2.0 * emf))
+        3.0 * current * motor.resistance / drive)
 
 
 def exact_dip(current: float, line_voltage: float, emf: float, motor: Motor) -> float:
