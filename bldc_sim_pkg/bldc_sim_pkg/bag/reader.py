@@ -12,7 +12,7 @@ import re
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import IO, Any, cast
 
 import yaml
 from mcap.reader import make_reader
@@ -259,10 +259,10 @@ class Bag:
             else:
                 found: list[BagMessage] = []
                 scan_file(path, validate_crcs=False, messages=found)
-                for msg in sorted(found, key=lambda m: m.log_time):
-                    if (wanted is None or msg.topic in wanted) and (
-                            start_time is None or msg.log_time >= start_time):
-                        yield msg
+                for kept in sorted(found, key=lambda m: m.log_time):
+                    if (wanted is None or kept.topic in wanted) and (
+                            start_time is None or kept.log_time >= start_time):
+                        yield kept
 
 
 def _load_metadata(path: Path) -> dict:
@@ -357,7 +357,7 @@ def _rewrite(scan_path: Path, out_path: Path) -> None:
     compressions = _safe_chunk_compressions(scan_path) - {'none'}
     compression = 'zstd' if 'zstd' in compressions else 'none'
     stream = _DirectFile(out_path)
-    writer = Writer(stream, compression=COMPRESSIONS[compression])
+    writer = Writer(cast(IO[bytes], stream), compression=COMPRESSIONS[compression])
     schema_map: dict[int, int] = {}
     channel_map: dict[int, int] = {}
     try:
@@ -433,7 +433,7 @@ def reindex_bag(path: str | os.PathLike) -> list[str]:
     files = [{
         'path': s.path.name,
         'starting_time': {'nanoseconds_since_epoch': s.start or 0},
-        'duration': {'nanoseconds': (s.end - s.start) if s.message_count else 0},
+        'duration': {'nanoseconds': (s.end or 0) - (s.start or 0)},
         'message_count': s.message_count,
     } for s in scans]
     compression = set().union(*(s.compression for s in scans)) - {'none'}

@@ -12,7 +12,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import IO, Any, cast
 
 import yaml
 from mcap.writer import CompressionType, Writer
@@ -143,7 +143,7 @@ class BagWriter:
     def _open_file(self) -> None:
         name = f'{self.path.name}_{len(self._files)}.mcap'
         self._stream = _DirectFile(self.path / name)
-        self._mcap = Writer(self._stream, chunk_size=self.chunk_size,
+        self._mcap = Writer(cast(IO[bytes], self._stream), chunk_size=self.chunk_size,
                             compression=COMPRESSIONS[self.compression])
         self._mcap.start(profile='ros2', library=LIBRARY)
         self._files.append(_FileInfo(path=name))
@@ -151,8 +151,14 @@ class BagWriter:
         for topic in self.topics.values():
             self._register(topic)
 
+    def _open(self) -> tuple[Writer, _DirectFile]:
+        """The MCAP writer and stream of the current file (BagError once closed)."""
+        if self._mcap is None or self._stream is None:
+            raise BagError(f'{self.path}: the bag is closed')
+        return self._mcap, self._stream
+
     def _finish_file(self) -> None:
-        if self._mcap is None:
+        if self._mcap is None or self._stream is None:
             return
         self._mcap.add_metadata('rosbag2', {'serialized_metadata': yaml.safe_dump(
             self._metadata(), default_flow_style=False, sort_keys=False)})
@@ -162,10 +168,11 @@ class BagWriter:
 
     def _register(self, topic: TopicInfo) -> None:
         current = self._files[-1]
+        mcap, _ = self._open()
         if topic.type not in self._schema_ids:
-            self._schema_ids[topic.type] = self._mcap.register_schema(
+            self._schema_ids[topic.type] = mcap.register_schema(
                 name=topic.type, encoding='ros2msg', data=topic.definition.encode())
-        current.channel_ids[topic.name] = self._mcap.register_channel(
+        current.channel_ids[topic.name] = mcap.register_channel(
             topic=topic.name, message_encoding='cdr', schema_id=self._schema_ids[topic.type],
             metadata={'offered_qos_profiles': qos_to_yaml(topic.offered_qos),
                       'topic_type_hash': topic.type_hash})
@@ -174,7 +181,7 @@ class BagWriter:
         files = [{
             'path': f.path,
             'starting_time': {'nanoseconds_since_epoch': f.start or 0},
-            'duration': {'nanoseconds': (f.end - f.start) if f.count else 0},
+            'duration': {'nanoseconds': (f.end or 0) - (f.start or 0)},
             'message_count': f.count,
         } for f in self._files]
         return metadata_dict(files=files, topics=list(self.topics.values()),
@@ -202,13 +209,16 @@ class BagWriter:
               sequence: int = 0) -> None:
         """Append one CDR-serialised message; times in integer nanoseconds."""
         current = self._files[-1]
+        mcap, stream = self._open()
         if current.count and (
-                (self.max_bytes and self._stream.tell() >= self.max_bytes)
-                or (self.max_duration_ns and log_time - current.start >= self.max_duration_ns)):
+                (self.max_bytes and stream.tell() >= self.max_bytes)
+                or (self.max_duration_ns
+                    and log_time - (current.start or 0) >= self.max_duration_ns)):
             self._finish_file()
             self._open_file()
             current = self._files[-1]
-        self._mcap.add_message(channel_id=current.channel_ids[topic], log_time=log_time,
+            mcap, stream = self._open()
+        mcap.add_message(channel_id=current.channel_ids[topic], log_time=log_time,
                                data=data, publish_time=log_time if publish_time is None
                                else publish_time, sequence=sequence & 0xFFFFFFFF)
         if current.start is None or log_time < current.start:

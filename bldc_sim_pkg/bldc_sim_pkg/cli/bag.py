@@ -17,6 +17,7 @@ from __future__ import annotations
 import csv
 import datetime
 import sys
+from typing import TextIO
 
 from ..argtypes import OneLineParser
 from ..bag import BagError, check_bag, open_bag, reindex_bag
@@ -48,10 +49,10 @@ def format_info(info: BagInfo) -> str:
         f'Messages:     {info.message_count}',
         'Complete:     ' + ('yes' if info.complete else 'no (run bldc_bag reindex)'),
     ]
-    if info.lossless is None:
+    if info.loss is None or info.lossless is None:
         lines.append('Lossless:     unknown (no recorder loss counts in metadata.yaml)')
     else:
-        lost = sum(v.get('lost', 0) for v in info.loss.values())
+        lost = sum(int(v.get('lost', 0)) for v in info.loss.values())
         lines.append('Lossless:     ' + ('yes' if info.lossless else f'no ({lost} lost)'))
     lines.append('Topics:')
     width = max((len(n) for n in info.topics), default=0)
@@ -167,6 +168,7 @@ def cmd_export(argv: list[str]) -> int:
     except (ImportError, AttributeError, ValueError):
         raise BagError(f'{opts.topic}: type {topics[opts.topic].type} is not installed') \
             from None
+    out: TextIO
     if opts.output:
         try:
             out = open(opts.output, 'x', newline='')  # noqa: SIM115

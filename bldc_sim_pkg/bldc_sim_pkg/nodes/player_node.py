@@ -76,7 +76,9 @@ class PlayerNode(Node):
         response.success, response.message = True, 'paused'
         return response
 
-    def publish_clock(self, bag_ns: int) -> None:
+    def publish_clock(self, bag_ns: int | float) -> None:
+        if self.clock_pub is None:
+            return
         msg = Clock()
         msg.clock.sec, msg.clock.nanosec = divmod(int(bag_ns), 10**9)
         self.clock_pub.publish(msg)

@@ -89,7 +89,7 @@ class RecorderNode(Node):
         self.depth = depth
         self.paused = start_paused
         self.stats: dict[str, TopicStats] = {}
-        self._subs = {}
+        self._subs: dict[str, Any] = {}
         self._sim_time = self.get_parameter('use_sim_time').value
         self.create_service(Trigger, '~/resume', self._on_resume)
         self.create_service(Trigger, '~/pause', self._on_pause)
