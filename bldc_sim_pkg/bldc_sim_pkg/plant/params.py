@@ -15,7 +15,7 @@ from pathlib import Path
 import yaml
 
 EMF_SHAPES = ('trapezoidal', 'sinusoidal')
-LOAD_MODES = ('constant', 'step', 'fan', 'fixed_speed')
+from .loads import LOAD_MODES  # noqa: E402, I001 (in place of the tuple, to keep the diff minimal)
 MAX_HALL_OFFSET_DEG = 30.0
 
 

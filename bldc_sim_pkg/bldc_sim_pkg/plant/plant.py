@@ -21,20 +21,32 @@ from . import engine as eng
 from .bridge import checked_duties
 from .emf import PHASE_SHIFT, TWO_PI, shape_values, trapezoid_breakpoints
 from .hall_sensors import HALL_COUNTS, code_from_levels, levels, rising_angles
+from .loads import LOADS, LOADS_BY_NAME
 from .params import PlantParams
 
 PWM_MODES = ('averaged', 'switching')
-LOAD_CODES = {'constant': eng.LOAD_CONSTANT, 'step': eng.LOAD_STEP, 'fan': eng.LOAD_FAN,
-              'fixed_speed': eng.LOAD_FIXED_SPEED}
+LOAD_CODES = {load.name: load.code for load in LOADS}
 MERGE_RAD = 1e-9          # angle boundaries closer than this are one boundary
 # Default RK4 step: at most 8% of the electrical time constant (local error ~1e-8 relative,
 # see tests/plant/test_convergence.py) and 200 us; output samples are interpolated, not stepped.
 AUTO_MAX_STEP = 200e-6
 AUTO_STEP_PER_TIME_CONSTANT = 0.08
+# Above this the buffers of one RK4 step alone (200 us) would hold thousands of rows, and
+# nothing downstream resolves more: 10 MHz samples a 20 kHz carrier 500 times per period.
+MAX_SAMPLE_RATE_HZ = 10e6
+# Default over-speed limit, in multiples of the no-load speed Ud / (2 ke): beyond it the motor
+# is being driven by its load, far outside what the drive controls.
+OVERSPEED_PER_NO_LOAD_SPEED = 3.0
+INITIAL_SAMPLE_ROWS = 4096      # buffers start here and double when full
+INITIAL_EDGE_ROWS = 1024
 
 
 class PlantError(RuntimeError):
     """The integration could not go on (reported with the state where it stopped)."""
+
+
+class OverspeedError(PlantError):
+    """The rotor exceeded PlantOptions.max_speed: the load drives the motor."""
 
 
 @dataclass(frozen=True)
@@ -44,7 +56,7 @@ class PlantOptions:
     hall_count: int = 3                  # 3 or 6 sensors
     pwm: str = 'averaged'                # 'averaged' or 'switching'
     carrier_hz: float = 20e3             # PWM carrier (switching mode)
-    sample_rate_hz: float = 20e3         # output sample rate
+    sample_rate_hz: float = 20e3         # output sample rate, at most MAX_SAMPLE_RATE_HZ
     control_rate_hz: float | None = None  # advance() also stops at ticks of this rate
     stop_at_hall_edges: bool = True      # advance() stops at every Hall edge
     max_step: float | None = None        # s, longest RK4 step; None: min(200 us, 0.08 L/R)
@@ -52,19 +64,26 @@ class PlantOptions:
     # Hall code -> six duties (Q1..Q6), applied inside the engine at every Hall edge, as a
     # gate driver with a commutation table does; for batch runs without a controller in the loop.
     gate_table: Mapping[int, Sequence[float]] | None = None
+    # rad/s mechanical, |omega_m| above it raises OverspeedError; None: 3 x Ud / (2 ke).
+    max_speed: float | None = None
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if self.hall_count not in HALL_COUNTS:
             raise ValueError(f'option hall_count must be 3 or 6, got {self.hall_count!r}')
         if self.pwm not in PWM_MODES:
             raise ValueError(f'option pwm must be one of {", ".join(PWM_MODES)}, '
                              f'got {self.pwm!r}')
-        for name in ('carrier_hz', 'sample_rate_hz', 'max_step', 'event_tolerance'):
+        for name in ('carrier_hz', 'sample_rate_hz', 'max_step', 'event_tolerance',
+                     'max_speed'):
             value = getattr(self, name)
-            if name == 'max_step' and value is None:
+            if name in ('max_step', 'max_speed') and value is None:
                 continue
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            if not (isinstance(value, (int, float)) and not isinstance(value, bool)
+                    and math.isfinite(value) and value > 0):
                 raise ValueError(f'option {name} must be a positive number, got {value!r}')
+        if self.sample_rate_hz > MAX_SAMPLE_RATE_HZ:
+            raise ValueError(f'option sample_rate_hz must be at most {MAX_SAMPLE_RATE_HZ:g} Hz, '
+                             f'got {self.sample_rate_hz!r}')
         rate = self.control_rate_hz
         if rate is not None and not (math.isfinite(rate) and rate > 0):
             raise ValueError(f'option control_rate_hz must be positive or None, got {rate!r}')
@@ -85,29 +104,19 @@ class Measurement(NamedTuple):
     torque: float            # N*m, electromagnetic
 
 
-SAMPLE_COLUMNS = ('t', 'ia', 'ib', 'ic', 'va', 'vb', 'vc', 'vn', 'torque', 'omega_m',
-                  'theta_e', 'hall_code')
-EDGE_COLUMNS = ('t', 'sensor', 'level', 'code', 'theta_e')
+SAMPLE_COLUMNS = eng.SAMPLE_COLUMNS
+EDGE_COLUMNS = eng.EDGE_COLUMNS
+AngleSegments = eng.Segments
 
 
-@dataclass(frozen=True)
-class AngleSegments:
-    """The electrical cycle cut at every back-EMF breakpoint and Hall edge."""
-
-    angle: np.ndarray        # (m,) boundary angles in [0, 2pi), ascending
-    code: np.ndarray         # (m,) Hall code on [angle[j], angle[j+1])
-    f0: np.ndarray           # (m, 3) back-EMF shape at angle[j]
-    slope: np.ndarray        # (m, 3) its slope [1/rad] on the segment
-    hall_mask: np.ndarray    # (m,) bit s set: sensor s has an edge at angle[j]
-
-    def index_at(self, theta_e: float) -> int:
-        """Unbounded segment index containing theta_e (segments repeat every 2pi)."""
-        turns = math.floor(theta_e / TWO_PI)
-        j = int(np.searchsorted(self.angle, theta_e - TWO_PI * turns, side='right')) - 1
-        return j + turns * len(self.angle)
+def segment_index_at(segments: eng.Segments, theta_e: float) -> int:
+    """Unbounded segment index containing theta_e (segments repeat every 2pi)."""
+    turns = math.floor(theta_e / TWO_PI)
+    j = int(np.searchsorted(segments.angle, theta_e - TWO_PI * turns, side='right')) - 1
+    return j + turns * len(segments.angle)
 
 
-def build_segments(params: PlantParams, hall_count: int) -> AngleSegments:
+def build_segments(params: PlantParams, hall_count: int) -> eng.Segments:
     rising = rising_angles(params.hall_offsets_deg, hall_count)
     sensor = np.tile(np.arange(hall_count), 2)
     hall_angles = np.mod(np.concatenate([rising, rising + math.pi]), TWO_PI)
@@ -135,116 +144,162 @@ def build_segments(params: PlantParams, hall_count: int) -> AngleSegments:
     f0 = shape_values(angle, params.emf_shape, flat)
     f1 = shape_values(ends, params.emf_shape, flat)
     slope = (f1 - f0) / (ends - angle)[:, None]
-    return AngleSegments(angle, code.astype(np.int64), f0, slope, mask)
+    return eng.Segments(*(np.ascontiguousarray(a) for a in
+                          (angle, code.astype(np.int64), f0, slope, mask)))
 
 
-def _packed_params(params: PlantParams, options: PlantOptions) -> np.ndarray:
-    prm = np.zeros(eng.N_P)
-    prm[eng.P_R] = params.resistance
-    prm[eng.P_L] = params.inductance
-    prm[eng.P_KE] = params.ke
-    prm[eng.P_POLES] = params.pole_pairs
-    prm[eng.P_J] = params.inertia
-    prm[eng.P_B] = params.friction
-    prm[eng.P_UD] = params.bus_voltage
-    prm[eng.P_VF] = params.diode_drop
-    prm[eng.P_RON] = params.switch_resistance
-    prm[eng.P_SINUS] = 1.0 if params.emf_shape == 'sinusoidal' else 0.0
-    prm[eng.P_LOAD_MODE] = LOAD_CODES[params.load_mode]
-    prm[eng.P_TL] = params.load_torque
-    prm[eng.P_TL2] = params.load_step_torque
-    prm[eng.P_T_STEP] = params.load_step_time
-    prm[eng.P_KFAN] = params.fan_coefficient
-    prm[eng.P_SWITCHING] = 1.0 if options.pwm == 'switching' else 0.0
-    prm[eng.P_CARRIER_T] = 1.0 / options.carrier_hz
-    prm[eng.P_SAMPLE_DT] = 1.0 / options.sample_rate_hz
-    prm[eng.P_MAX_STEP] = options.max_step or min(
-        AUTO_MAX_STEP, AUTO_STEP_PER_TIME_CONSTANT * params.inductance / params.resistance)
-    prm[eng.P_EVENT_TOL] = options.event_tolerance
-    prm[eng.P_STOP_ON_HALL] = 1.0 if options.stop_at_hall_edges else 0.0
-    prm[eng.P_N_HALLS] = options.hall_count
-    prm[eng.P_INV_L] = 1.0 / params.inductance
-    prm[eng.P_INV_J] = 1.0 / params.inertia
-    return prm
+def no_load_speed(params: PlantParams) -> float:
+    """Mechanical speed where the line back-EMF 2E equals the bus voltage [rad/s]."""
+    return params.bus_voltage / (2.0 * params.ke)
+
+
+def engine_model(params: PlantParams, options: PlantOptions,
+                 segments: eng.Segments) -> eng.Model:
+    load = LOADS_BY_NAME[params.load_mode]
+    event_times = sorted(float(getattr(params, name)) for name in load.time_events)
+    max_speed = options.max_speed or OVERSPEED_PER_NO_LOAD_SPEED * no_load_speed(params)
+    return eng.Model(
+        resistance=float(params.resistance), ke=float(params.ke),
+        pole_pairs=float(params.pole_pairs), friction=float(params.friction),
+        bus_voltage=float(params.bus_voltage), diode_drop=float(params.diode_drop),
+        switch_resistance=float(params.switch_resistance),
+        inv_inductance=1.0 / params.inductance, inv_inertia=1.0 / params.inertia,
+        sinusoidal=params.emf_shape == 'sinusoidal', load_code=int(load.code),
+        speed_imposed=bool(load.speed_imposed),
+        load_step_torque=float(params.load_step_torque),
+        load_step_time=float(params.load_step_time),
+        fan_coefficient=float(params.fan_coefficient),
+        load_event_times=np.array(event_times, dtype=np.float64),
+        switching=options.pwm == 'switching', carrier_period=1.0 / options.carrier_hz,
+        sample_interval=1.0 / options.sample_rate_hz,
+        max_step=float(options.max_step or min(
+            AUTO_MAX_STEP, AUTO_STEP_PER_TIME_CONSTANT * params.inductance / params.resistance)),
+        event_tolerance=float(options.event_tolerance),
+        stop_at_hall_edges=bool(options.stop_at_hall_edges), hall_count=int(options.hall_count),
+        gate_table=options.gate_table is not None,
+        gate_duties=_gate_duties_by_code(options.gate_table, segments.code),
+        max_speed=float(max_speed))
 
 
 class Plant:
     """Motor + bridge + Hall sensors, integrated event by event."""
 
-    def __init__(self, params: PlantParams, options: PlantOptions | None = None):
+    def __init__(self, params: PlantParams, options: PlantOptions | None = None) -> None:
         self.params = params
         self.options = options or PlantOptions()
         self.segments = build_segments(params, self.options.hall_count)
-        self._P = _packed_params(params, self.options)
-        self._clock = np.zeros(1)
-        self._y = np.zeros(eng.N_Y)
+        self._model = engine_model(params, self.options, self.segments)
         speed = params.fixed_speed if params.load_mode == 'fixed_speed' else params.initial_speed
-        self._y[eng.Y_W] = speed
-        self._y[eng.Y_TH] = math.radians(params.initial_angle_deg)
-        self._iv = np.zeros(eng.N_I, dtype=np.int64)
-        self._iv[eng.I_SEG] = self.segments.index_at(self._y[eng.Y_TH])
-        self._iv[eng.I_MODE:eng.I_MODE + 3] = eng.MODE_FLOAT
-        self._duty = np.zeros(6)          # engine order: A+ B+ C+ A- B- C-
-        self._tables = (self.segments.angle, self.segments.f0, self.segments.slope,
-                        self.segments.code, self.segments.hall_mask)
-        self._meas = np.zeros((1, eng.N_S))
-        self._gate_lut = _gate_lut(self.options.gate_table, self.segments.code)
-        self._P[eng.P_GATE_TABLE] = 0.0 if self.options.gate_table is None else 1.0
-        self._samples = np.zeros((int(self.options.sample_rate_hz) + 16, eng.N_S))  # 1 s
-        self._n_samples = 0
-        self._edges = np.zeros((1024, eng.N_H))
-        self._n_edges = 0
-        self.counters = np.zeros(3, dtype=np.int64)   # RK4 steps, events, root-finding steps
+        theta = math.radians(params.initial_angle_deg)
+        y = np.zeros(eng.N_Y)
+        y[eng.Y_W] = speed
+        y[eng.Y_TH] = theta
+        self._state = eng.State(
+            clock=np.zeros(1), y=y, modes=np.full(3, eng.MODE_FLOAT, dtype=np.int64),
+            segment=np.array([segment_index_at(self.segments, theta)], dtype=np.int64),
+            segment_row=np.zeros(1, dtype=np.int64), segment_start=np.zeros(1),
+            segment_end=np.zeros(1), next_sample=np.zeros(1, dtype=np.int64),
+            duty=np.zeros(6), load_torque=np.array([float(params.load_torque)]),
+            counters=np.zeros(3, dtype=np.int64))
+        self.counters = self._state.counters     # RK4 steps, events, root-finding steps
+        self._work = eng.new_work()
+        self._out = eng.Buffers(np.zeros((INITIAL_SAMPLE_ROWS, eng.N_S)),
+                                np.zeros((INITIAL_EDGE_ROWS, eng.N_H)),
+                                np.zeros(2, dtype=np.int64), np.zeros(eng.N_S))
+        self._bind_engine()
         self._tick = self.options.control_rate_hz and 1.0 / self.options.control_rate_hz
         self._next_tick_index = 1
+
+    def _bind_engine(self) -> None:
+        """The compiled entry points for this plant's structures (again after a buffer grew)."""
+        args = (self._model, self.segments, self._state, self._work, self._out)
+        self._advance = eng.compiled_entry(eng.advance, *args, 0.0)
+        self._measure = eng.compiled_entry(eng.measure, *args)
 
     # -- control -------------------------------------------------------------------------
     @property
     def t(self) -> float:
-        return float(self._clock[0])
+        return float(self._state.clock[0])
 
-    def set_duties(self, duties) -> None:
+    def set_duties(self, duties: Sequence[float]) -> None:
         """Command the six switches (Q1..Q6 duties in [0, 1]) from now on."""
-        self._duty[:] = checked_duties(duties, self.t)
+        self._state.duty[:] = checked_duties(duties, self.t)
+
+    def set_load_torque(self, torque: float) -> None:
+        """Change the constant load torque [N*m, signed] from now on (load_mode 'constant')."""
+        mode = self.params.load_mode
+        if mode != 'constant':
+            used = ', '.join(LOADS_BY_NAME[mode].parameters)
+            raise ValueError(f'set_load_torque applies to load_mode constant; this plant\'s '
+                             f'load_mode is {mode!r} (it reads {used})')
+        if (isinstance(torque, bool) or not isinstance(torque, (int, float))
+                or not math.isfinite(torque)):
+            raise ValueError(f'load torque at t={self.t:.9f} s must be a finite number [N*m], '
+                             f'got {torque!r}')
+        self._state.load_torque[0] = torque
 
     def advance(self, t_max: float) -> Measurement:
-        """Integrate to the next Hall edge (if enabled), control tick or t_max."""
+        """Integrate to the next Hall edge (if enabled), control tick or t_max.
+
+        t_max may equal the present time (a zero-length advance), not precede it.
+        """
+        t_now = self.t
         if not math.isfinite(t_max):
             raise ValueError(f't_max must be finite, got {t_max!r}')
-        t_stop = max(t_max, self.t)
+        if t_max < t_now:
+            raise ValueError(f't_max={t_max!r} s is before the plant time t={t_now!r} s: '
+                             'time does not go back')
+        t_stop = float(t_max)
         tick_time = None
         if self._tick:
-            while self._next_tick_index * self._tick <= self.t:
+            while self._next_tick_index * self._tick <= t_now:
                 self._next_tick_index += 1
             tick_time = self._next_tick_index * self._tick
             t_stop = min(t_stop, tick_time)
         while True:
-            status, self._n_samples, self._n_edges = eng.advance(
-                self._clock, self._y, self._iv, self._P, self._duty, t_stop, *self._tables,
-                self._samples, self._n_samples, self._edges, self._n_edges, self.counters,
-                self._meas, self._gate_lut)
-            if status == eng.ST_SAMPLES_FULL:
-                self._samples = _grown(self._samples)
-            elif status == eng.ST_EDGES_FULL:
-                self._edges = _grown(self._edges)
-            elif status == eng.ST_STUCK:
+            status = self._advance(self._model, self.segments, self._state, self._work,
+                                   self._out, t_stop)
+            if status == eng.STATUS_SAMPLES_FULL:
+                self._out = self._out._replace(samples=_grown(self._out.samples))
+                self._bind_engine()
+            elif status == eng.STATUS_EDGES_FULL:
+                self._out = self._out._replace(edges=_grown(self._out.edges))
+                self._bind_engine()
+            elif status == eng.STATUS_STUCK:
                 raise PlantError(f'conduction modes did not settle at t={self.t:.9f} s '
-                                 f'(currents {self._y[:3]}, modes {self._iv[1:4]})')
+                                 f'(currents {self._state.y[:3]}, modes {self._state.modes})')
+            elif status == eng.STATUS_OVERSPEED:
+                raise self._overspeed_error()
             else:
                 break
-        if status == eng.ST_HALL:
+        if status == eng.STATUS_HALL_EDGE:
             reason = 'hall_edge'
         elif tick_time is not None and self.t >= tick_time:
             reason = 'control_tick'
             self._next_tick_index += 1
         else:
             reason = 't_max'
-        return self._measurement_from(self._meas[0].tolist(), reason)
+        return self._measurement_from(self._out.measurement.tolist(), reason)
 
-    def _measurement_from(self, row, reason: str) -> Measurement:
-        t, ia, ib, ic, _, _, _, _, torque, omega, theta, code = row
-        return Measurement(t, reason, int(code), ia, ib, ic, omega, theta,
-                           theta / self.params.pole_pairs, torque)
+    def _overspeed_error(self) -> OverspeedError:
+        p = self.params
+        load = {'constant': f'constant {p.load_torque:g} N*m',
+                'step': f'step {p.load_torque:g} -> {p.load_step_torque:g} N*m',
+                'fan': f'fan k = {p.fan_coefficient:g} N*m*s^2/rad^2'}.get(p.load_mode,
+                                                                          p.load_mode)
+        if p.load_mode == 'constant':
+            load = f'constant {self._state.load_torque[0]:g} N*m'
+        return OverspeedError(
+            f'over-speed at t={self.t:.9f} s: omega_m = {self._state.y[eng.Y_W]:.1f} rad/s, '
+            f'beyond max_speed {self._model.max_speed:g} rad/s (no-load speed Ud/(2 ke) = '
+            f'{no_load_speed(p):g} rad/s); the load ({load}) likely exceeds what the drive '
+            'can hold and is driving the motor')
+
+    def _measurement_from(self, row: list[float], reason: str) -> Measurement:
+        theta = row[eng.S_TH]
+        return Measurement(row[eng.S_T], reason, int(row[eng.S_CODE]), row[eng.S_IA],
+                           row[eng.S_IA + 1], row[eng.S_IA + 2], row[eng.S_W], theta,
+                           theta / self.params.pole_pairs, row[eng.S_TE])
 
     def run_until(self, t_end: float) -> Measurement:
         """Advance through every Hall edge and control tick to t_end, duties unchanged."""
@@ -256,49 +311,66 @@ class Plant:
     def measurement(self, reason: str = 't_max') -> Measurement:
         """The state now, as advance() reports it.
 
-        A zero-length advance() computes it, so that the neutral, the terminal voltages and the
-        torque come from the same code as every sample; a one-row sample buffer that is
-        already full keeps that call from writing a sample.
+        The engine computes it with the code of every sample (neutral, terminal voltages,
+        torque), after bringing the conduction modes in line with the duties, as a zero-length
+        advance() would.
         """
-        row = np.zeros((1, eng.N_S))
-        eng.advance(self._clock, self._y, self._iv, self._P, self._duty, self.t, *self._tables,
-                    np.zeros((1, eng.N_S)), 1, self._edges, self._n_edges, self.counters, row,
-                    self._gate_lut)
-        return self._measurement_from(row[0].tolist(), reason)
+        self._measure(self._model, self.segments, self._state, self._work, self._out)
+        return self._measurement_from(self._out.measurement.tolist(), reason)
 
     # -- outputs -------------------------------------------------------------------------
     def samples(self, clear: bool = False) -> dict[str, np.ndarray]:
         """Output samples so far, one array per column of SAMPLE_COLUMNS."""
-        data = self._samples[:self._n_samples]
+        data = self._out.samples[:self._out.fill[eng.FILL_SAMPLES]]
         out = {name: data[:, j].copy() for j, name in enumerate(SAMPLE_COLUMNS)}
         out['hall_code'] = out['hall_code'].astype(np.int64)
         if clear:
-            self._n_samples = 0
+            self._out.fill[eng.FILL_SAMPLES] = 0
         return out
+
+    def drain_samples(self) -> np.ndarray:
+        """The pending samples as one (n, len(SAMPLE_COLUMNS)) float64 array (a copy), and
+        clear them: the cheap path for batching telemetry."""
+        n = int(self._out.fill[eng.FILL_SAMPLES])
+        data = self._out.samples[:n].copy()
+        self._out.fill[eng.FILL_SAMPLES] = 0
+        return data
 
     def hall_edges(self, clear: bool = False) -> dict[str, np.ndarray]:
         """Every Hall edge so far with its exact time: t, sensor (0..5), level, code, theta_e."""
-        data = self._edges[:self._n_edges]
+        data = self._out.edges[:self._out.fill[eng.FILL_EDGES]]
         out = {name: data[:, j].copy() for j, name in enumerate(EDGE_COLUMNS)}
         for name in ('sensor', 'level', 'code'):
             out[name] = out[name].astype(np.int64)
         if clear:
-            self._n_edges = 0
+            self._out.fill[eng.FILL_EDGES] = 0
         return out
 
     def energy(self) -> dict[str, float]:
-        """Energy integrals since t = 0 [J] and the stored energies now."""
-        y = self._y
+        """Energies [J], as Python floats.
+
+        Integrals since t = 0: 'input' (from the DC bus, negative when regenerating),
+        'copper' (phase resistances), 'switch' (on-resistances), 'diode' (forward drops),
+        'mechanical' (electromagnetic torque times speed), 'friction' and 'load' (the load
+        torque times speed). Stored now: 'magnetic' (L/2 sum i_k^2) and 'kinetic' (J/2 w^2).
+        They balance as
+            input = copper + switch + diode + mechanical + magnetic
+            mechanical = friction + load + kinetic - kinetic(t = 0)
+        (the currents start at zero, so the magnetic energy is its change since t = 0).
+        """
+        y = self._state.y.tolist()
+        currents = y[eng.Y_IA:eng.Y_IA + 3]
         return {
             'input': y[eng.Y_E_IN], 'copper': y[eng.Y_E_CU], 'switch': y[eng.Y_E_SW],
-            'diode': y[eng.Y_E_DIODE], 'mechanical': y[eng.Y_E_MECH], 'friction': y[eng.Y_E_FRIC],
-            'load': y[eng.Y_E_LOAD],
-            'magnetic': 0.5 * self.params.inductance * float(np.dot(y[:3], y[:3])),
+            'diode': y[eng.Y_E_DIODE], 'mechanical': y[eng.Y_E_MECH],
+            'friction': y[eng.Y_E_FRIC], 'load': y[eng.Y_E_LOAD],
+            'magnetic': 0.5 * self.params.inductance * sum(i * i for i in currents),
             'kinetic': 0.5 * self.params.inertia * y[eng.Y_W] ** 2,
         }
 
 
-def _gate_lut(gate_table, codes) -> np.ndarray:
+def _gate_duties_by_code(gate_table: Mapping[int, Sequence[float]] | None,
+                         codes: np.ndarray) -> np.ndarray:
     """Gate table -> (64, 6) duties in engine order, indexed by Hall code."""
     lut = np.zeros((64, 6))
     if gate_table is None:
