@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from numbers import Real
+
 from bldc_commutator_pkg.conventions import PHASES, SWITCHES
 
 
@@ -23,18 +26,32 @@ def switch_label(index: int) -> str:
     return f'{name} ({leg}{"+" if side == "high" else "-"})'
 
 
-def checked_duties(duties, t: float) -> list[float]:
+def _is_number(value: object) -> bool:
+    # Exact float and int first: the common case stays cheap on the lock-step path. numpy
+    # numbers are Real; bool is an int, numpy's bool_ is not Real.
+    return type(value) is float or type(value) is int or (
+        isinstance(value, Real) and not isinstance(value, bool))
+
+
+def checked_duties(duties: Sequence[float], t: float) -> list[float]:
     """Validate a Q1..Q6 duty vector and return it in engine order.
 
     A leg's two duties may sum to at most 1: the switches then take turns within the PWM
     period (complementary switching); more than 1 would mean both on at once.
     """
+    if isinstance(duties, (str, bytes)):
+        raise ValueError(f'duties must be 6 numbers (Q1..Q6), got {duties!r}')
     try:
-        values = tuple(map(float, duties))
-    except (TypeError, ValueError) as exc:
+        raw = tuple(duties)
+    except TypeError as exc:
         raise ValueError(f'duties must be 6 numbers (Q1..Q6), got {duties!r}') from exc
-    if len(values) != 6:
-        raise ValueError(f'duties must be 6 numbers (Q1..Q6), got {len(values)}')
+    if len(raw) != 6:
+        raise ValueError(f'duties must be 6 numbers (Q1..Q6), got {len(raw)}')
+    for i, d in enumerate(raw):
+        if not _is_number(d):
+            raise ValueError(f'duty of {switch_label(i)} at t={t:.9f} s must be a number, '
+                             f'got {d!r}')
+    values = tuple(map(float, raw))
     if not all(0.0 <= d <= 1.0 for d in values):          # NaN fails too
         i = next(i for i, d in enumerate(values) if not 0.0 <= d <= 1.0)
         raise ValueError(f'duty of {switch_label(i)} at t={t:.9f} s must be in [0, 1], '
@@ -46,7 +63,7 @@ def checked_duties(duties, t: float) -> list[float]:
             if high + low > 1.0 + 1e-12:
                 raise ShootThroughError(
                     f'shoot-through refused at t={t:.9f} s: leg {PHASES[k]} has '
-                    f'{switch_label(ENGINE_ORDER[k])} duty {high:g} and '
-                    f'{switch_label(ENGINE_ORDER[3 + k])} duty {low:g} (sum > 1)')
+                    f'{switch_label(ENGINE_ORDER[k])} duty {high!r} and '
+                    f'{switch_label(ENGINE_ORDER[3 + k])} duty {low!r} (sum {high + low!r} > 1)')
             ordered[3 + k] = 1.0 - high       # within rounding: trim so windows never overlap
     return ordered
