@@ -13,9 +13,11 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
+
+from bldc_commutator_pkg.specs import Spec, by_name, validate_dataclass
 
 from . import engine as eng
 from .bridge import checked_duties
@@ -49,44 +51,61 @@ class OverspeedError(PlantError):
     """The rotor exceeded PlantOptions.max_speed: the load drives the motor."""
 
 
+# How the plant is simulated, one Spec per PlantOptions field (gate_table, a mapping, is
+# checked by _gate_duties_by_code); the ROS plant node declares its options from these.
+OPTION_SPECS: tuple[Spec, ...] = (
+    Spec('hall_count', '-', 'Hall sensors: 3, or 6 (a second set 30 deg el. later)', kind=int,
+         default=3, choices=HALL_COUNTS),
+    Spec('pwm', '-', 'bridge model: averaged (duty-weighted leg voltages) or switching '
+         '(a carrier)', kind=str, default='averaged', choices=PWM_MODES),
+    Spec('carrier_hz', 'Hz', 'PWM carrier (switching mode)', default=20e3, low=0.0,
+         low_open=True),
+    Spec('sample_rate_hz', 'Hz', 'output sample rate', default=20e3, low=0.0, low_open=True,
+         high=MAX_SAMPLE_RATE_HZ),
+    Spec('control_rate_hz', 'Hz', 'advance() also returns at ticks of this rate; none: no ticks',
+         default=None, low=0.0, low_open=True, optional=True),
+    Spec('stop_at_hall_edges', '-', 'advance() returns at every Hall edge', kind=bool,
+         default=True),
+    Spec('max_step', 's', 'longest RK4 step; none: min(200 us, 0.08 L/R)', default=None,
+         low=0.0, low_open=True, optional=True),
+    Spec('event_tolerance', 's', 'event location accuracy', default=1e-12, low=0.0,
+         low_open=True),
+    Spec('max_speed', 'rad/s', 'over-speed limit on |omega_m| (OverspeedError; not checked in '
+         'fixed_speed mode); none: 3 x the no-load speed Ud / (2 ke)', default=None, low=0.0,
+         low_open=True, optional=True),
+)
+OPTION_SPECS_BY_NAME = by_name(OPTION_SPECS)
+
+
 @dataclass(frozen=True)
 class PlantOptions:
-    """How the plant is simulated (the physics is in PlantParams)."""
+    """How the plant is simulated (the physics is in PlantParams); see OPTION_SPECS."""
 
-    hall_count: int = 3                  # 3 or 6 sensors
-    pwm: str = 'averaged'                # 'averaged' or 'switching'
-    carrier_hz: float = 20e3             # PWM carrier (switching mode)
-    sample_rate_hz: float = 20e3         # output sample rate, at most MAX_SAMPLE_RATE_HZ
-    control_rate_hz: float | None = None  # advance() also stops at ticks of this rate
-    stop_at_hall_edges: bool = True      # advance() stops at every Hall edge
-    max_step: float | None = None        # s, longest RK4 step; None: min(200 us, 0.08 L/R)
-    event_tolerance: float = 1e-12       # s, event location accuracy
+    hall_count: int = 3
+    pwm: str = 'averaged'
+    carrier_hz: float = 20e3
+    sample_rate_hz: float = 20e3          # at most MAX_SAMPLE_RATE_HZ
+    control_rate_hz: float | None = None
+    stop_at_hall_edges: bool = True
+    max_step: float | None = None
+    event_tolerance: float = 1e-12
     # Hall code -> six duties (Q1..Q6), applied inside the engine at every Hall edge, as a
     # gate driver with a commutation table does; for batch runs without a controller in the loop.
     gate_table: Mapping[int, Sequence[float]] | None = None
-    # rad/s mechanical, |omega_m| above it raises OverspeedError; None: 3 x Ud / (2 ke).
     max_speed: float | None = None
 
     def __post_init__(self) -> None:
-        if self.hall_count not in HALL_COUNTS:
-            raise ValueError(f'option hall_count must be 3 or 6, got {self.hall_count!r}')
-        if self.pwm not in PWM_MODES:
-            raise ValueError(f'option pwm must be one of {", ".join(PWM_MODES)}, '
-                             f'got {self.pwm!r}')
-        for name in ('carrier_hz', 'sample_rate_hz', 'max_step', 'event_tolerance',
-                     'max_speed'):
-            value = getattr(self, name)
-            if name in ('max_step', 'max_speed') and value is None:
-                continue
-            if not (isinstance(value, (int, float)) and not isinstance(value, bool)
-                    and math.isfinite(value) and value > 0):
-                raise ValueError(f'option {name} must be a positive number, got {value!r}')
-        if self.sample_rate_hz > MAX_SAMPLE_RATE_HZ:
-            raise ValueError(f'option sample_rate_hz must be at most {MAX_SAMPLE_RATE_HZ:g} Hz, '
-                             f'got {self.sample_rate_hz!r}')
-        rate = self.control_rate_hz
-        if rate is not None and not (math.isfinite(rate) and rate > 0):
-            raise ValueError(f'option control_rate_hz must be positive or None, got {rate!r}')
+        validate_dataclass(self, {**OPTION_SPECS_BY_NAME, 'gate_table': _ANY}, 'PlantOptions')
+
+
+class _AnySpec:
+    """gate_table's stand-in: checked against the Hall codes when the plant is built."""
+
+    def check(self, value: object, source: str = '') -> object:
+        return value
+
+
+_ANY: Any = _AnySpec()
 
 
 class Measurement(NamedTuple):
