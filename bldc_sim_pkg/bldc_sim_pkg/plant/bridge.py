@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable
 from numbers import Real
 
 from bldc_commutator_pkg.conventions import PHASES, SWITCHES
@@ -33,7 +33,7 @@ def _is_number(value: object) -> bool:
         isinstance(value, Real) and not isinstance(value, bool))
 
 
-def checked_duties(duties: Sequence[float], t: float) -> list[float]:
+def checked_duties(duties: Iterable[float], t: float) -> list[float]:
     """Validate a Q1..Q6 duty vector and return it in engine order.
 
     A leg's two duties may sum to at most 1: the switches then take turns within the PWM

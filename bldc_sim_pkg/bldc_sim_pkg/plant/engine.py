@@ -172,7 +172,8 @@ jit = njit(cache=True, error_model='numpy')
 
 
 def new_work() -> Work:
-    legs = Legs(*(np.zeros(3) for _ in range(5)), np.zeros(3, dtype=np.bool_))
+    legs = Legs(np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3),
+                np.zeros(3, dtype=np.bool_))
     return Work(legs, np.zeros((6, 2)), np.zeros(3), np.zeros(3), np.zeros((4, N_Y)),
                 *(np.zeros(N_Y) for _ in range(5)), *(np.zeros(N_EV) for _ in range(3)),
                 *(np.zeros(3) for _ in range(3)))

@@ -11,7 +11,7 @@ exactly and restarts from the same state.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
@@ -240,7 +240,7 @@ class Plant:
     def t(self) -> float:
         return float(self._state.clock[0])
 
-    def set_duties(self, duties: Sequence[float]) -> None:
+    def set_duties(self, duties: Iterable[float]) -> None:
         """Command the six switches (Q1..Q6 duties in [0, 1]) from now on."""
         self._state.duty[:] = checked_duties(duties, self.t)
 
