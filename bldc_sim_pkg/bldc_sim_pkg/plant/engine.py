@@ -10,9 +10,18 @@ After each event the leg conduction modes are resolved afresh, so a floating pha
 exactly zero current and nothing chatters at current zero. Output samples fall inside steps
 and are interpolated (cubic Hermite), so the step is not tied to the sample rate.
 
-Everything the kernel reads or writes travels in five structures, allocated once per plant:
-Model (constants), Segments (the angle tables), State (what persists between calls), Work
-(scratch) and Buffers (outputs). NamedTuples compile as fast as packed arrays.
+What persists travels in arrays grouped by NamedTuples, allocated once per plant: Model
+(constants), Segments (the angle tables), State (what persists between calls), Work (scratch)
+and Buffers (outputs). What the right-hand side reads besides y is a value, rebuilt when it
+changes: Span (the present angle segment) and Legs (each leg's circuit in this PWM interval),
+NamedTuples of scalars, which numba passes without reference counting.
+
+The hot functions (deriv, rk4, event_functions, neutral, back_emf) take those values and only
+the arrays they use (Inputs: the two State arrays deriv reads), never State or Work whole:
+numba increments and decrements the reference count of every array inside a tuple argument at
+each call it does not inline, and the big tuples kept LLVM from inlining at all (measured per
+call: deriv 700 ns with the whole structures, 50-60 ns this way; event_functions 560 ns, 6-9
+ns; tests/benchmarks/bench_engine_calls.py).
 
 Plain loops compiled with numba: the plant takes ~6k steps and ~20k samples per simulated
 second averaged, ~50k steps with a 20 kHz carrier, which an interpreted loop could not afford
@@ -81,45 +90,66 @@ class State(NamedTuple):
     y: np.ndarray                # (N_Y,) continuous state, Y_* below
     modes: np.ndarray            # (3,) int64 conduction mode of each leg, MODE_*
     segment: np.ndarray          # (1,) int64 angle segment index, unbounded (turns count)
-    segment_row: np.ndarray      # (1,) int64 segment mod the table length
-    segment_start: np.ndarray    # (1,) electrical angle where the segment begins
-    segment_end: np.ndarray      # (1,) and ends
     next_sample: np.ndarray      # (1,) int64 index of the next output sample
     duty: np.ndarray             # (6,) switch duties, engine order: A+ B+ C+ A- B- C-
     load_torque: np.ndarray      # (1,) the constant load (before the step in step mode)
     counters: np.ndarray         # (3,) int64 RK4 steps, events, root-finding steps
 
 
-class Legs(NamedTuple):
-    """Each leg's electrical description for the present PWM interval."""
+class Inputs(NamedTuple):
+    """The two State arrays the right-hand side reads: what the hot functions get instead of
+    State whole (the load torque functions take either, they read load_torque)."""
 
-    v_low: np.ndarray            # terminal voltage when the current flows into the motor
-    v_high: np.ndarray           # ... out of it (both the same while a switch is on)
-    r_added: np.ndarray          # switch on-resistance in series, duty-weighted
-    off_fraction: np.ndarray     # fraction of the period with both switches off
-    high_duty: np.ndarray        # fraction with the high switch on
-    pinned: np.ndarray           # bool: a switch is always on, the leg never floats
+    modes: np.ndarray            # State.modes
+    load_torque: np.ndarray      # State.load_torque
+
+
+class Span(NamedTuple):
+    """The present angle segment (a value: rebuilt when the rotor crosses a boundary)."""
+
+    row: int                     # segment index mod the table length
+    start: float                 # electrical angle where the segment begins
+    end: float                   # and ends
+    f0: tuple[float, float, float]      # back-EMF shape at start
+    slope: tuple[float, float, float]   # its slope [1/rad]
+    code: int                    # Hall code on the segment
+
+
+class Leg(NamedTuple):
+    """One leg's electrical description for the present PWM interval (a value)."""
+
+    v_low: float                 # terminal voltage when the current flows into the motor
+    v_high: float                # ... out of it (both the same while a switch is on)
+    r_added: float               # switch on-resistance in series, duty-weighted
+    off_fraction: float          # fraction of the period with both switches off
+    high_duty: float             # fraction with the high switch on
+    pinned: bool                 # a switch is always on, the leg never floats
+
+
+Legs = tuple[Leg, Leg, Leg]
+
+
+class Stepper(NamedTuple):
+    """RK4 scratch arrays."""
+
+    stages: np.ndarray           # (4, N_Y) RK4 stage derivatives
+    y_stage: np.ndarray          # (N_Y,) state at an RK4 stage
+    dy: np.ndarray               # (N_Y,) derivative
 
 
 class Work(NamedTuple):
     """Scratch arrays, allocated once per plant."""
 
-    legs: Legs
+    stepper: Stepper
     windows: np.ndarray          # (6, 2) on-window of each switch in the carrier period
     high_on: np.ndarray          # (3,) high switch states in this PWM interval (0/1)
     low_on: np.ndarray           # (3,) low switch states
-    stages: np.ndarray           # (4, N_Y) RK4 stage derivatives
-    y_stage: np.ndarray          # (N_Y,) state at an RK4 stage
     y_end: np.ndarray            # (N_Y,) state at the end of the step
     y_trial: np.ndarray          # (N_Y,) state at a root-finding trial
     y_sample: np.ndarray         # (N_Y,) interpolated state at an output sample
-    dy: np.ndarray               # (N_Y,) derivative
     g_start: np.ndarray          # (N_EV,) event functions at the step start
     g_end: np.ndarray            # ... at its end
     g_trial: np.ndarray          # ... at a root-finding trial
-    shape: np.ndarray            # (3,) back-EMF shape f
-    emf: np.ndarray              # (3,) back-EMF
-    v_terminal: np.ndarray       # (3,) terminal voltages
 
 
 class Buffers(NamedTuple):
@@ -169,14 +199,13 @@ EVENT_LEG = (0, 1, 2, 0, 1, 2, 0, 1, 2, -1, -1)
 # error_model='numpy': no per-division zero checks (they doubled the step cost); parameter
 # validation already excludes every zero divisor.
 jit = njit(cache=True, error_model='numpy')
+jit_inline = njit(cache=True, error_model='numpy', inline='always')
 
 
 def new_work() -> Work:
-    legs = Legs(np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3),
-                np.zeros(3, dtype=np.bool_))
-    return Work(legs, np.zeros((6, 2)), np.zeros(3), np.zeros(3), np.zeros((4, N_Y)),
-                *(np.zeros(N_Y) for _ in range(5)), *(np.zeros(N_EV) for _ in range(3)),
-                *(np.zeros(3) for _ in range(3)))
+    return Work(Stepper(np.zeros((4, N_Y)), np.zeros(N_Y), np.zeros(N_Y)), np.zeros((6, 2)),
+                np.zeros(3), np.zeros(3), *(np.zeros(N_Y) for _ in range(3)),
+                *(np.zeros(N_EV) for _ in range(3)))
 
 
 def compiled_entry(dispatcher, *args):
@@ -193,27 +222,27 @@ def compiled_entry(dispatcher, *args):
 
 # -- loads: one torque function per load model (t0: start of the present step; the engine
 # lands on every load time event, so a load is smooth within a step) -----------------------
-@jit
+@jit_inline
 def constant_load_torque(model, state, t0, w):
     return state.load_torque[0]
 
 
-@jit
+@jit_inline
 def step_load_torque(model, state, t0, w):
     return model.load_step_torque if t0 >= model.load_step_time else state.load_torque[0]
 
 
-@jit
+@jit_inline
 def fan_load_torque(model, state, t0, w):
     return model.fan_coefficient * w * abs(w)
 
 
-@jit
+@jit_inline
 def fixed_speed_load_torque(model, state, t0, w):
     return 0.0          # the speed is imposed; the electromagnetic torque is what the shaft takes
 
 
-@jit
+@jit_inline
 def load_torque(model, state, t0, w):
     code = model.load_code
     if code == LOAD_STEP:
@@ -242,45 +271,50 @@ def segment_base(segment, angle):
 
 
 @jit
-def enter_segment(state, segments):
-    """Cache the present segment's table row and angle bounds (saves divisions per step)."""
-    segment = state.segment[0]
-    state.segment_row[0] = segment % segments.angle.shape[0]
-    state.segment_start[0] = segment_base(segment, segments.angle)
-    state.segment_end[0] = segment_base(segment + 1, segments.angle)
+def segment_span(segments, segment):
+    """The Span of segment (an unbounded index: it counts turns too)."""
+    row = segment % segments.angle.shape[0]
+    f0, slope = segments.f0, segments.slope
+    return Span(row, segment_base(segment, segments.angle),
+                segment_base(segment + 1, segments.angle),
+                (f0[row, 0], f0[row, 1], f0[row, 2]),
+                (slope[row, 0], slope[row, 1], slope[row, 2]), segments.code[row])
 
 
 @jit
-def back_emf(model, segments, state, y, work):
-    """Back-EMF shape (work.shape) and EMF (work.emf) of the three phases at y."""
-    th = y[Y_TH]
+def emf_shape(model, span, th, k):
+    """Back-EMF shape of phase k at electrical angle th."""
     if model.sinusoidal:
-        for k in range(3):
-            work.shape[k] = math.sin(th - k * TWO_PI / 3.0)
-    else:
-        j = state.segment_row[0]
-        d = th - state.segment_start[0]
-        for k in range(3):
-            work.shape[k] = segments.f0[j, k] + segments.slope[j, k] * d
-    for k in range(3):
-        work.emf[k] = model.ke * y[Y_W] * work.shape[k]
+        return math.sin(th - k * TWO_PI / 3.0)
+    return span.f0[k] + span.slope[k] * (th - span.start)
 
 
 @jit
-def applied_voltage(legs, mode, k):
-    return legs.v_low[k] if mode == MODE_LOW else legs.v_high[k]
+def back_emf(model, span, y):
+    """Back-EMF shape f and EMF e of the three phases at y, as two 3-tuples."""
+    th = y[Y_TH]
+    f = (emf_shape(model, span, th, 0), emf_shape(model, span, th, 1),
+         emf_shape(model, span, th, 2))
+    c = model.ke * y[Y_W]
+    return f, (c * f[0], c * f[1], c * f[2])
 
 
 @jit
-def neutral(model, state, y, legs, emf):
+def applied_voltage(leg, mode):
+    return leg.v_low if mode == MODE_LOW else leg.v_high
+
+
+@jit
+def neutral(model, modes, legs, y, emf):
     """Neutral-point voltage for the present conduction modes (see the module docs)."""
     n = 0
     acc = 0.0
     for k in range(3):
-        mode = state.modes[k]
+        mode = modes[k]
         if mode != MODE_FLOAT:
-            acc += (applied_voltage(legs, mode, k) - emf[k]
-                    - (model.resistance + legs.r_added[k]) * y[Y_IA + k])
+            leg = legs[k]
+            acc += (applied_voltage(leg, mode) - emf[k]
+                    - (model.resistance + leg.r_added) * y[Y_IA + k])
             n += 1
     if n > 0:
         return acc / n
@@ -289,29 +323,34 @@ def neutral(model, state, y, legs, emf):
     lo = -1e300
     hi = 1e300
     for k in range(3):
-        lo = max(lo, legs.v_low[k] - emf[k])
-        hi = min(hi, legs.v_high[k] - emf[k])
+        lo = max(lo, legs[k].v_low - emf[k])
+        hi = min(hi, legs[k].v_high - emf[k])
     return 0.5 * (lo + hi)
 
 
 @jit
-def conducting_legs(state):
+def conducting_legs(modes):
     n = 0
     for k in range(3):
-        if state.modes[k] != MODE_FLOAT:
+        if modes[k] != MODE_FLOAT:
             n += 1
     return n
 
 
 # -- the right-hand side and the RK4 step --------------------------------------------------
 @jit
-def deriv(model, segments, state, work, t0, y, dy):
+def rhs_inputs(state):
+    return Inputs(state.modes, state.load_torque)
+
+
+@jit
+def deriv(model, span, legs, inputs, t0, y, dy):
     """dy/dt at y; t0 is the start of the present step (for the load). Returns the torque."""
-    back_emf(model, segments, state, y, work)
-    legs, f, e = work.legs, work.shape, work.emf
+    f, e = back_emf(model, span, y)
+    modes = inputs.modes
     w = y[Y_W]
-    n_conducting = conducting_legs(state)
-    vn = neutral(model, state, y, legs, e)
+    n_conducting = conducting_legs(modes)
+    vn = neutral(model, modes, legs, y, e)
     torque = 0.0
     p_in = 0.0
     p_cu = 0.0
@@ -319,22 +358,23 @@ def deriv(model, segments, state, work, t0, y, dy):
     p_diode = 0.0
     for k in range(3):
         i = y[Y_IA + k]
-        mode = state.modes[k]
+        mode = modes[k]
         torque += model.ke * f[k] * i
         if mode == MODE_FLOAT or n_conducting < 2:
             dy[Y_IA + k] = 0.0
             continue
-        v = applied_voltage(legs, mode, k)
-        dy[Y_IA + k] = (v - e[k] - (model.resistance + legs.r_added[k]) * i - vn
+        leg = legs[k]
+        v = applied_voltage(leg, mode)
+        dy[Y_IA + k] = (v - e[k] - (model.resistance + leg.r_added) * i - vn
                         ) * model.inv_inductance
         # Bus current: through the high switch while it is on, through the high diode while
         # the leg is off and the current flows out of the phase.
-        upper = legs.high_duty[k] + (legs.off_fraction[k] if mode == MODE_HIGH else 0.0)
+        upper = leg.high_duty + (leg.off_fraction if mode == MODE_HIGH else 0.0)
         p_in += model.bus_voltage * upper * i
         p_cu += model.resistance * i * i
-        p_sw += legs.r_added[k] * i * i
-        p_diode += model.diode_drop * legs.off_fraction[k] * abs(i)
-    tl = load_torque(model, state, t0, w)
+        p_sw += leg.r_added * i * i
+        p_diode += model.diode_drop * leg.off_fraction * abs(i)
+    tl = load_torque(model, inputs, t0, w)
     if model.speed_imposed:
         dy[Y_W] = 0.0
     else:
@@ -351,16 +391,16 @@ def deriv(model, segments, state, work, t0, y, dy):
 
 
 @jit
-def rk4(model, segments, state, work, t, y, h, out):
+def rk4(model, span, legs, inputs, stepper, t, y, h, out):
     """One classical Runge-Kutta step of length h from (t, y) into out.
 
     One call site for deriv, so that LLVM inlines it.
     """
-    y_stage, dy, stages = work.y_stage, work.dy, work.stages
+    y_stage, dy, stages = stepper.y_stage, stepper.dy, stepper.stages
     for n in range(N_Y):
         y_stage[n] = y[n]
     for stage in range(4):
-        deriv(model, segments, state, work, t, y_stage, dy)
+        deriv(model, span, legs, inputs, t, y_stage, dy)
         c = h if stage == 2 else 0.5 * h
         for n in range(N_Y):
             stages[stage, n] = dy[n]
@@ -368,20 +408,20 @@ def rk4(model, segments, state, work, t, y, h, out):
     for n in range(N_Y):
         out[n] = y[n] + h / 6.0 * (stages[0, n] + 2.0 * stages[1, n] + 2.0 * stages[2, n]
                                + stages[3, n])
-    enforce_kirchhoff(state, out)
+    enforce_kirchhoff(inputs.modes, out)
 
 
 @jit
-def enforce_kirchhoff(state, y):
+def enforce_kirchhoff(modes, y):
     """The conducting currents sum to zero and floating ones are zero: remove any residue
     (rounding, or a current pinned to zero at the located instant)."""
-    n_c = conducting_legs(state)
+    n_c = conducting_legs(modes)
     s = 0.0
     for k in range(3):
-        if state.modes[k] != MODE_FLOAT:
+        if modes[k] != MODE_FLOAT:
             s += y[Y_IA + k]
     for k in range(3):
-        if state.modes[k] != MODE_FLOAT:
+        if modes[k] != MODE_FLOAT:
             y[Y_IA + k] -= s / n_c
         else:
             y[Y_IA + k] = 0.0
@@ -389,24 +429,24 @@ def enforce_kirchhoff(state, y):
 
 # -- events --------------------------------------------------------------------------------
 @jit
-def event_functions(model, segments, state, work, y, g):
+def event_functions(model, span, legs, modes, y, g):
     """Event functions at y: an event has happened where g > 0."""
-    back_emf(model, segments, state, y, work)
-    legs, e = work.legs, work.emf
-    vn = neutral(model, state, y, legs, e)
+    f, e = back_emf(model, span, y)
+    vn = neutral(model, modes, legs, y, e)
     for k in range(3):
         g[EV_CURRENT_ZERO[k]] = -1.0
         g[EV_RAIL_LOW[k]] = -1.0
         g[EV_RAIL_HIGH[k]] = -1.0
-        mode = state.modes[k]
+        mode = modes[k]
+        leg = legs[k]
         if mode == MODE_FLOAT:
             v_float = e[k] + vn
-            g[EV_RAIL_LOW[k]] = legs.v_low[k] - v_float
-            g[EV_RAIL_HIGH[k]] = v_float - legs.v_high[k]
-        elif not legs.pinned[k]:
+            g[EV_RAIL_LOW[k]] = leg.v_low - v_float
+            g[EV_RAIL_HIGH[k]] = v_float - leg.v_high
+        elif not leg.pinned:
             g[EV_CURRENT_ZERO[k]] = -mode * y[Y_IA + k]
-    g[EV_ANGLE_UP] = y[Y_TH] - state.segment_end[0]
-    g[EV_ANGLE_DOWN] = state.segment_start[0] - y[Y_TH]
+    g[EV_ANGLE_UP] = y[Y_TH] - span.end
+    g[EV_ANGLE_DOWN] = span.start - y[Y_TH]
 
 
 @jit
@@ -418,11 +458,13 @@ def first_due_event(g):
 
 
 @jit
-def locate(model, segments, state, work, t, y, h, q):
+def locate(model, span, legs, state, work, t, y, h, q):
     """Step length in (0, h] at which event q happens (Illinois), returned on the g >= 0 side.
 
     work.g_start and work.g_end hold the event functions at the ends of the step.
     """
+    stepper, y_trial, g_trial = work.stepper, work.y_trial, work.g_trial
+    inputs = rhs_inputs(state)
     a = 0.0
     b = h
     ga = min(work.g_start[q], 0.0)
@@ -438,9 +480,9 @@ def locate(model, segments, state, work, t, y, h, q):
         if not (a < c < b):
             c = 0.5 * (a + b)
         state.counters[COUNT_ROOT_STEPS] += 1
-        rk4(model, segments, state, work, t, y, c, work.y_trial)
-        event_functions(model, segments, state, work, work.y_trial, work.g_trial)
-        gc = work.g_trial[q]
+        rk4(model, span, legs, inputs, stepper, t, y, c, y_trial)
+        event_functions(model, span, legs, inputs.modes, y_trial, g_trial)
+        gc = g_trial[q]
         if gc >= 0.0:                 # the root itself counts as crossed
             b, gb = c, gc
             if side == 1:
@@ -456,21 +498,20 @@ def locate(model, segments, state, work, t, y, h, q):
 
 # -- conduction modes and the bridge -------------------------------------------------------
 @jit
-def resolve_modes(model, segments, state, work, t, y):
+def resolve_modes(model, span, legs, state, work, t, y):
     """Choose each leg's conduction mode consistently with its current and terminal voltage."""
-    legs, modes = work.legs, state.modes
+    modes, dy = state.modes, work.stepper.dy
     for k in range(3):
-        if legs.pinned[k]:
+        if legs[k].pinned:
             modes[k] = MODE_LOW if y[Y_IA + k] >= 0.0 else MODE_HIGH
         elif modes[k] == MODE_FLOAT:
             y[Y_IA + k] = 0.0
         elif y[Y_IA + k] * modes[k] < 0.0:
             modes[k] = -modes[k]
     for _ in range(8):
-        back_emf(model, segments, state, y, work)
-        e = work.emf
-        vn = neutral(model, state, y, legs, e)
-        n_c = conducting_legs(state)
+        f, e = back_emf(model, span, y)
+        vn = neutral(model, modes, legs, y, e)
+        n_c = conducting_legs(modes)
         # The worst floating leg outside its rails starts to conduct.
         worst = -1
         worst_mode = MODE_FLOAT
@@ -478,10 +519,10 @@ def resolve_modes(model, segments, state, work, t, y):
         for k in range(3):
             if modes[k] == MODE_FLOAT:
                 v_float = e[k] + vn
-                if legs.v_low[k] - v_float > worst_v:
-                    worst, worst_mode, worst_v = k, MODE_LOW, legs.v_low[k] - v_float
-                if v_float - legs.v_high[k] > worst_v:
-                    worst, worst_mode, worst_v = k, MODE_HIGH, v_float - legs.v_high[k]
+                if legs[k].v_low - v_float > worst_v:
+                    worst, worst_mode, worst_v = k, MODE_LOW, legs[k].v_low - v_float
+                if v_float - legs[k].v_high > worst_v:
+                    worst, worst_mode, worst_v = k, MODE_HIGH, v_float - legs[k].v_high
         if worst >= 0:
             modes[worst] = worst_mode
             if n_c == 0:
@@ -492,8 +533,8 @@ def resolve_modes(model, segments, state, work, t, y):
                 for k in range(3):
                     if k != worst and modes[k] == MODE_FLOAT:
                         v_float = e[k] + vn
-                        gap = (v_float - legs.v_high[k] if worst_mode == MODE_LOW
-                               else legs.v_low[k] - v_float)
+                        gap = (v_float - legs[k].v_high if worst_mode == MODE_LOW
+                               else legs[k].v_low - v_float)
                         if gap > other_v:
                             other, other_v = k, gap
                 if other >= 0:
@@ -502,12 +543,12 @@ def resolve_modes(model, segments, state, work, t, y):
         # A leg held at zero current by a rail it does not push current through floats.
         changed = False
         if n_c >= 2:
-            deriv(model, segments, state, work, t, y, work.dy)
+            deriv(model, span, legs, rhs_inputs(state), t, y, dy)
         for k in range(3):
             mode = modes[k]
-            if mode == MODE_FLOAT or legs.pinned[k] or y[Y_IA + k] != 0.0:
+            if mode == MODE_FLOAT or legs[k].pinned or y[Y_IA + k] != 0.0:
                 continue
-            if n_c < 2 or work.dy[Y_IA + k] * mode < 0.0:
+            if n_c < 2 or dy[Y_IA + k] * mode < 0.0:
                 modes[k] = MODE_FLOAT
                 changed = True
                 break
@@ -516,34 +557,38 @@ def resolve_modes(model, segments, state, work, t, y):
 
 
 @jit
-def set_legs(model, high_duty, low_duty, legs):
-    """Averaged (or instantaneous 0/1) switch duties -> each leg's voltage description."""
+def leg_circuit(model, high, low):
+    """Averaged (or instantaneous 0/1) duties of a leg's switches -> its Leg."""
     ud = model.bus_voltage
     vf = model.diode_drop
-    for k in range(3):
-        high = high_duty[k]
-        low = low_duty[k]
-        off = max(0.0, 1.0 - high - low)
-        legs.high_duty[k] = high
-        legs.off_fraction[k] = off
-        legs.r_added[k] = (high + low) * model.switch_resistance
-        legs.v_low[k] = high * ud - off * vf
-        legs.v_high[k] = high * ud + off * (ud + vf)
-        legs.pinned[k] = off <= 0.0
+    off = max(0.0, 1.0 - high - low)
+    return Leg(v_low=high * ud - off * vf, v_high=high * ud + off * (ud + vf),
+               r_added=(high + low) * model.switch_resistance, off_fraction=off,
+               high_duty=high, pinned=off <= 0.0)
 
 
 @jit
-def apply_duties(model, segments, state, work, t):
-    """New switch duties take effect now (switching PWM: from the next PWM edge search)."""
+def set_legs(model, high_duty, low_duty):
+    """The three Legs for these high and low switch duties."""
+    return (leg_circuit(model, high_duty[0], low_duty[0]),
+            leg_circuit(model, high_duty[1], low_duty[1]),
+            leg_circuit(model, high_duty[2], low_duty[2]))
+
+
+@jit
+def apply_duties(model, span, legs, state, work, t):
+    """New switch duties take effect now (switching PWM: from the next PWM edge search).
+    Returns the Legs in force."""
     duty = state.duty
     if model.switching:
         pwm_windows(duty, work.windows)
-    else:
-        for k in range(3):
-            work.high_on[k] = duty[k]
-            work.low_on[k] = duty[3 + k]
-        set_legs(model, work.high_on, work.low_on, work.legs)
-        resolve_modes(model, segments, state, work, t, state.y)
+        return legs
+    for k in range(3):
+        work.high_on[k] = duty[k]
+        work.low_on[k] = duty[3 + k]
+    legs = set_legs(model, work.high_on, work.low_on)
+    resolve_modes(model, span, legs, state, work, t, state.y)
+    return legs
 
 
 @jit
@@ -617,45 +662,44 @@ def switch_states(model, duty, work, t_mid):
 
 
 @jit
-def enter_pwm_interval(model, segments, state, work, t):
-    """Switching PWM: the switch states until the next carrier edge; returns that edge."""
+def enter_pwm_interval(model, span, state, work, t):
+    """Switching PWM: the switch states until the next carrier edge; returns that edge and
+    the Legs in force until then."""
     t_pwm = next_pwm_edge(model, state.duty, work.windows, t)
     switch_states(model, state.duty, work, t + 0.5 * min(t_pwm - t, model.carrier_period))
-    set_legs(model, work.high_on, work.low_on, work.legs)
-    resolve_modes(model, segments, state, work, t, state.y)
-    return t_pwm
+    legs = set_legs(model, work.high_on, work.low_on)
+    resolve_modes(model, span, legs, state, work, t, state.y)
+    return t_pwm, legs
 
 
 # -- outputs -------------------------------------------------------------------------------
 @jit
-def write_sample(model, segments, state, work, t, y, row):
-    back_emf(model, segments, state, y, work)
-    legs, e, vt = work.legs, work.emf, work.v_terminal
+def write_sample(model, span, legs, modes, t, y, row):
+    f, e = back_emf(model, span, y)
     torque = 0.0
     for k in range(3):
-        torque += model.ke * work.shape[k] * y[Y_IA + k]
-    vn = neutral(model, state, y, legs, e)
-    for k in range(3):
-        mode = state.modes[k]
-        if mode == MODE_FLOAT:
-            vt[k] = e[k] + vn
-        else:
-            vt[k] = applied_voltage(legs, mode, k) - legs.r_added[k] * y[Y_IA + k]
+        torque += model.ke * f[k] * y[Y_IA + k]
+    vn = neutral(model, modes, legs, y, e)
     row[S_T] = t
     for k in range(3):
+        mode = modes[k]
+        if mode == MODE_FLOAT:
+            v_terminal = e[k] + vn
+        else:
+            v_terminal = applied_voltage(legs[k], mode) - legs[k].r_added * y[Y_IA + k]
         row[S_IA + k] = y[Y_IA + k]
-        row[S_VA + k] = vt[k]
+        row[S_VA + k] = v_terminal
     row[S_VN] = vn
     row[S_TE] = torque
     row[S_W] = y[Y_W]
     row[S_TH] = y[Y_TH]
-    row[S_CODE] = segments.code[state.segment_row[0]]
+    row[S_CODE] = span.code
 
 
 @jit
-def emit_samples(model, segments, state, work, out, t0, t1):
+def emit_samples(model, span, legs, state, work, out, t0, t1):
     """Write the samples due in (t0, t1) by cubic Hermite interpolation of the step from
-    state.y (derivative work.stages[0]) to work.y_end.
+    state.y (derivative work.stepper.stages[0]) to work.y_end.
 
     The step holds no event, so one smooth solution spans it; with the derivatives at both
     ends the interpolant is as accurate as the RK4 step itself, and steps need not land on
@@ -666,9 +710,11 @@ def emit_samples(model, segments, state, work, out, t0, t1):
     ts = idx * dt
     if ts >= t1:
         return
-    y0, y1, k0, dy, yi = state.y, work.y_end, work.stages[0], work.dy, work.y_sample
-    deriv(model, segments, state, work, t0, y1, dy)
+    stepper = work.stepper
+    y0, y1, k0, dy, yi = state.y, work.y_end, stepper.stages[0], stepper.dy, work.y_sample
+    deriv(model, span, legs, rhs_inputs(state), t0, y1, dy)
     h = t1 - t0
+    samples, modes = out.samples, state.modes
     n = out.fill[FILL_SAMPLES]
     while ts < t1:
         s = (ts - t0) / h
@@ -679,7 +725,7 @@ def emit_samples(model, segments, state, work, out, t0, t1):
         h11 = (s3 - s2) * h
         for c in range(Y_TH + 1):
             yi[c] = y0[c] + h01 * (y1[c] - y0[c]) + h10 * k0[c] + h11 * dy[c]
-        write_sample(model, segments, state, work, ts, yi, out.samples[n])
+        write_sample(model, span, legs, modes, ts, yi, samples[n])
         n += 1
         idx += 1
         ts = idx * dt
@@ -688,18 +734,19 @@ def emit_samples(model, segments, state, work, out, t0, t1):
 
 
 @jit
-def cross_boundary(model, segments, state, out, t, up):
-    """Move to the neighbouring angle segment; record the Hall edges at the boundary."""
-    m = segments.angle.shape[0]
+def cross_boundary(model, segments, span, state, out, t, up):
+    """Move to the neighbouring angle segment; record the Hall edges at the boundary.
+
+    Returns (a Hall edge was crossed, the new Span)."""
     segment = state.segment[0]
     boundary = segment + 1 if up else segment
-    state.y[Y_TH] = state.segment_end[0] if up else state.segment_start[0]
+    state.y[Y_TH] = span.end if up else span.start
     state.segment[0] = segment + 1 if up else segment - 1
-    enter_segment(state, segments)
-    mask = segments.hall_mask[boundary % m]
+    span = segment_span(segments, state.segment[0])
+    mask = segments.hall_mask[boundary % segments.angle.shape[0]]
     if mask == 0:
-        return False
-    code = segments.code[state.segment_row[0]]
+        return False, span
+    code = span.code
     n_sensors = model.hall_count
     n = out.fill[FILL_EDGES]
     for s in range(n_sensors):
@@ -712,12 +759,12 @@ def cross_boundary(model, segments, state, out, t, up):
             row[H_TH] = state.y[Y_TH]
             n += 1
     out.fill[FILL_EDGES] = n
-    return True
+    return True, span
 
 
 @jit
-def apply_gate_table(model, segments, state):
-    state.duty[:] = model.gate_duties[segments.code[state.segment_row[0]]]
+def apply_gate_table(model, span, state):
+    state.duty[:] = model.gate_duties[span.code]
 
 
 # -- the loop ------------------------------------------------------------------------------
@@ -733,36 +780,38 @@ def step_length(model, state, t, t_next):
 
 
 @jit
-def integrate_step(model, segments, state, work, out, t, h, landed_at):
+def integrate_step(model, span, legs, state, work, out, t, h, landed_at):
     """One RK4 step of length h from t, cut short at the first event it crosses.
 
     Advances state.y and writes the samples due inside; returns (new time, event or -1).
     landed_at: the time event the full step lands on (exactly, not t + h).
     """
-    y = state.y
-    rk4(model, segments, state, work, t, y, h, work.y_end)
+    y, y_end, g_end = state.y, work.y_end, work.g_end
+    inputs = rhs_inputs(state)
+    rk4(model, span, legs, inputs, work.stepper, t, y, h, y_end)
     state.counters[COUNT_STEPS] += 1
-    event_functions(model, segments, state, work, work.y_end, work.g_end)
+    event_functions(model, span, legs, state.modes, y_end, g_end)
     event = -1
     h_event = h
     for q in range(N_EV):
-        if work.g_end[q] > 0.0:
-            hq = locate(model, segments, state, work, t, y, h, q)
+        if g_end[q] > 0.0:
+            hq = locate(model, span, legs, state, work, t, y, h, q)
             if event < 0 or hq < h_event:
                 event = q
                 h_event = hq
     t_new = landed_at
     if event >= 0:
-        rk4(model, segments, state, work, t, y, h_event, work.y_end)
+        rk4(model, span, legs, inputs, work.stepper, t, y, h_event, y_end)
         t_new = t + h_event
-    emit_samples(model, segments, state, work, out, t, t_new)
-    y[:] = work.y_end
+    emit_samples(model, span, legs, state, work, out, t, t_new)
+    y[:] = y_end
     return t_new, event
 
 
 @jit
-def handle_event(model, segments, state, work, out, t, event):
-    """Apply an event at t; returns (hall edge crossed, PWM interval to be recomputed)."""
+def handle_event(model, segments, span, legs, state, work, out, t, event):
+    """Apply an event at t. Returns (hall edge crossed, PWM interval to be recomputed, the
+    Span and the Legs in force)."""
     state.counters[COUNT_EVENTS] += 1
     kind = EVENT_KIND[event]
     hall = False
@@ -771,36 +820,38 @@ def handle_event(model, segments, state, work, out, t, event):
         # A diode current reached zero: pin it there; the leg floats unless its terminal
         # voltage says otherwise (resolve_modes).
         state.modes[EVENT_LEG[event]] = MODE_FLOAT
-        enforce_kirchhoff(state, state.y)
+        enforce_kirchhoff(state.modes, state.y)
     elif kind == KIND_ANGLE:
-        hall = cross_boundary(model, segments, state, out, t, event == EV_ANGLE_UP)
+        hall, span = cross_boundary(model, segments, span, state, out, t, event == EV_ANGLE_UP)
         if hall and model.gate_table:
-            apply_gate_table(model, segments, state)
-            apply_duties(model, segments, state, work, t)
+            apply_gate_table(model, span, state)
+            legs = apply_duties(model, span, legs, state, work, t)
             new_duties = True
     # KIND_RAIL: a floating leg that reached a rail starts conducting here.
-    resolve_modes(model, segments, state, work, t, state.y)
-    return hall, new_duties
+    resolve_modes(model, span, legs, state, work, t, state.y)
+    return hall, new_duties, span, legs
 
 
 @jit
 def prepare(model, segments, state, work, t):
-    """Bring the legs and conduction modes in line with the duties; returns the next PWM
-    edge (switching PWM; else -1)."""
-    enter_segment(state, segments)
+    """Bring the legs and conduction modes in line with the duties. Returns the next PWM
+    edge (switching PWM; else -1), the Span and the Legs."""
+    span = segment_span(segments, state.segment[0])
     if model.gate_table:
-        apply_gate_table(model, segments, state)
-    apply_duties(model, segments, state, work, t)
+        apply_gate_table(model, span, state)
+    zero = Leg(0.0, 0.0, 0.0, 0.0, 0.0, False)
+    legs = apply_duties(model, span, (zero, zero, zero), state, work, t)
     if model.switching:
-        return enter_pwm_interval(model, segments, state, work, t)
-    return -1.0
+        t_pwm, legs = enter_pwm_interval(model, span, state, work, t)
+        return t_pwm, span, legs
+    return -1.0, span, legs
 
 
 @jit
 def measure(model, segments, state, work, out):
     """The state now into out.measurement, exactly as a zero-length advance() reports it."""
-    prepare(model, segments, state, work, state.clock[0])
-    write_sample(model, segments, state, work, state.clock[0], state.y, out.measurement)
+    _, span, legs = prepare(model, segments, state, work, state.clock[0])
+    write_sample(model, span, legs, state.modes, state.clock[0], state.y, out.measurement)
 
 
 @jit
@@ -812,17 +863,18 @@ def advance(model, segments, state, work, out, t_stop):
     """
     t = state.clock[0]
     y = state.y
-    t_pwm = prepare(model, segments, state, work, t)
+    t_pwm, span, legs = prepare(model, segments, state, work, t)
     zero_length_events = 0
     status = STATUS_T_STOP
     while True:
         if model.switching and t_pwm <= t:
-            t_pwm = enter_pwm_interval(model, segments, state, work, t)
+            t_pwm, legs = enter_pwm_interval(model, span, state, work, t)
         if state.next_sample[0] * model.sample_interval <= t:
             if out.fill[FILL_SAMPLES] >= out.samples.shape[0]:
                 status = STATUS_SAMPLES_FULL
                 break
-            write_sample(model, segments, state, work, t, y, out.samples[out.fill[FILL_SAMPLES]])
+            write_sample(model, span, legs, state.modes, t, y,
+                         out.samples[out.fill[FILL_SAMPLES]])
             out.fill[FILL_SAMPLES] += 1
             state.next_sample[0] += 1
             continue
@@ -839,7 +891,7 @@ def advance(model, segments, state, work, out, t_stop):
                 > out.samples.shape[0]):
             status = STATUS_SAMPLES_FULL
             break
-        event_functions(model, segments, state, work, y, work.g_start)
+        event_functions(model, span, legs, state.modes, y, work.g_start)
         event = first_due_event(work.g_start)      # several events at one instant
         if event >= 0:
             zero_length_events += 1
@@ -848,19 +900,20 @@ def advance(model, segments, state, work, out, t_stop):
                 break
         else:
             zero_length_events = 0
-            t, event = integrate_step(model, segments, state, work, out, t, h,
+            t, event = integrate_step(model, span, legs, state, work, out, t, h,
                                       t_next if t + h >= t_next else t + h)
             if abs(y[Y_W]) > model.max_speed and not model.speed_imposed:
                 status = STATUS_OVERSPEED
                 break
             if event < 0:
                 continue
-        hall, new_duties = handle_event(model, segments, state, work, out, t, event)
+        hall, new_duties, span, legs = handle_event(model, segments, span, legs, state, work,
+                                                    out, t, event)
         if new_duties:
             t_pwm = -1.0
         if hall and model.stop_at_hall_edges:
             status = STATUS_HALL_EDGE
             break
     state.clock[0] = t
-    write_sample(model, segments, state, work, t, y, out.measurement)
+    write_sample(model, span, legs, state.modes, t, y, out.measurement)
     return status

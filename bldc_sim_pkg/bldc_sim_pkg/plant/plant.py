@@ -216,8 +216,7 @@ class Plant:
         self._state = eng.State(
             clock=np.zeros(1), y=y, modes=np.full(3, eng.MODE_FLOAT, dtype=np.int64),
             segment=np.array([segment_index_at(self.segments, theta)], dtype=np.int64),
-            segment_row=np.zeros(1, dtype=np.int64), segment_start=np.zeros(1),
-            segment_end=np.zeros(1), next_sample=np.zeros(1, dtype=np.int64),
+            next_sample=np.zeros(1, dtype=np.int64),
             duty=np.zeros(6), load_torque=np.array([float(params.load_torque)]),
             counters=np.zeros(3, dtype=np.int64))
         self.counters = self._state.counters     # RK4 steps, events, root-finding steps
