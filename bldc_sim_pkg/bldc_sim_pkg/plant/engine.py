@@ -696,7 +696,7 @@ def write_sample(model, span, legs, modes, t, y, row):
     row[S_CODE] = span.code
 
 
-@jit
+@jit_inline
 def emit_samples(model, span, legs, state, work, out, t0, t1):
     """Write the samples due in (t0, t1) by cubic Hermite interpolation of the step from
     state.y (derivative work.stepper.stages[0]) to work.y_end.
@@ -779,7 +779,7 @@ def step_length(model, state, t, t_next):
     return h
 
 
-@jit
+@jit_inline
 def integrate_step(model, span, legs, state, work, out, t, h, landed_at):
     """One RK4 step of length h from t, cut short at the first event it crosses.
 
