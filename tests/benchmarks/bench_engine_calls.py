@@ -46,7 +46,7 @@ def main(calls=200_000, repeats=5):
     plant.set_duties([1, 0, 0, 0, 0, 1])
     plant.advance(1e-4)
     model, state, work = plant._model, plant._state, plant._work
-    _, span, legs = eng.prepare(model, plant.segments, state, work, state.clock[0])
+    _, span, legs = eng.prepare(model, plant._tables, plant.segments, state, work, state.clock[0])
     args = (model, span, legs, state, work)
     for name, loop in (('rk4', rk4_calls), ('deriv', deriv_calls),
                        ('event_functions', event_function_calls)):

@@ -47,7 +47,8 @@ def test_load_registry_is_the_parameter_choice_and_each_code_reaches_its_torque(
         model, state = plant._model, plant._state
         assert model.load_code == load.code
         assert model.speed_imposed == load.speed_imposed
-        assert list(model.load_event_times) == [getattr(params, p) for p in load.time_events]
+        assert (list(plant._tables.load_event_times)
+                == [getattr(params, p) for p in load.time_events])
         for t0 in (0.0, 0.02):
             for w in (-150.0, 80.0):
                 expected = load.torque(model, state, t0, w)

@@ -60,7 +60,6 @@ class Model(NamedTuple):
     load_step_torque: float
     load_step_time: float
     fan_coefficient: float
-    load_event_times: np.ndarray   # ascending times where the load torque changes
     switching: bool             # switching PWM, else averaged
     carrier_period: float
     sample_interval: float
@@ -68,9 +67,15 @@ class Model(NamedTuple):
     event_tolerance: float
     stop_at_hall_edges: bool
     hall_count: int
-    gate_table: bool            # at every Hall edge the duties come from gate_duties
-    gate_duties: np.ndarray     # (64, 6) Hall code -> duties, engine order
+    gate_table: bool            # at every Hall edge the duties come from Tables.gate_duties
     max_speed: float            # |omega_m| above this ends the run (STATUS_OVERSPEED)
+
+
+class Tables(NamedTuple):
+    """The constants of one plant that are arrays (Model holds scalars only)."""
+
+    load_event_times: np.ndarray   # ascending times where the load torque changes
+    gate_duties: np.ndarray        # (64, 6) Hall code -> duties, engine order
 
 
 class Segments(NamedTuple):
@@ -137,13 +142,19 @@ class Stepper(NamedTuple):
     dy: np.ndarray               # (N_Y,) derivative
 
 
+class Bridge(NamedTuple):
+    """Switch scratch arrays."""
+
+    windows: np.ndarray          # (6, 2) on-window of each switch in the carrier period
+    high_on: np.ndarray          # (3,) high switch states in this PWM interval (0/1)
+    low_on: np.ndarray           # (3,) low switch states
+
+
 class Work(NamedTuple):
     """Scratch arrays, allocated once per plant."""
 
     stepper: Stepper
-    windows: np.ndarray          # (6, 2) on-window of each switch in the carrier period
-    high_on: np.ndarray          # (3,) high switch states in this PWM interval (0/1)
-    low_on: np.ndarray           # (3,) low switch states
+    bridge: Bridge
     y_end: np.ndarray            # (N_Y,) state at the end of the step
     y_trial: np.ndarray          # (N_Y,) state at a root-finding trial
     y_sample: np.ndarray         # (N_Y,) interpolated state at an output sample
@@ -203,8 +214,9 @@ jit_inline = njit(cache=True, error_model='numpy', inline='always')
 
 
 def new_work() -> Work:
-    return Work(Stepper(np.zeros((4, N_Y)), np.zeros(N_Y), np.zeros(N_Y)), np.zeros((6, 2)),
-                np.zeros(3), np.zeros(3), *(np.zeros(N_Y) for _ in range(3)),
+    return Work(Stepper(np.zeros((4, N_Y)), np.zeros(N_Y), np.zeros(N_Y)),
+                Bridge(np.zeros((6, 2)), np.zeros(3), np.zeros(3)),
+                *(np.zeros(N_Y) for _ in range(3)),
                 *(np.zeros(N_EV) for _ in range(3)))
 
 
@@ -255,8 +267,8 @@ def load_torque(model, state, t0, w):
 
 
 @jit
-def next_load_event(model, t):
-    for t_event in model.load_event_times:
+def next_load_event(load_event_times, t):
+    for t_event in load_event_times:
         if t_event > t:
             return t_event
     return math.inf
@@ -458,17 +470,16 @@ def first_due_event(g):
 
 
 @jit
-def locate(model, span, legs, state, work, t, y, h, q):
+def locate(model, span, legs, inputs, stepper, counters, g_start, g_end, y_trial, g_trial,
+           t, y, h, q):
     """Step length in (0, h] at which event q happens (Illinois), returned on the g >= 0 side.
 
-    work.g_start and work.g_end hold the event functions at the ends of the step.
+    g_start and g_end hold the event functions at the ends of the step.
     """
-    stepper, y_trial, g_trial = work.stepper, work.y_trial, work.g_trial
-    inputs = rhs_inputs(state)
     a = 0.0
     b = h
-    ga = min(work.g_start[q], 0.0)
-    gb = work.g_end[q]
+    ga = min(g_start[q], 0.0)
+    gb = g_end[q]
     side = 0
     tol = model.event_tolerance
     for _ in range(100):
@@ -479,7 +490,7 @@ def locate(model, span, legs, state, work, t, y, h, q):
         c = (a * gb - b * ga) / (gb - ga)
         if not (a < c < b):
             c = 0.5 * (a + b)
-        state.counters[COUNT_ROOT_STEPS] += 1
+        counters[COUNT_ROOT_STEPS] += 1
         rk4(model, span, legs, inputs, stepper, t, y, c, y_trial)
         event_functions(model, span, legs, inputs.modes, y_trial, g_trial)
         gc = g_trial[q]
@@ -498,9 +509,11 @@ def locate(model, span, legs, state, work, t, y, h, q):
 
 # -- conduction modes and the bridge -------------------------------------------------------
 @jit
-def resolve_modes(model, span, legs, state, work, t, y):
-    """Choose each leg's conduction mode consistently with its current and terminal voltage."""
-    modes, dy = state.modes, work.stepper.dy
+def resolve_modes(model, span, legs, inputs, dy, t, y):
+    """Choose each leg's conduction mode consistently with its current and terminal voltage.
+
+    dy: scratch for the derivative."""
+    modes = inputs.modes
     for k in range(3):
         if legs[k].pinned:
             modes[k] = MODE_LOW if y[Y_IA + k] >= 0.0 else MODE_HIGH
@@ -543,7 +556,7 @@ def resolve_modes(model, span, legs, state, work, t, y):
         # A leg held at zero current by a rail it does not push current through floats.
         changed = False
         if n_c >= 2:
-            deriv(model, span, legs, rhs_inputs(state), t, y, dy)
+            deriv(model, span, legs, inputs, t, y, dy)
         for k in range(3):
             mode = modes[k]
             if mode == MODE_FLOAT or legs[k].pinned or y[Y_IA + k] != 0.0:
@@ -576,18 +589,18 @@ def set_legs(model, high_duty, low_duty):
 
 
 @jit
-def apply_duties(model, span, legs, state, work, t):
+def apply_duties(model, span, legs, inputs, dy, duty, bridge, t, y):
     """New switch duties take effect now (switching PWM: from the next PWM edge search).
     Returns the Legs in force."""
-    duty = state.duty
     if model.switching:
-        pwm_windows(duty, work.windows)
+        pwm_windows(duty, bridge.windows)
         return legs
+    high_on, low_on = bridge.high_on, bridge.low_on
     for k in range(3):
-        work.high_on[k] = duty[k]
-        work.low_on[k] = duty[3 + k]
-    legs = set_legs(model, work.high_on, work.low_on)
-    resolve_modes(model, span, legs, state, work, t, state.y)
+        high_on[k] = duty[k]
+        low_on[k] = duty[3 + k]
+    legs = set_legs(model, high_on, low_on)
+    resolve_modes(model, span, legs, inputs, dy, t, y)
     return legs
 
 
@@ -653,22 +666,23 @@ def next_pwm_edge(model, duty, windows, t):
 
 
 @jit
-def switch_states(model, duty, work, t_mid):
+def switch_states(model, duty, bridge, t_mid):
     period = model.carrier_period
     x = t_mid / period - math.floor(t_mid / period)
+    windows, high_on, low_on = bridge.windows, bridge.high_on, bridge.low_on
     for k in range(3):
-        work.high_on[k] = 1.0 if switch_on(work.windows, k, duty[k], x) else 0.0
-        work.low_on[k] = 1.0 if switch_on(work.windows, 3 + k, duty[3 + k], x) else 0.0
+        high_on[k] = 1.0 if switch_on(windows, k, duty[k], x) else 0.0
+        low_on[k] = 1.0 if switch_on(windows, 3 + k, duty[3 + k], x) else 0.0
 
 
 @jit
-def enter_pwm_interval(model, span, state, work, t):
+def enter_pwm_interval(model, span, inputs, dy, duty, bridge, t, y):
     """Switching PWM: the switch states until the next carrier edge; returns that edge and
     the Legs in force until then."""
-    t_pwm = next_pwm_edge(model, state.duty, work.windows, t)
-    switch_states(model, state.duty, work, t + 0.5 * min(t_pwm - t, model.carrier_period))
-    legs = set_legs(model, work.high_on, work.low_on)
-    resolve_modes(model, span, legs, state, work, t, state.y)
+    t_pwm = next_pwm_edge(model, duty, bridge.windows, t)
+    switch_states(model, duty, bridge, t + 0.5 * min(t_pwm - t, model.carrier_period))
+    legs = set_legs(model, bridge.high_on, bridge.low_on)
+    resolve_modes(model, span, legs, inputs, dy, t, y)
     return t_pwm, legs
 
 
@@ -697,25 +711,23 @@ def write_sample(model, span, legs, modes, t, y, row):
 
 
 @jit_inline
-def emit_samples(model, span, legs, state, work, out, t0, t1):
-    """Write the samples due in (t0, t1) by cubic Hermite interpolation of the step from
-    state.y (derivative work.stepper.stages[0]) to work.y_end.
+def emit_samples(model, span, legs, inputs, stages, dy, samples, fill, next_sample, y0, y1,
+                 y_sample, t0, t1):
+    """Write the samples due in (t0, t1) by cubic Hermite interpolation of the step from y0
+    (derivative stages[0]) to y1; dy and y_sample are scratch.
 
     The step holds no event, so one smooth solution spans it; with the derivatives at both
     ends the interpolant is as accurate as the RK4 step itself, and steps need not land on
     every output sample.
     """
     dt = model.sample_interval
-    idx = state.next_sample[0]
+    idx = next_sample[0]
     ts = idx * dt
     if ts >= t1:
         return
-    stepper = work.stepper
-    y0, y1, k0, dy, yi = state.y, work.y_end, stepper.stages[0], stepper.dy, work.y_sample
-    deriv(model, span, legs, rhs_inputs(state), t0, y1, dy)
+    deriv(model, span, legs, inputs, t0, y1, dy)
     h = t1 - t0
-    samples, modes = out.samples, state.modes
-    n = out.fill[FILL_SAMPLES]
+    n = fill[FILL_SAMPLES]
     while ts < t1:
         s = (ts - t0) / h
         s2 = s * s
@@ -724,175 +736,183 @@ def emit_samples(model, span, legs, state, work, out, t0, t1):
         h10 = (s3 - 2.0 * s2 + s) * h
         h11 = (s3 - s2) * h
         for c in range(Y_TH + 1):
-            yi[c] = y0[c] + h01 * (y1[c] - y0[c]) + h10 * k0[c] + h11 * dy[c]
-        write_sample(model, span, legs, modes, ts, yi, samples[n])
+            y_sample[c] = y0[c] + h01 * (y1[c] - y0[c]) + h10 * stages[0, c] + h11 * dy[c]
+        write_sample(model, span, legs, inputs.modes, ts, y_sample, samples[n])
         n += 1
         idx += 1
         ts = idx * dt
-    out.fill[FILL_SAMPLES] = n
-    state.next_sample[0] = idx
+    fill[FILL_SAMPLES] = n
+    next_sample[0] = idx
 
 
 @jit
-def cross_boundary(model, segments, span, state, out, t, up):
-    """Move to the neighbouring angle segment; record the Hall edges at the boundary.
-
-    Returns (a Hall edge was crossed, the new Span)."""
-    segment = state.segment[0]
-    boundary = segment + 1 if up else segment
-    state.y[Y_TH] = span.end if up else span.start
-    state.segment[0] = segment + 1 if up else segment - 1
-    span = segment_span(segments, state.segment[0])
+def cross_boundary(model, segments, span, y, segment, edges, fill, t, up):
+    """Move to the neighbouring angle segment (segment[0]); record the Hall edges at the
+    boundary. Returns (a Hall edge was crossed, the new Span)."""
+    index = segment[0]
+    boundary = index + 1 if up else index
+    y[Y_TH] = span.end if up else span.start
+    segment[0] = index + 1 if up else index - 1
+    span = segment_span(segments, segment[0])
     mask = segments.hall_mask[boundary % segments.angle.shape[0]]
     if mask == 0:
         return False, span
     code = span.code
     n_sensors = model.hall_count
-    n = out.fill[FILL_EDGES]
+    n = fill[FILL_EDGES]
     for s in range(n_sensors):
         if mask & (1 << s):
-            row = out.edges[n]
+            row = edges[n]
             row[H_T] = t
             row[H_SENSOR] = s
             row[H_LEVEL] = (code >> (n_sensors - 1 - s)) & 1
             row[H_CODE] = code
-            row[H_TH] = state.y[Y_TH]
+            row[H_TH] = y[Y_TH]
             n += 1
-    out.fill[FILL_EDGES] = n
+    fill[FILL_EDGES] = n
     return True, span
 
 
 @jit
-def apply_gate_table(model, span, state):
-    state.duty[:] = model.gate_duties[span.code]
+def apply_gate_table(gate_duties, code, duty):
+    duty[:] = gate_duties[code]
 
 
 # -- the loop ------------------------------------------------------------------------------
 @jit
-def step_length(model, state, t, t_next):
-    """The RK4 step from t: at most max_step, to t_next, and ~10 deg electrical, so that a
-    step crosses at most one angle boundary."""
+def step_length(model, w, t, t_next):
+    """The RK4 step from t at speed w: at most max_step, to t_next, and ~10 deg electrical,
+    so that a step crosses at most one angle boundary."""
     h = min(model.max_step, t_next - t)
-    w_e = abs(state.y[Y_W]) * model.pole_pairs
+    w_e = abs(w) * model.pole_pairs
     if w_e * h > 0.17:
         h = 0.17 / w_e
     return h
 
 
 @jit_inline
-def integrate_step(model, span, legs, state, work, out, t, h, landed_at):
+def integrate_step(model, span, legs, inputs, stepper, counters, g_start, g_end, y_trial,
+                   g_trial, y_sample, samples, fill, next_sample, y, y_end, t, h, landed_at):
     """One RK4 step of length h from t, cut short at the first event it crosses.
 
-    Advances state.y and writes the samples due inside; returns (new time, event or -1).
-    landed_at: the time event the full step lands on (exactly, not t + h).
+    Advances y (through y_end) and writes the samples due inside; returns (new time, event
+    or -1). landed_at: the time event the full step lands on (exactly, not t + h).
     """
-    y, y_end, g_end = state.y, work.y_end, work.g_end
-    inputs = rhs_inputs(state)
-    rk4(model, span, legs, inputs, work.stepper, t, y, h, y_end)
-    state.counters[COUNT_STEPS] += 1
-    event_functions(model, span, legs, state.modes, y_end, g_end)
+    rk4(model, span, legs, inputs, stepper, t, y, h, y_end)
+    counters[COUNT_STEPS] += 1
+    event_functions(model, span, legs, inputs.modes, y_end, g_end)
     event = -1
     h_event = h
     for q in range(N_EV):
         if g_end[q] > 0.0:
-            hq = locate(model, span, legs, state, work, t, y, h, q)
+            hq = locate(model, span, legs, inputs, stepper, counters, g_start, g_end, y_trial,
+                        g_trial, t, y, h, q)
             if event < 0 or hq < h_event:
                 event = q
                 h_event = hq
     t_new = landed_at
     if event >= 0:
-        rk4(model, span, legs, inputs, work.stepper, t, y, h_event, y_end)
+        rk4(model, span, legs, inputs, stepper, t, y, h_event, y_end)
         t_new = t + h_event
-    emit_samples(model, span, legs, state, work, out, t, t_new)
+    emit_samples(model, span, legs, inputs, stepper.stages, stepper.dy, samples, fill,
+                 next_sample, y, y_end, y_sample, t, t_new)
     y[:] = y_end
     return t_new, event
 
 
 @jit
-def handle_event(model, segments, span, legs, state, work, out, t, event):
+def handle_event(model, tables, segments, span, legs, inputs, dy, duty, bridge, y, segment,
+                 counters, edges, fill, t, event):
     """Apply an event at t. Returns (hall edge crossed, PWM interval to be recomputed, the
     Span and the Legs in force)."""
-    state.counters[COUNT_EVENTS] += 1
+    counters[COUNT_EVENTS] += 1
     kind = EVENT_KIND[event]
     hall = False
     new_duties = False
     if kind == KIND_CURRENT_ZERO:
         # A diode current reached zero: pin it there; the leg floats unless its terminal
         # voltage says otherwise (resolve_modes).
-        state.modes[EVENT_LEG[event]] = MODE_FLOAT
-        enforce_kirchhoff(state.modes, state.y)
+        inputs.modes[EVENT_LEG[event]] = MODE_FLOAT
+        enforce_kirchhoff(inputs.modes, y)
     elif kind == KIND_ANGLE:
-        hall, span = cross_boundary(model, segments, span, state, out, t, event == EV_ANGLE_UP)
+        hall, span = cross_boundary(model, segments, span, y, segment, edges, fill, t,
+                                    event == EV_ANGLE_UP)
         if hall and model.gate_table:
-            apply_gate_table(model, span, state)
-            legs = apply_duties(model, span, legs, state, work, t)
+            apply_gate_table(tables.gate_duties, span.code, duty)
+            legs = apply_duties(model, span, legs, inputs, dy, duty, bridge, t, y)
             new_duties = True
     # KIND_RAIL: a floating leg that reached a rail starts conducting here.
-    resolve_modes(model, span, legs, state, work, t, state.y)
+    resolve_modes(model, span, legs, inputs, dy, t, y)
     return hall, new_duties, span, legs
 
 
 @jit
-def prepare(model, segments, state, work, t):
+def prepare(model, tables, segments, state, work, t):
     """Bring the legs and conduction modes in line with the duties. Returns the next PWM
     edge (switching PWM; else -1), the Span and the Legs."""
+    inputs, dy, duty, bridge, y = (rhs_inputs(state), work.stepper.dy, state.duty, work.bridge,
+                                   state.y)
     span = segment_span(segments, state.segment[0])
     if model.gate_table:
-        apply_gate_table(model, span, state)
+        apply_gate_table(tables.gate_duties, span.code, duty)
     zero = Leg(0.0, 0.0, 0.0, 0.0, 0.0, False)
-    legs = apply_duties(model, span, (zero, zero, zero), state, work, t)
+    legs = apply_duties(model, span, (zero, zero, zero), inputs, dy, duty, bridge, t, y)
     if model.switching:
-        t_pwm, legs = enter_pwm_interval(model, span, state, work, t)
+        t_pwm, legs = enter_pwm_interval(model, span, inputs, dy, duty, bridge, t, y)
         return t_pwm, span, legs
     return -1.0, span, legs
 
 
 @jit
-def measure(model, segments, state, work, out):
+def measure(model, tables, segments, state, work, out):
     """The state now into out.measurement, exactly as a zero-length advance() reports it."""
-    _, span, legs = prepare(model, segments, state, work, state.clock[0])
+    _, span, legs = prepare(model, tables, segments, state, work, state.clock[0])
     write_sample(model, span, legs, state.modes, state.clock[0], state.y, out.measurement)
 
 
 @jit
-def advance(model, segments, state, work, out, t_stop):
+def advance(model, tables, segments, state, work, out, t_stop):
     """Integrate from state.clock[0] to t_stop, or to the first Hall edge if
     model.stop_at_hall_edges. Returns STATUS_*; out.measurement receives the final state as
-    one sample row. With model.gate_table the duties come from model.gate_duties[Hall code]
+    one sample row. With model.gate_table the duties come from tables.gate_duties[Hall code]
     at the start and at every Hall edge.
     """
-    t = state.clock[0]
-    y = state.y
-    t_pwm, span, legs = prepare(model, segments, state, work, t)
+    # The one place State, Work and Buffers are taken apart (see the module docs): the loop
+    # hands each step the arrays it uses.
+    clock, y, modes, segment, next_sample, duty, _, counters = state
+    stepper, bridge, y_end, y_trial, y_sample, g_start, g_end, g_trial = work
+    samples, edges, fill, measurement = out
+    inputs, dy = rhs_inputs(state), stepper.dy
+    load_event_times = tables.load_event_times
+    t = clock[0]
+    t_pwm, span, legs = prepare(model, tables, segments, state, work, t)
     zero_length_events = 0
     status = STATUS_T_STOP
     while True:
         if model.switching and t_pwm <= t:
-            t_pwm, legs = enter_pwm_interval(model, span, state, work, t)
-        if state.next_sample[0] * model.sample_interval <= t:
-            if out.fill[FILL_SAMPLES] >= out.samples.shape[0]:
+            t_pwm, legs = enter_pwm_interval(model, span, inputs, dy, duty, bridge, t, y)
+        if next_sample[0] * model.sample_interval <= t:
+            if fill[FILL_SAMPLES] >= samples.shape[0]:
                 status = STATUS_SAMPLES_FULL
                 break
-            write_sample(model, span, legs, state.modes, t, y,
-                         out.samples[out.fill[FILL_SAMPLES]])
-            out.fill[FILL_SAMPLES] += 1
-            state.next_sample[0] += 1
+            write_sample(model, span, legs, modes, t, y, samples[fill[FILL_SAMPLES]])
+            fill[FILL_SAMPLES] += 1
+            next_sample[0] += 1
             continue
         if t >= t_stop:
             break
-        if out.fill[FILL_EDGES] + MAX_EDGES_PER_BOUNDARY > out.edges.shape[0]:
+        if fill[FILL_EDGES] + MAX_EDGES_PER_BOUNDARY > edges.shape[0]:
             status = STATUS_EDGES_FULL
             break
-        t_next = min(t_stop, next_load_event(model, t))
+        t_next = min(t_stop, next_load_event(load_event_times, t))
         if model.switching:
             t_next = min(t_next, t_pwm)
-        h = step_length(model, state, t, t_next)
-        if (out.fill[FILL_SAMPLES] + int(h / model.sample_interval) + 2
-                > out.samples.shape[0]):
+        h = step_length(model, y[Y_W], t, t_next)
+        if fill[FILL_SAMPLES] + int(h / model.sample_interval) + 2 > samples.shape[0]:
             status = STATUS_SAMPLES_FULL
             break
-        event_functions(model, span, legs, state.modes, y, work.g_start)
-        event = first_due_event(work.g_start)      # several events at one instant
+        event_functions(model, span, legs, modes, y, g_start)
+        event = first_due_event(g_start)      # several events at one instant
         if event >= 0:
             zero_length_events += 1
             if zero_length_events > MAX_ZERO_LENGTH_EVENTS:
@@ -900,20 +920,23 @@ def advance(model, segments, state, work, out, t_stop):
                 break
         else:
             zero_length_events = 0
-            t, event = integrate_step(model, span, legs, state, work, out, t, h,
+            t, event = integrate_step(model, span, legs, inputs, stepper, counters, g_start,
+                                      g_end, y_trial, g_trial, y_sample, samples, fill,
+                                      next_sample, y, y_end, t, h,
                                       t_next if t + h >= t_next else t + h)
             if abs(y[Y_W]) > model.max_speed and not model.speed_imposed:
                 status = STATUS_OVERSPEED
                 break
             if event < 0:
                 continue
-        hall, new_duties, span, legs = handle_event(model, segments, span, legs, state, work,
-                                                    out, t, event)
+        hall, new_duties, span, legs = handle_event(model, tables, segments, span, legs,
+                                                    inputs, dy, duty, bridge, y, segment,
+                                                    counters, edges, fill, t, event)
         if new_duties:
             t_pwm = -1.0
         if hall and model.stop_at_hall_edges:
             status = STATUS_HALL_EDGE
             break
-    state.clock[0] = t
-    write_sample(model, span, legs, state.modes, t, y, out.measurement)
+    clock[0] = t
+    write_sample(model, span, legs, modes, t, y, measurement)
     return status

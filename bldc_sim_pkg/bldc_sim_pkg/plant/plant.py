@@ -175,7 +175,6 @@ def no_load_speed(params: PlantParams) -> float:
 def engine_model(params: PlantParams, options: PlantOptions,
                  segments: eng.Segments) -> eng.Model:
     load = LOADS_BY_NAME[params.load_mode]
-    event_times = sorted(float(getattr(params, name)) for name in load.time_events)
     max_speed = options.max_speed or OVERSPEED_PER_NO_LOAD_SPEED * no_load_speed(params)
     return eng.Model(
         resistance=float(params.resistance), ke=float(params.ke),
@@ -188,16 +187,21 @@ def engine_model(params: PlantParams, options: PlantOptions,
         load_step_torque=float(params.load_step_torque),
         load_step_time=float(params.load_step_time),
         fan_coefficient=float(params.fan_coefficient),
-        load_event_times=np.array(event_times, dtype=np.float64),
         switching=options.pwm == 'switching', carrier_period=1.0 / options.carrier_hz,
         sample_interval=1.0 / options.sample_rate_hz,
         max_step=float(options.max_step or min(
             AUTO_MAX_STEP, AUTO_STEP_PER_TIME_CONSTANT * params.inductance / params.resistance)),
         event_tolerance=float(options.event_tolerance),
         stop_at_hall_edges=bool(options.stop_at_hall_edges), hall_count=int(options.hall_count),
-        gate_table=options.gate_table is not None,
-        gate_duties=_gate_duties_by_code(options.gate_table, segments.code),
-        max_speed=float(max_speed))
+        gate_table=options.gate_table is not None, max_speed=float(max_speed))
+
+
+def engine_tables(params: PlantParams, options: PlantOptions,
+                  segments: eng.Segments) -> eng.Tables:
+    event_times = sorted(float(getattr(params, name))
+                         for name in LOADS_BY_NAME[params.load_mode].time_events)
+    return eng.Tables(load_event_times=np.array(event_times, dtype=np.float64),
+                      gate_duties=_gate_duties_by_code(options.gate_table, segments.code))
 
 
 class Plant:
@@ -208,6 +212,7 @@ class Plant:
         self.options = options or PlantOptions()
         self.segments = build_segments(params, self.options.hall_count)
         self._model = engine_model(params, self.options, self.segments)
+        self._tables = engine_tables(params, self.options, self.segments)
         speed = params.fixed_speed if params.load_mode == 'fixed_speed' else params.initial_speed
         theta = math.radians(params.initial_angle_deg)
         y = np.zeros(eng.N_Y)
@@ -230,7 +235,7 @@ class Plant:
 
     def _bind_engine(self) -> None:
         """The compiled entry points for this plant's structures (again after a buffer grew)."""
-        args = (self._model, self.segments, self._state, self._work, self._out)
+        args = (self._model, self._tables, self.segments, self._state, self._work, self._out)
         self._advance = eng.compiled_entry(eng.advance, *args, 0.0)
         self._measure = eng.compiled_entry(eng.measure, *args)
 
@@ -275,8 +280,8 @@ class Plant:
             tick_time = self._next_tick_index * self._tick
             t_stop = min(t_stop, tick_time)
         while True:
-            status = self._advance(self._model, self.segments, self._state, self._work,
-                                   self._out, t_stop)
+            status = self._advance(self._model, self._tables, self.segments, self._state,
+                                   self._work, self._out, t_stop)
             if status == eng.STATUS_SAMPLES_FULL:
                 self._out = self._out._replace(samples=_grown(self._out.samples))
                 self._bind_engine()
@@ -333,7 +338,8 @@ class Plant:
         torque), after bringing the conduction modes in line with the duties, as a zero-length
         advance() would.
         """
-        self._measure(self._model, self.segments, self._state, self._work, self._out)
+        self._measure(self._model, self._tables, self.segments, self._state, self._work,
+                      self._out)
         return self._measurement_from(self._out.measurement.tolist(), reason)
 
     # -- outputs -------------------------------------------------------------------------
