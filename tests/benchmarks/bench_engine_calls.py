@@ -18,18 +18,18 @@ from bldc_sim_pkg.plant import engine as eng
 
 @njit
 def rk4_calls(model, span, legs, state, work, n):
-    inputs = eng.rhs_inputs(state)
+    load = eng.load_setting(state)
     for _ in range(n):
-        eng.rk4(model, span, legs, inputs, work.stepper, 0.0, state.y, 1e-9, work.y_end)
+        eng.rk4(model, span, legs, state.modes, load, work.stepper, 0.0, state.y, 1e-9, work.y_end)
     return work.y_end[0]
 
 
 @njit
 def deriv_calls(model, span, legs, state, work, n):
-    inputs = eng.rhs_inputs(state)
+    load = eng.load_setting(state)
     total = 0.0
     for _ in range(n):
-        total += eng.deriv(model, span, legs, inputs, 0.0, state.y, work.stepper.dy)
+        total += eng.deriv(model, span, legs, state.modes, load, 0.0, state.y, work.stepper.dy)
     return total
 
 

@@ -101,12 +101,12 @@ class State(NamedTuple):
     counters: np.ndarray         # (3,) int64 RK4 steps, events, root-finding steps
 
 
-class Inputs(NamedTuple):
-    """The two State arrays the right-hand side reads: what the hot functions get instead of
-    State whole (the load torque functions take either, they read load_torque)."""
+class LoadSetting(NamedTuple):
+    """The constant load torque in force, as a value the hot functions take without reference
+    counting; the load torque functions read it as they read State.load_torque, so they take
+    either."""
 
-    modes: np.ndarray            # State.modes
-    load_torque: np.ndarray      # State.load_torque
+    load_torque: tuple[float]    # (1,) as State.load_torque
 
 
 class Span(NamedTuple):
@@ -256,14 +256,18 @@ def fixed_speed_load_torque(model, state, t0, w):
 
 @jit_inline
 def load_torque(model, state, t0, w):
+    # One return: inlined into deriv, every return path would release the arrays it holds
+    # again, which the reference-count pruning cannot pair away.
     code = model.load_code
     if code == LOAD_STEP:
-        return step_load_torque(model, state, t0, w)
-    if code == LOAD_FAN:
-        return fan_load_torque(model, state, t0, w)
-    if code == LOAD_FIXED_SPEED:
-        return fixed_speed_load_torque(model, state, t0, w)
-    return constant_load_torque(model, state, t0, w)
+        tl = step_load_torque(model, state, t0, w)
+    elif code == LOAD_FAN:
+        tl = fan_load_torque(model, state, t0, w)
+    elif code == LOAD_FIXED_SPEED:
+        tl = fixed_speed_load_torque(model, state, t0, w)
+    else:
+        tl = constant_load_torque(model, state, t0, w)
+    return tl
 
 
 @jit
@@ -351,15 +355,15 @@ def conducting_legs(modes):
 
 # -- the right-hand side and the RK4 step --------------------------------------------------
 @jit
-def rhs_inputs(state):
-    return Inputs(state.modes, state.load_torque)
+def load_setting(state):
+    """State's load torque as a value (it changes only between advance() calls)."""
+    return LoadSetting((state.load_torque[0],))
 
 
-@jit
-def deriv(model, span, legs, inputs, t0, y, dy):
+@jit_inline
+def deriv(model, span, legs, modes, load, t0, y, dy):
     """dy/dt at y; t0 is the start of the present step (for the load). Returns the torque."""
     f, e = back_emf(model, span, y)
-    modes = inputs.modes
     w = y[Y_W]
     n_conducting = conducting_legs(modes)
     vn = neutral(model, modes, legs, y, e)
@@ -386,7 +390,7 @@ def deriv(model, span, legs, inputs, t0, y, dy):
         p_cu += model.resistance * i * i
         p_sw += leg.r_added * i * i
         p_diode += model.diode_drop * leg.off_fraction * abs(i)
-    tl = load_torque(model, inputs, t0, w)
+    tl = load_torque(model, load, t0, w)
     if model.speed_imposed:
         dy[Y_W] = 0.0
     else:
@@ -403,7 +407,7 @@ def deriv(model, span, legs, inputs, t0, y, dy):
 
 
 @jit
-def rk4(model, span, legs, inputs, stepper, t, y, h, out):
+def rk4(model, span, legs, modes, load, stepper, t, y, h, out):
     """One classical Runge-Kutta step of length h from (t, y) into out.
 
     One call site for deriv, so that LLVM inlines it.
@@ -412,7 +416,7 @@ def rk4(model, span, legs, inputs, stepper, t, y, h, out):
     for n in range(N_Y):
         y_stage[n] = y[n]
     for stage in range(4):
-        deriv(model, span, legs, inputs, t, y_stage, dy)
+        deriv(model, span, legs, modes, load, t, y_stage, dy)
         c = h if stage == 2 else 0.5 * h
         for n in range(N_Y):
             stages[stage, n] = dy[n]
@@ -420,7 +424,7 @@ def rk4(model, span, legs, inputs, stepper, t, y, h, out):
     for n in range(N_Y):
         out[n] = y[n] + h / 6.0 * (stages[0, n] + 2.0 * stages[1, n] + 2.0 * stages[2, n]
                                + stages[3, n])
-    enforce_kirchhoff(inputs.modes, out)
+    enforce_kirchhoff(modes, out)
 
 
 @jit
@@ -470,7 +474,7 @@ def first_due_event(g):
 
 
 @jit
-def locate(model, span, legs, inputs, stepper, counters, g_start, g_end, y_trial, g_trial,
+def locate(model, span, legs, modes, load, stepper, counters, g_start, g_end, y_trial, g_trial,
            t, y, h, q):
     """Step length in (0, h] at which event q happens (Illinois), returned on the g >= 0 side.
 
@@ -491,8 +495,8 @@ def locate(model, span, legs, inputs, stepper, counters, g_start, g_end, y_trial
         if not (a < c < b):
             c = 0.5 * (a + b)
         counters[COUNT_ROOT_STEPS] += 1
-        rk4(model, span, legs, inputs, stepper, t, y, c, y_trial)
-        event_functions(model, span, legs, inputs.modes, y_trial, g_trial)
+        rk4(model, span, legs, modes, load, stepper, t, y, c, y_trial)
+        event_functions(model, span, legs, modes, y_trial, g_trial)
         gc = g_trial[q]
         if gc >= 0.0:                 # the root itself counts as crossed
             b, gb = c, gc
@@ -509,11 +513,10 @@ def locate(model, span, legs, inputs, stepper, counters, g_start, g_end, y_trial
 
 # -- conduction modes and the bridge -------------------------------------------------------
 @jit
-def resolve_modes(model, span, legs, inputs, dy, t, y):
+def resolve_modes(model, span, legs, modes, load, dy, t, y):
     """Choose each leg's conduction mode consistently with its current and terminal voltage.
 
     dy: scratch for the derivative."""
-    modes = inputs.modes
     for k in range(3):
         if legs[k].pinned:
             modes[k] = MODE_LOW if y[Y_IA + k] >= 0.0 else MODE_HIGH
@@ -556,7 +559,7 @@ def resolve_modes(model, span, legs, inputs, dy, t, y):
         # A leg held at zero current by a rail it does not push current through floats.
         changed = False
         if n_c >= 2:
-            deriv(model, span, legs, inputs, t, y, dy)
+            deriv(model, span, legs, modes, load, t, y, dy)
         for k in range(3):
             mode = modes[k]
             if mode == MODE_FLOAT or legs[k].pinned or y[Y_IA + k] != 0.0:
@@ -589,7 +592,7 @@ def set_legs(model, high_duty, low_duty):
 
 
 @jit
-def apply_duties(model, span, legs, inputs, dy, duty, bridge, t, y):
+def apply_duties(model, span, legs, modes, load, dy, duty, bridge, t, y):
     """New switch duties take effect now (switching PWM: from the next PWM edge search).
     Returns the Legs in force."""
     if model.switching:
@@ -600,7 +603,7 @@ def apply_duties(model, span, legs, inputs, dy, duty, bridge, t, y):
         high_on[k] = duty[k]
         low_on[k] = duty[3 + k]
     legs = set_legs(model, high_on, low_on)
-    resolve_modes(model, span, legs, inputs, dy, t, y)
+    resolve_modes(model, span, legs, modes, load, dy, t, y)
     return legs
 
 
@@ -676,13 +679,13 @@ def switch_states(model, duty, bridge, t_mid):
 
 
 @jit
-def enter_pwm_interval(model, span, inputs, dy, duty, bridge, t, y):
+def enter_pwm_interval(model, span, modes, load, dy, duty, bridge, t, y):
     """Switching PWM: the switch states until the next carrier edge; returns that edge and
     the Legs in force until then."""
     t_pwm = next_pwm_edge(model, duty, bridge.windows, t)
     switch_states(model, duty, bridge, t + 0.5 * min(t_pwm - t, model.carrier_period))
     legs = set_legs(model, bridge.high_on, bridge.low_on)
-    resolve_modes(model, span, legs, inputs, dy, t, y)
+    resolve_modes(model, span, legs, modes, load, dy, t, y)
     return t_pwm, legs
 
 
@@ -711,7 +714,7 @@ def write_sample(model, span, legs, modes, t, y, row):
 
 
 @jit_inline
-def emit_samples(model, span, legs, inputs, stages, dy, samples, fill, next_sample, y0, y1,
+def emit_samples(model, span, legs, modes, load, stages, dy, samples, fill, next_sample, y0, y1,
                  y_sample, t0, t1):
     """Write the samples due in (t0, t1) by cubic Hermite interpolation of the step from y0
     (derivative stages[0]) to y1; dy and y_sample are scratch.
@@ -725,7 +728,7 @@ def emit_samples(model, span, legs, inputs, stages, dy, samples, fill, next_samp
     ts = idx * dt
     if ts >= t1:
         return
-    deriv(model, span, legs, inputs, t0, y1, dy)
+    deriv(model, span, legs, modes, load, t0, y1, dy)
     h = t1 - t0
     n = fill[FILL_SAMPLES]
     while ts < t1:
@@ -737,7 +740,7 @@ def emit_samples(model, span, legs, inputs, stages, dy, samples, fill, next_samp
         h11 = (s3 - s2) * h
         for c in range(Y_TH + 1):
             y_sample[c] = y0[c] + h01 * (y1[c] - y0[c]) + h10 * stages[0, c] + h11 * dy[c]
-        write_sample(model, span, legs, inputs.modes, ts, y_sample, samples[n])
+        write_sample(model, span, legs, modes, ts, y_sample, samples[n])
         n += 1
         idx += 1
         ts = idx * dt
@@ -791,37 +794,37 @@ def step_length(model, w, t, t_next):
 
 
 @jit_inline
-def integrate_step(model, span, legs, inputs, stepper, counters, g_start, g_end, y_trial,
+def integrate_step(model, span, legs, modes, load, stepper, counters, g_start, g_end, y_trial,
                    g_trial, y_sample, samples, fill, next_sample, y, y_end, t, h, landed_at):
     """One RK4 step of length h from t, cut short at the first event it crosses.
 
     Advances y (through y_end) and writes the samples due inside; returns (new time, event
     or -1). landed_at: the time event the full step lands on (exactly, not t + h).
     """
-    rk4(model, span, legs, inputs, stepper, t, y, h, y_end)
+    rk4(model, span, legs, modes, load, stepper, t, y, h, y_end)
     counters[COUNT_STEPS] += 1
-    event_functions(model, span, legs, inputs.modes, y_end, g_end)
+    event_functions(model, span, legs, modes, y_end, g_end)
     event = -1
     h_event = h
     for q in range(N_EV):
         if g_end[q] > 0.0:
-            hq = locate(model, span, legs, inputs, stepper, counters, g_start, g_end, y_trial,
+            hq = locate(model, span, legs, modes, load, stepper, counters, g_start, g_end, y_trial,
                         g_trial, t, y, h, q)
             if event < 0 or hq < h_event:
                 event = q
                 h_event = hq
     t_new = landed_at
     if event >= 0:
-        rk4(model, span, legs, inputs, stepper, t, y, h_event, y_end)
+        rk4(model, span, legs, modes, load, stepper, t, y, h_event, y_end)
         t_new = t + h_event
-    emit_samples(model, span, legs, inputs, stepper.stages, stepper.dy, samples, fill,
+    emit_samples(model, span, legs, modes, load, stepper.stages, stepper.dy, samples, fill,
                  next_sample, y, y_end, y_sample, t, t_new)
     y[:] = y_end
     return t_new, event
 
 
 @jit
-def handle_event(model, tables, segments, span, legs, inputs, dy, duty, bridge, y, segment,
+def handle_event(model, tables, segments, span, legs, modes, load, dy, duty, bridge, y, segment,
                  counters, edges, fill, t, event):
     """Apply an event at t. Returns (hall edge crossed, PWM interval to be recomputed, the
     Span and the Legs in force)."""
@@ -832,17 +835,17 @@ def handle_event(model, tables, segments, span, legs, inputs, dy, duty, bridge, 
     if kind == KIND_CURRENT_ZERO:
         # A diode current reached zero: pin it there; the leg floats unless its terminal
         # voltage says otherwise (resolve_modes).
-        inputs.modes[EVENT_LEG[event]] = MODE_FLOAT
-        enforce_kirchhoff(inputs.modes, y)
+        modes[EVENT_LEG[event]] = MODE_FLOAT
+        enforce_kirchhoff(modes, y)
     elif kind == KIND_ANGLE:
         hall, span = cross_boundary(model, segments, span, y, segment, edges, fill, t,
                                     event == EV_ANGLE_UP)
         if hall and model.gate_table:
             apply_gate_table(tables.gate_duties, span.code, duty)
-            legs = apply_duties(model, span, legs, inputs, dy, duty, bridge, t, y)
+            legs = apply_duties(model, span, legs, modes, load, dy, duty, bridge, t, y)
             new_duties = True
     # KIND_RAIL: a floating leg that reached a rail starts conducting here.
-    resolve_modes(model, span, legs, inputs, dy, t, y)
+    resolve_modes(model, span, legs, modes, load, dy, t, y)
     return hall, new_duties, span, legs
 
 
@@ -850,15 +853,15 @@ def handle_event(model, tables, segments, span, legs, inputs, dy, duty, bridge, 
 def prepare(model, tables, segments, state, work, t):
     """Bring the legs and conduction modes in line with the duties. Returns the next PWM
     edge (switching PWM; else -1), the Span and the Legs."""
-    inputs, dy, duty, bridge, y = (rhs_inputs(state), work.stepper.dy, state.duty, work.bridge,
-                                   state.y)
+    modes, load, dy, duty, bridge, y = (state.modes, load_setting(state), work.stepper.dy,
+                                        state.duty, work.bridge, state.y)
     span = segment_span(segments, state.segment[0])
     if model.gate_table:
         apply_gate_table(tables.gate_duties, span.code, duty)
     zero = Leg(0.0, 0.0, 0.0, 0.0, 0.0, False)
-    legs = apply_duties(model, span, (zero, zero, zero), inputs, dy, duty, bridge, t, y)
+    legs = apply_duties(model, span, (zero, zero, zero), modes, load, dy, duty, bridge, t, y)
     if model.switching:
-        t_pwm, legs = enter_pwm_interval(model, span, inputs, dy, duty, bridge, t, y)
+        t_pwm, legs = enter_pwm_interval(model, span, modes, load, dy, duty, bridge, t, y)
         return t_pwm, span, legs
     return -1.0, span, legs
 
@@ -882,7 +885,7 @@ def advance(model, tables, segments, state, work, out, t_stop):
     clock, y, modes, segment, next_sample, duty, _, counters = state
     stepper, bridge, y_end, y_trial, y_sample, g_start, g_end, g_trial = work
     samples, edges, fill, measurement = out
-    inputs, dy = rhs_inputs(state), stepper.dy
+    load, dy = load_setting(state), stepper.dy
     load_event_times = tables.load_event_times
     t = clock[0]
     t_pwm, span, legs = prepare(model, tables, segments, state, work, t)
@@ -890,7 +893,7 @@ def advance(model, tables, segments, state, work, out, t_stop):
     status = STATUS_T_STOP
     while True:
         if model.switching and t_pwm <= t:
-            t_pwm, legs = enter_pwm_interval(model, span, inputs, dy, duty, bridge, t, y)
+            t_pwm, legs = enter_pwm_interval(model, span, modes, load, dy, duty, bridge, t, y)
         if next_sample[0] * model.sample_interval <= t:
             if fill[FILL_SAMPLES] >= samples.shape[0]:
                 status = STATUS_SAMPLES_FULL
@@ -920,7 +923,7 @@ def advance(model, tables, segments, state, work, out, t_stop):
                 break
         else:
             zero_length_events = 0
-            t, event = integrate_step(model, span, legs, inputs, stepper, counters, g_start,
+            t, event = integrate_step(model, span, legs, modes, load, stepper, counters, g_start,
                                       g_end, y_trial, g_trial, y_sample, samples, fill,
                                       next_sample, y, y_end, t, h,
                                       t_next if t + h >= t_next else t + h)
@@ -930,7 +933,7 @@ def advance(model, tables, segments, state, work, out, t_stop):
             if event < 0:
                 continue
         hall, new_duties, span, legs = handle_event(model, tables, segments, span, legs,
-                                                    inputs, dy, duty, bridge, y, segment,
+                                                    modes, load, dy, duty, bridge, y, segment,
                                                     counters, edges, fill, t, event)
         if new_duties:
             t_pwm = -1.0
