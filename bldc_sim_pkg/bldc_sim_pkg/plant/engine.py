@@ -11,17 +11,23 @@ exactly zero current and nothing chatters at current zero. Output samples fall i
 and are interpolated (cubic Hermite), so the step is not tied to the sample rate.
 
 What persists travels in arrays grouped by NamedTuples, allocated once per plant: Model
-(constants), Segments (the angle tables), State (what persists between calls), Work (scratch)
-and Buffers (outputs). What the right-hand side reads besides y is a value, rebuilt when it
-changes: Span (the present angle segment) and Legs (each leg's circuit in this PWM interval),
-NamedTuples of scalars, which numba passes without reference counting.
+(constants, scalars only), Tables (the constants that are arrays), Segments (the angle tables),
+State (what persists between calls), Work (scratch: Stepper, Bridge and the event arrays) and
+Buffers (outputs). What the right-hand side reads besides y and the conduction modes is a
+value, rebuilt when it changes: Span (the present angle segment), Legs (each leg's circuit in
+this PWM interval) and LoadSetting (the constant load torque), NamedTuples of scalars, which
+numba passes without reference counting.
 
-The hot functions (deriv, rk4, event_functions, neutral, back_emf) take those values and only
-the arrays they use (Inputs: the two State arrays deriv reads), never State or Work whole:
-numba increments and decrements the reference count of every array inside a tuple argument at
-each call it does not inline, and the big tuples kept LLVM from inlining at all (measured per
-call: deriv 700 ns with the whole structures, 50-60 ns this way; event_functions 560 ns, 6-9
-ns; tests/benchmarks/bench_engine_calls.py).
+advance() is the one place State, Work and Buffers are taken apart: the loop and the functions
+it calls (integrate_step, emit_samples, locate, rk4, deriv, resolve_modes, enter_pwm_interval,
+handle_event, cross_boundary) take the few arrays they use as plain arguments, never a whole
+structure. Why: numba increments and decrements the reference count of every array inside a
+tuple it passes to a call it does not inline, or takes out of a tuple inside a loop, and the
+pruning of those pairs fails across branches; the big tuples also kept LLVM from inlining
+(measured per call: deriv 700 ns with the whole structures, ~50 ns this way). deriv is inlined
+into rk4 (inline='always'), whose body is then free of reference counting; integrate_step and
+emit_samples are inlined into advance. tests/benchmarks/bench_engine_calls.py measures the
+calls, tests/benchmarks/bench_plant.py the whole.
 
 Plain loops compiled with numba: the plant takes ~6k steps and ~20k samples per simulated
 second averaged, ~50k steps with a 20 kHz carrier, which an interpreted loop could not afford
@@ -410,7 +416,7 @@ def deriv(model, span, legs, modes, load, t0, y, dy):
 def rk4(model, span, legs, modes, load, stepper, t, y, h, out):
     """One classical Runge-Kutta step of length h from (t, y) into out.
 
-    One call site for deriv, so that LLVM inlines it.
+    deriv is inlined here (inline='always'), with no reference counting left.
     """
     y_stage, dy, stages = stepper.y_stage, stepper.dy, stepper.stages
     for n in range(N_Y):
