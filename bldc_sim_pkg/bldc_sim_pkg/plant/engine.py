@@ -2,13 +2,32 @@
 
 State between events is smooth (the circuit topology, the PWM switch states and the back-EMF
 segment are fixed), so a fixed-step RK4 is accurate there; every topology change is an event:
-- time events, landed on exactly: PWM edges, the load step, the caller's stop;
+- time events, landed on exactly: PWM edges, the load's time events, the caller's stop;
 - state events, located by root finding on the step length: a diode current reaching zero, a
   floating phase's terminal voltage reaching a rail, the rotor angle reaching a back-EMF
   breakpoint or a Hall edge.
 After each event the leg conduction modes are resolved afresh, so a floating phase carries
 exactly zero current and nothing chatters at current zero. Output samples fall inside steps
 and are interpolated (cubic Hermite), so the step is not tied to the sample rate.
+
+What persists travels in arrays grouped by NamedTuples, allocated once per plant: Model
+(constants, scalars only), Tables (the constants that are arrays), Segments (the angle tables),
+State (what persists between calls), Work (scratch: Stepper, Bridge and the event arrays) and
+Buffers (outputs). What the right-hand side reads besides y and the conduction modes is a
+value, rebuilt when it changes: Span (the present angle segment), Legs (each leg's circuit in
+this PWM interval) and LoadSetting (the constant load torque), NamedTuples of scalars, which
+numba passes without reference counting.
+
+advance() is the one place State, Work and Buffers are taken apart: the loop and the functions
+it calls (integrate_step, emit_samples, locate, rk4, deriv, resolve_modes, enter_pwm_interval,
+handle_event, cross_boundary) take the few arrays they use as plain arguments, never a whole
+structure. Why: numba increments and decrements the reference count of every array inside a
+tuple it passes to a call it does not inline, or takes out of a tuple inside a loop, and the
+pruning of those pairs fails across branches; the big tuples also kept LLVM from inlining
+(measured per call: deriv 700 ns with the whole structures, ~50 ns this way). deriv is inlined
+into rk4 (inline='always'), whose body is then free of reference counting; integrate_step and
+emit_samples are inlined into advance. tests/benchmarks/bench_engine_calls.py measures the
+calls, tests/benchmarks/bench_plant.py the whole.
 
 Plain loops compiled with numba: the plant takes ~6k steps and ~20k samples per simulated
 second averaged, ~50k steps with a 20 kHz carrier, which an interpreted loop could not afford
@@ -18,99 +37,306 @@ second averaged, ~50k steps with a 20 kHz carrier, which an interpreted loop cou
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+from numba import njit, typeof
 
-# Scalar parameters, packed into one float64 array prm.
-P_R, P_L, P_KE, P_POLES, P_J, P_B, P_UD, P_VF, P_RON = 0, 1, 2, 3, 4, 5, 6, 7, 8
-P_SINUS, P_LOAD_MODE, P_TL, P_TL2, P_T_STEP, P_KFAN = 9, 10, 11, 12, 13, 14
-P_SWITCHING, P_CARRIER_T, P_SAMPLE_DT, P_MAX_STEP, P_EVENT_TOL, P_STOP_ON_HALL = (
-    15, 16, 17, 18, 19, 20)
-P_N_HALLS = 21
-P_GATE_TABLE = 22   # 1: at every Hall edge the duties come from the gate table
-P_INV_L, P_INV_J = 23, 24
-# Kept by the engine itself: the load torque in force, the present segment's angle bounds.
-P_TL_NOW, P_TH_LO, P_TH_HI = 25, 26, 27
-N_P = 28
+TWO_PI = 2.0 * math.pi
 
+# Load model codes (the registry in loads.py names them; the torque functions are below).
 LOAD_CONSTANT, LOAD_STEP, LOAD_FAN, LOAD_FIXED_SPEED = 0, 1, 2, 3
+
+
+class Model(NamedTuple):
+    """Constants of one plant: motor, bridge, load and simulation options."""
+
+    resistance: float
+    ke: float
+    pole_pairs: float
+    friction: float
+    bus_voltage: float
+    diode_drop: float
+    switch_resistance: float
+    inv_inductance: float
+    inv_inertia: float
+    sinusoidal: bool            # back-EMF shape: sine, else the segment tables' trapezoid
+    load_code: int              # LOAD_*
+    speed_imposed: bool         # the load holds the speed (a dynamometer)
+    load_step_torque: float
+    load_step_time: float
+    fan_coefficient: float
+    switching: bool             # switching PWM, else averaged
+    carrier_period: float
+    sample_interval: float
+    max_step: float
+    event_tolerance: float
+    stop_at_hall_edges: bool
+    hall_count: int
+    gate_table: bool            # at every Hall edge the duties come from Tables.gate_duties
+    max_speed: float            # |omega_m| above this ends the run (STATUS_OVERSPEED)
+
+
+class Tables(NamedTuple):
+    """The constants of one plant that are arrays (Model holds scalars only)."""
+
+    load_event_times: np.ndarray   # ascending times where the load torque changes
+    gate_duties: np.ndarray        # (64, 6) Hall code -> duties, engine order
+
+
+class Segments(NamedTuple):
+    """The electrical cycle cut at every back-EMF breakpoint and Hall edge."""
+
+    angle: np.ndarray        # (m,) boundary angles in [0, 2pi), ascending
+    code: np.ndarray         # (m,) Hall code on [angle[j], angle[j+1])
+    f0: np.ndarray           # (m, 3) back-EMF shape at angle[j]
+    slope: np.ndarray        # (m, 3) its slope [1/rad] on the segment
+    hall_mask: np.ndarray    # (m,) bit s set: sensor s has an edge at angle[j]
+
+
+class State(NamedTuple):
+    """What persists between calls; the engine and the plant write these arrays in place."""
+
+    clock: np.ndarray            # (1,) t [s]
+    y: np.ndarray                # (N_Y,) continuous state, Y_* below
+    modes: np.ndarray            # (3,) int64 conduction mode of each leg, MODE_*
+    segment: np.ndarray          # (1,) int64 angle segment index, unbounded (turns count)
+    next_sample: np.ndarray      # (1,) int64 index of the next output sample
+    duty: np.ndarray             # (6,) switch duties, engine order: A+ B+ C+ A- B- C-
+    load_torque: np.ndarray      # (1,) the constant load (before the step in step mode)
+    counters: np.ndarray         # (3,) int64 RK4 steps, events, root-finding steps
+
+
+class LoadSetting(NamedTuple):
+    """The constant load torque in force, as a value the hot functions take without reference
+    counting; the load torque functions read it as they read State.load_torque, so they take
+    either."""
+
+    load_torque: tuple[float]    # (1,) as State.load_torque
+
+
+class Span(NamedTuple):
+    """The present angle segment (a value: rebuilt when the rotor crosses a boundary)."""
+
+    row: int                     # segment index mod the table length
+    start: float                 # electrical angle where the segment begins
+    end: float                   # and ends
+    f0: tuple[float, float, float]      # back-EMF shape at start
+    slope: tuple[float, float, float]   # its slope [1/rad]
+    code: int                    # Hall code on the segment
+
+
+class Leg(NamedTuple):
+    """One leg's electrical description for the present PWM interval (a value)."""
+
+    v_low: float                 # terminal voltage when the current flows into the motor
+    v_high: float                # ... out of it (both the same while a switch is on)
+    r_added: float               # switch on-resistance in series, duty-weighted
+    off_fraction: float          # fraction of the period with both switches off
+    high_duty: float             # fraction with the high switch on
+    pinned: bool                 # a switch is always on, the leg never floats
+
+
+Legs = tuple[Leg, Leg, Leg]
+
+
+class Stepper(NamedTuple):
+    """RK4 scratch arrays."""
+
+    stages: np.ndarray           # (4, N_Y) RK4 stage derivatives
+    y_stage: np.ndarray          # (N_Y,) state at an RK4 stage
+    dy: np.ndarray               # (N_Y,) derivative
+
+
+class Bridge(NamedTuple):
+    """Switch scratch arrays."""
+
+    windows: np.ndarray          # (6, 2) on-window of each switch in the carrier period
+    high_on: np.ndarray          # (3,) high switch states in this PWM interval (0/1)
+    low_on: np.ndarray           # (3,) low switch states
+
+
+class Work(NamedTuple):
+    """Scratch arrays, allocated once per plant."""
+
+    stepper: Stepper
+    bridge: Bridge
+    y_end: np.ndarray            # (N_Y,) state at the end of the step
+    y_trial: np.ndarray          # (N_Y,) state at a root-finding trial
+    y_sample: np.ndarray         # (N_Y,) interpolated state at an output sample
+    g_start: np.ndarray          # (N_EV,) event functions at the step start
+    g_end: np.ndarray            # ... at its end
+    g_trial: np.ndarray          # ... at a root-finding trial
+
+
+class Buffers(NamedTuple):
+    """Outputs: samples and Hall edges (the plant grows them), the final state."""
+
+    samples: np.ndarray          # (n, N_S)
+    edges: np.ndarray            # (n, N_H)
+    fill: np.ndarray             # (2,) int64 rows used: FILL_SAMPLES, FILL_EDGES
+    measurement: np.ndarray      # (N_S,) the state where advance() stopped, as a sample row
+
 
 # Continuous state y: phase currents, speed, electrical angle (unwrapped), energy integrals.
 Y_IA, Y_W, Y_TH = 0, 3, 4
 Y_E_IN, Y_E_CU, Y_E_SW, Y_E_DIODE, Y_E_MECH, Y_E_FRIC, Y_E_LOAD = 5, 6, 7, 8, 9, 10, 11
 N_Y = 12
-
-# Discrete state iv: back-EMF/Hall segment index (unbounded), conduction mode of each leg,
-# index of the next output sample.
-I_SEG, I_MODE, I_NEXT_SAMPLE, I_SEG_J = 0, 1, 4, 5   # I_SEG_J: I_SEG mod segment count
-N_I = 6
 MODE_FLOAT, MODE_LOW, MODE_HIGH = 0, 1, -1   # LOW: v = v_low (i >= 0); HIGH: v = v_high (i <= 0)
+COUNT_STEPS, COUNT_EVENTS, COUNT_ROOT_STEPS = 0, 1, 2
+FILL_SAMPLES, FILL_EDGES = 0, 1
 
-# Output sample columns.
-S_T, S_IA, S_VA, S_VN, S_TE, S_W, S_TH, S_CODE = 0, 1, 4, 7, 8, 9, 10, 11
-N_S = 12
-# Hall edge columns.
-H_T, H_SENSOR, H_LEVEL, H_CODE, H_TH = 0, 1, 2, 3, 4
-N_H = 5
+# Output sample columns: one name tuple, the indices derived from it.
+SAMPLE_COLUMNS = ('t', 'ia', 'ib', 'ic', 'va', 'vb', 'vc', 'vn', 'torque', 'omega_m',
+                  'theta_e', 'hall_code')
+S_T, S_IA, S_VA, S_VN, S_TE, S_W, S_TH, S_CODE = (
+    SAMPLE_COLUMNS.index(name) for name in
+    ('t', 'ia', 'va', 'vn', 'torque', 'omega_m', 'theta_e', 'hall_code'))
+N_S = len(SAMPLE_COLUMNS)
+EDGE_COLUMNS = ('t', 'sensor', 'level', 'code', 'theta_e')
+H_T, H_SENSOR, H_LEVEL, H_CODE, H_TH = (EDGE_COLUMNS.index(name) for name in EDGE_COLUMNS)
+N_H = len(EDGE_COLUMNS)
 
-# Return status of advance().
-ST_TIME, ST_HALL, ST_SAMPLES_FULL, ST_EDGES_FULL, ST_STUCK = 0, 1, 2, 3, 4
+# Why advance() returned.
+STATUS_T_STOP, STATUS_HALL_EDGE, STATUS_SAMPLES_FULL, STATUS_EDGES_FULL = 0, 1, 2, 3
+STATUS_STUCK, STATUS_OVERSPEED = 4, 5
 MAX_ZERO_LENGTH_EVENTS = 64
+MAX_EDGES_PER_BOUNDARY = 6
 
-# Leg electrical description for the current interval (rows of the array `leg`).
-L_VLO, L_VHI, L_RADD, L_OFF, L_DHIGH, L_PINNED = 0, 1, 2, 3, 4, 5
-N_LEG = 6
-
-EV_ZERO, EV_FLOAT_LO, EV_FLOAT_HI, EV_TH_UP, EV_TH_DOWN = 0, 3, 6, 9, 10
+# Event functions g (an event has happened where g > 0): their indices and kinds.
+EV_CURRENT_ZERO = (0, 1, 2)      # leg k's diode current reached zero
+EV_RAIL_LOW = (3, 4, 5)          # floating leg k's terminal reached the low rail
+EV_RAIL_HIGH = (6, 7, 8)         # ... the high rail
+EV_ANGLE_UP, EV_ANGLE_DOWN = 9, 10   # the angle reached the segment's end / start
 N_EV = 11
-TWO_PI = 2.0 * math.pi
+KIND_CURRENT_ZERO, KIND_RAIL, KIND_ANGLE = 0, 1, 2
+EVENT_KIND = (KIND_CURRENT_ZERO,) * 3 + (KIND_RAIL,) * 6 + (KIND_ANGLE,) * 2
+EVENT_LEG = (0, 1, 2, 0, 1, 2, 0, 1, 2, -1, -1)
 
 # error_model='numpy': no per-division zero checks (they doubled the step cost); parameter
 # validation already excludes every zero divisor.
 jit = njit(cache=True, error_model='numpy')
+jit_inline = njit(cache=True, error_model='numpy', inline='always')
 
 
-@jit
-def seg_base(seg, seg_angle):
-    m = seg_angle.shape[0]
-    turns = seg // m
-    return seg_angle[seg - turns * m] + TWO_PI * turns
+def new_work() -> Work:
+    return Work(Stepper(np.zeros((4, N_Y)), np.zeros(N_Y), np.zeros(N_Y)),
+                Bridge(np.zeros((6, 2)), np.zeros(3), np.zeros(3)),
+                *(np.zeros(N_Y) for _ in range(3)),
+                *(np.zeros(N_EV) for _ in range(3)))
 
 
-@jit
-def enter_segment(iv, prm, seg_angle):
-    """Cache the present segment's table row and angle bounds (saves divisions per step)."""
-    seg = iv[I_SEG]
-    iv[I_SEG_J] = seg % seg_angle.shape[0]
-    prm[P_TH_LO] = seg_base(seg, seg_angle)
-    prm[P_TH_HI] = seg_base(seg + 1, seg_angle)
+def compiled_entry(dispatcher, *args):
+    """The compiled function for these arguments' types, callable without the dispatcher.
+
+    The dispatcher types every nested tuple argument on every call (measured: ~3 us for these
+    structures, the main cost of a stop); a plant's argument types never change.
+    """
+    key = tuple(typeof(a) for a in args)
+    if key not in dispatcher.overloads:
+        dispatcher.compile(key)            # or loads it from numba's cache
+    return dispatcher.overloads[key].entry_point
 
 
-@jit
-def shape_f(y, iv, prm, seg_angle, seg_f0, seg_slope, f):
-    """Back-EMF shape of the three phases at the state's angle."""
-    th = y[Y_TH]
-    if prm[P_SINUS] > 0.5:
-        for k in range(3):
-            f[k] = math.sin(th - k * TWO_PI / 3.0)
+# -- loads: one torque function per load model (t0: start of the present step; the engine
+# lands on every load time event, so a load is smooth within a step) -----------------------
+@jit_inline
+def constant_load_torque(model, state, t0, w):
+    return state.load_torque[0]
+
+
+@jit_inline
+def step_load_torque(model, state, t0, w):
+    return model.load_step_torque if t0 >= model.load_step_time else state.load_torque[0]
+
+
+@jit_inline
+def fan_load_torque(model, state, t0, w):
+    return model.fan_coefficient * w * abs(w)
+
+
+@jit_inline
+def fixed_speed_load_torque(model, state, t0, w):
+    return 0.0          # the speed is imposed; the electromagnetic torque is what the shaft takes
+
+
+@jit_inline
+def load_torque(model, state, t0, w):
+    # One return: inlined into deriv, every return path would release the arrays it holds
+    # again, which the reference-count pruning cannot pair away.
+    code = model.load_code
+    if code == LOAD_STEP:
+        tl = step_load_torque(model, state, t0, w)
+    elif code == LOAD_FAN:
+        tl = fan_load_torque(model, state, t0, w)
+    elif code == LOAD_FIXED_SPEED:
+        tl = fixed_speed_load_torque(model, state, t0, w)
     else:
-        j = iv[I_SEG_J]
-        d = th - prm[P_TH_LO]
-        for k in range(3):
-            f[k] = seg_f0[j, k] + seg_slope[j, k] * d
+        tl = constant_load_torque(model, state, t0, w)
+    return tl
 
 
 @jit
-def neutral(y, iv, prm, leg, e):
+def next_load_event(load_event_times, t):
+    for t_event in load_event_times:
+        if t_event > t:
+            return t_event
+    return math.inf
+
+
+# -- angle segments and back-EMF -----------------------------------------------------------
+@jit
+def segment_base(segment, angle):
+    m = angle.shape[0]
+    turns = segment // m
+    return angle[segment - turns * m] + TWO_PI * turns
+
+
+@jit
+def segment_span(segments, segment):
+    """The Span of segment (an unbounded index: it counts turns too)."""
+    row = segment % segments.angle.shape[0]
+    f0, slope = segments.f0, segments.slope
+    return Span(row, segment_base(segment, segments.angle),
+                segment_base(segment + 1, segments.angle),
+                (f0[row, 0], f0[row, 1], f0[row, 2]),
+                (slope[row, 0], slope[row, 1], slope[row, 2]), segments.code[row])
+
+
+@jit
+def emf_shape(model, span, th, k):
+    """Back-EMF shape of phase k at electrical angle th."""
+    if model.sinusoidal:
+        return math.sin(th - k * TWO_PI / 3.0)
+    return span.f0[k] + span.slope[k] * (th - span.start)
+
+
+@jit
+def back_emf(model, span, y):
+    """Back-EMF shape f and EMF e of the three phases at y, as two 3-tuples."""
+    th = y[Y_TH]
+    f = (emf_shape(model, span, th, 0), emf_shape(model, span, th, 1),
+         emf_shape(model, span, th, 2))
+    c = model.ke * y[Y_W]
+    return f, (c * f[0], c * f[1], c * f[2])
+
+
+@jit
+def applied_voltage(leg, mode):
+    return leg.v_low if mode == MODE_LOW else leg.v_high
+
+
+@jit
+def neutral(model, modes, legs, y, emf):
     """Neutral-point voltage for the present conduction modes (see the module docs)."""
     n = 0
     acc = 0.0
     for k in range(3):
-        mode = iv[I_MODE + k]
+        mode = modes[k]
         if mode != MODE_FLOAT:
-            v = leg[L_VLO, k] if mode == MODE_LOW else leg[L_VHI, k]
-            acc += v - e[k] - (prm[P_R] + leg[L_RADD, k]) * y[Y_IA + k]
+            leg = legs[k]
+            acc += (applied_voltage(leg, mode) - emf[k]
+                    - (model.resistance + leg.r_added) * y[Y_IA + k])
             n += 1
     if n > 0:
         return acc / n
@@ -119,32 +345,34 @@ def neutral(y, iv, prm, leg, e):
     lo = -1e300
     hi = 1e300
     for k in range(3):
-        lo = max(lo, leg[L_VLO, k] - e[k])
-        hi = min(hi, leg[L_VHI, k] - e[k])
+        lo = max(lo, legs[k].v_low - emf[k])
+        hi = min(hi, legs[k].v_high - emf[k])
     return 0.5 * (lo + hi)
 
 
 @jit
-def load_torque(t, w, prm):
-    mode = int(prm[P_LOAD_MODE])
-    if mode == LOAD_FAN:
-        return prm[P_KFAN] * w * abs(w)
-    if mode == LOAD_FIXED_SPEED:
-        return 0.0
-    return prm[P_TL_NOW]
+def conducting_legs(modes):
+    n = 0
+    for k in range(3):
+        if modes[k] != MODE_FLOAT:
+            n += 1
+    return n
 
 
+# -- the right-hand side and the RK4 step --------------------------------------------------
 @jit
-def deriv(t, y, iv, prm, leg, seg_angle, seg_f0, seg_slope, dy, f, e):
-    shape_f(y, iv, prm, seg_angle, seg_f0, seg_slope, f)
+def load_setting(state):
+    """State's load torque as a value (it changes only between advance() calls)."""
+    return LoadSetting((state.load_torque[0],))
+
+
+@jit_inline
+def deriv(model, span, legs, modes, load, t0, y, dy):
+    """dy/dt at y; t0 is the start of the present step (for the load). Returns the torque."""
+    f, e = back_emf(model, span, y)
     w = y[Y_W]
-    for k in range(3):
-        e[k] = prm[P_KE] * w * f[k]
-    n_conducting = 0
-    for k in range(3):
-        if iv[I_MODE + k] != MODE_FLOAT:
-            n_conducting += 1
-    vn = neutral(y, iv, prm, leg, e)
+    n_conducting = conducting_legs(modes)
+    vn = neutral(model, modes, legs, y, e)
     torque = 0.0
     p_in = 0.0
     p_cu = 0.0
@@ -152,348 +380,130 @@ def deriv(t, y, iv, prm, leg, seg_angle, seg_f0, seg_slope, dy, f, e):
     p_diode = 0.0
     for k in range(3):
         i = y[Y_IA + k]
-        mode = iv[I_MODE + k]
-        torque += prm[P_KE] * f[k] * i
+        mode = modes[k]
+        torque += model.ke * f[k] * i
         if mode == MODE_FLOAT or n_conducting < 2:
             dy[Y_IA + k] = 0.0
             continue
-        v = leg[L_VLO, k] if mode == MODE_LOW else leg[L_VHI, k]
-        dy[Y_IA + k] = (v - e[k] - (prm[P_R] + leg[L_RADD, k]) * i - vn) * prm[P_INV_L]
+        leg = legs[k]
+        v = applied_voltage(leg, mode)
+        dy[Y_IA + k] = (v - e[k] - (model.resistance + leg.r_added) * i - vn
+                        ) * model.inv_inductance
         # Bus current: through the high switch while it is on, through the high diode while
         # the leg is off and the current flows out of the phase.
-        upper = leg[L_DHIGH, k] + (leg[L_OFF, k] if mode == MODE_HIGH else 0.0)
-        p_in += prm[P_UD] * upper * i
-        p_cu += prm[P_R] * i * i
-        p_sw += leg[L_RADD, k] * i * i
-        p_diode += prm[P_VF] * leg[L_OFF, k] * abs(i)
-    tl = load_torque(t, w, prm)
-    if int(prm[P_LOAD_MODE]) == LOAD_FIXED_SPEED:
+        upper = leg.high_duty + (leg.off_fraction if mode == MODE_HIGH else 0.0)
+        p_in += model.bus_voltage * upper * i
+        p_cu += model.resistance * i * i
+        p_sw += leg.r_added * i * i
+        p_diode += model.diode_drop * leg.off_fraction * abs(i)
+    tl = load_torque(model, load, t0, w)
+    if model.speed_imposed:
         dy[Y_W] = 0.0
     else:
-        dy[Y_W] = (torque - prm[P_B] * w - tl) * prm[P_INV_J]
-    dy[Y_TH] = prm[P_POLES] * w
+        dy[Y_W] = (torque - model.friction * w - tl) * model.inv_inertia
+    dy[Y_TH] = model.pole_pairs * w
     dy[Y_E_IN] = p_in
     dy[Y_E_CU] = p_cu
     dy[Y_E_SW] = p_sw
     dy[Y_E_DIODE] = p_diode
     dy[Y_E_MECH] = torque * w
-    dy[Y_E_FRIC] = prm[P_B] * w * w
+    dy[Y_E_FRIC] = model.friction * w * w
     dy[Y_E_LOAD] = tl * w
     return torque
 
 
 @jit
-def rk4(t, y, h, iv, prm, leg, seg_angle, seg_f0, seg_slope, out, stages, yt, dy, f, e):
-    """One classical Runge-Kutta step of length h. Scratch: stages (4, N_Y), yt and dy (N_Y,).
+def rk4(model, span, legs, modes, load, stepper, t, y, h, out):
+    """One classical Runge-Kutta step of length h from (t, y) into out.
 
-    One call site for deriv, so that LLVM inlines it.
+    deriv is inlined here (inline='always'), with no reference counting left.
     """
+    y_stage, dy, stages = stepper.y_stage, stepper.dy, stepper.stages
     for n in range(N_Y):
-        yt[n] = y[n]
+        y_stage[n] = y[n]
     for stage in range(4):
-        ts = t + (0.0 if stage == 0 else (h if stage == 3 else 0.5 * h))
-        deriv(ts, yt, iv, prm, leg, seg_angle, seg_f0, seg_slope, dy, f, e)
+        deriv(model, span, legs, modes, load, t, y_stage, dy)
         c = h if stage == 2 else 0.5 * h
         for n in range(N_Y):
             stages[stage, n] = dy[n]
-            yt[n] = y[n] + c * dy[n]
+            y_stage[n] = y[n] + c * dy[n]
     for n in range(N_Y):
         out[n] = y[n] + h / 6.0 * (stages[0, n] + 2.0 * stages[1, n] + 2.0 * stages[2, n]
                                + stages[3, n])
-    enforce_kirchhoff(out, iv)
+    enforce_kirchhoff(modes, out)
 
 
 @jit
-def enforce_kirchhoff(y, iv):
+def enforce_kirchhoff(modes, y):
     """The conducting currents sum to zero and floating ones are zero: remove any residue
     (rounding, or a current pinned to zero at the located instant)."""
-    n_c = 0
+    n_c = conducting_legs(modes)
     s = 0.0
     for k in range(3):
-        if iv[I_MODE + k] != MODE_FLOAT:
-            n_c += 1
+        if modes[k] != MODE_FLOAT:
             s += y[Y_IA + k]
     for k in range(3):
-        if iv[I_MODE + k] != MODE_FLOAT:
+        if modes[k] != MODE_FLOAT:
             y[Y_IA + k] -= s / n_c
         else:
             y[Y_IA + k] = 0.0
 
 
+# -- events --------------------------------------------------------------------------------
 @jit
-def events(y, iv, prm, leg, seg_angle, seg_f0, seg_slope, g, f, e):
-    """Event functions: an event has happened where g > 0."""
-    shape_f(y, iv, prm, seg_angle, seg_f0, seg_slope, f)
+def event_functions(model, span, legs, modes, y, g):
+    """Event functions at y: an event has happened where g > 0."""
+    f, e = back_emf(model, span, y)
+    vn = neutral(model, modes, legs, y, e)
     for k in range(3):
-        e[k] = prm[P_KE] * y[Y_W] * f[k]
-    vn = neutral(y, iv, prm, leg, e)
-    for k in range(3):
-        g[EV_ZERO + k] = -1.0
-        g[EV_FLOAT_LO + k] = -1.0
-        g[EV_FLOAT_HI + k] = -1.0
-        mode = iv[I_MODE + k]
+        g[EV_CURRENT_ZERO[k]] = -1.0
+        g[EV_RAIL_LOW[k]] = -1.0
+        g[EV_RAIL_HIGH[k]] = -1.0
+        mode = modes[k]
+        leg = legs[k]
         if mode == MODE_FLOAT:
             v_float = e[k] + vn
-            g[EV_FLOAT_LO + k] = leg[L_VLO, k] - v_float
-            g[EV_FLOAT_HI + k] = v_float - leg[L_VHI, k]
-        elif leg[L_PINNED, k] < 0.5:
-            g[EV_ZERO + k] = -mode * y[Y_IA + k]
-    g[EV_TH_UP] = y[Y_TH] - prm[P_TH_HI]
-    g[EV_TH_DOWN] = prm[P_TH_LO] - y[Y_TH]
+            g[EV_RAIL_LOW[k]] = leg.v_low - v_float
+            g[EV_RAIL_HIGH[k]] = v_float - leg.v_high
+        elif not leg.pinned:
+            g[EV_CURRENT_ZERO[k]] = -mode * y[Y_IA + k]
+    g[EV_ANGLE_UP] = y[Y_TH] - span.end
+    g[EV_ANGLE_DOWN] = span.start - y[Y_TH]
 
 
 @jit
-def resolve_modes(t, y, iv, prm, leg, seg_angle, seg_f0, seg_slope, f, e, dy):
-    """Choose each leg's conduction mode consistently with its current and terminal voltage."""
-    for k in range(3):
-        if leg[L_PINNED, k] > 0.5:
-            iv[I_MODE + k] = MODE_LOW if y[Y_IA + k] >= 0.0 else MODE_HIGH
-        elif iv[I_MODE + k] == MODE_FLOAT:
-            y[Y_IA + k] = 0.0
-        elif y[Y_IA + k] * iv[I_MODE + k] < 0.0:
-            iv[I_MODE + k] = -iv[I_MODE + k]
-    for _ in range(8):
-        shape_f(y, iv, prm, seg_angle, seg_f0, seg_slope, f)
-        for k in range(3):
-            e[k] = prm[P_KE] * y[Y_W] * f[k]
-        vn = neutral(y, iv, prm, leg, e)
-        n_c = 0
-        for k in range(3):
-            if iv[I_MODE + k] != MODE_FLOAT:
-                n_c += 1
-        # The worst floating leg outside its rails starts to conduct.
-        worst = -1
-        worst_mode = MODE_FLOAT
-        worst_v = 0.0
-        for k in range(3):
-            if iv[I_MODE + k] == MODE_FLOAT:
-                v_float = e[k] + vn
-                if leg[L_VLO, k] - v_float > worst_v:
-                    worst, worst_mode, worst_v = k, MODE_LOW, leg[L_VLO, k] - v_float
-                if v_float - leg[L_VHI, k] > worst_v:
-                    worst, worst_mode, worst_v = k, MODE_HIGH, v_float - leg[L_VHI, k]
-        if worst >= 0:
-            iv[I_MODE + worst] = worst_mode
-            if n_c == 0:
-                # Nothing conducted: the rail-to-rail gap closed; the opposite extreme leg
-                # conducts too (the other end of the same current path).
-                other = -1
-                other_v = -1e300
-                for k in range(3):
-                    if k != worst and iv[I_MODE + k] == MODE_FLOAT:
-                        v_float = e[k] + vn
-                        gap = (v_float - leg[L_VHI, k] if worst_mode == MODE_LOW
-                               else leg[L_VLO, k] - v_float)
-                        if gap > other_v:
-                            other, other_v = k, gap
-                if other >= 0:
-                    iv[I_MODE + other] = -worst_mode
-            continue
-        # A leg held at zero current by a rail it does not push current through floats.
-        changed = False
-        if n_c >= 2:
-            deriv(t, y, iv, prm, leg, seg_angle, seg_f0, seg_slope, dy, f, e)
-        for k in range(3):
-            mode = iv[I_MODE + k]
-            if mode == MODE_FLOAT or leg[L_PINNED, k] > 0.5 or y[Y_IA + k] != 0.0:
-                continue
-            if n_c < 2 or dy[Y_IA + k] * mode < 0.0:
-                iv[I_MODE + k] = MODE_FLOAT
-                changed = True
-                break
-        if not changed:
-            return
+def first_due_event(g):
+    for q in range(N_EV):
+        if g[q] > 0.0:
+            return q
+    return -1
 
 
 @jit
-def set_legs(prm, duty_high, duty_low, leg):
-    """Averaged (or instantaneous 0/1) switch duties -> each leg's voltage description."""
-    ud = prm[P_UD]
-    vf = prm[P_VF]
-    for k in range(3):
-        dh = duty_high[k]
-        dl = duty_low[k]
-        off = max(0.0, 1.0 - dh - dl)
-        leg[L_DHIGH, k] = dh
-        leg[L_OFF, k] = off
-        leg[L_RADD, k] = (dh + dl) * prm[P_RON]
-        leg[L_VLO, k] = dh * ud - off * vf
-        leg[L_VHI, k] = dh * ud + off * (ud + vf)
-        leg[L_PINNED, k] = 1.0 if off <= 0.0 else 0.0
+def locate(model, span, legs, modes, load, stepper, counters, g_start, g_end, y_trial, g_trial,
+           t, y, h, q):
+    """Step length in (0, h] at which event q happens (Illinois), returned on the g >= 0 side.
 
-
-@jit
-def apply_duties(t, y, iv, prm, duty, leg, win, dh, dl, switching, seg_angle, seg_f0, seg_slope,
-                 f, e, dy):
-    """New switch duties take effect now (switching PWM: from the next PWM edge search)."""
-    if switching:
-        pwm_windows(duty, win)
-    else:
-        for k in range(3):
-            dh[k] = duty[k]
-            dl[k] = duty[3 + k]
-        set_legs(prm, dh, dl, leg)
-        resolve_modes(t, y, iv, prm, leg, seg_angle, seg_f0, seg_slope, f, e, dy)
-
-
-@jit
-def pwm_windows(duty, win):
-    """On-window [start, end) of each switch within a carrier period, as period fractions.
-
-    High switches (and low switches of a leg whose high switch is idle) are centred on the
-    period middle, so switches that chop together do so in phase; a low switch that shares its
-    leg with a chopping high switch is centred on the period boundary instead, so the two never
-    overlap while their duties sum to at most 1. Leg k: high switch duty[k], low duty[3 + k].
+    g_start and g_end hold the event functions at the ends of the step.
     """
-    for s in range(6):
-        d = duty[s]
-        leg_partner = duty[s - 3] if s >= 3 else 0.0
-        if s >= 3 and leg_partner > 0.0 and d < 1.0:
-            # Complement placement: on during [1 - d/2, 1) and [0, d/2).
-            win[s, 0] = 1.0 - 0.5 * d
-            win[s, 1] = 0.5 * d
-        else:
-            win[s, 0] = 0.5 * (1.0 - d)
-            win[s, 1] = 0.5 * (1.0 + d)
-
-
-@jit
-def switch_on(win, s, d, x):
-    """Is switch s on at period fraction x in [0, 1)?"""
-    if d <= 0.0:
-        return False
-    if d >= 1.0:
-        return True
-    a = win[s, 0]
-    b = win[s, 1]
-    if a <= b:
-        return a <= x < b
-    return x >= a or x < b
-
-
-@jit
-def next_pwm_edge(t, prm, duty, win):
-    period = prm[P_CARRIER_T]
-    n = math.floor(t / period)
-    x = t / period - n
-    eps = 1e-9
-    best = 2.0
-    first = 2.0
-    for s in range(6):
-        d = duty[s]
-        if d <= 0.0 or d >= 1.0:
-            continue
-        for c in range(2):
-            edge = win[s, c]
-            if edge >= 1.0:
-                edge -= 1.0
-            first = min(first, edge)
-            if edge > x + eps:
-                best = min(best, edge)
-    if best < 2.0:
-        return (n + best) * period
-    if first < 2.0:
-        return (n + 1.0 + first) * period
-    return 1e300
-
-
-@jit
-def switch_states(t_mid, prm, duty, win, dh_out, dl_out):
-    period = prm[P_CARRIER_T]
-    x = t_mid / period - math.floor(t_mid / period)
-    for k in range(3):
-        dh_out[k] = 1.0 if switch_on(win, k, duty[k], x) else 0.0
-        dl_out[k] = 1.0 if switch_on(win, 3 + k, duty[3 + k], x) else 0.0
-
-
-@jit
-def terminal_voltages(y, iv, prm, leg, e, vn, out):
-    for k in range(3):
-        mode = iv[I_MODE + k]
-        if mode == MODE_FLOAT:
-            out[k] = e[k] + vn
-        else:
-            v = leg[L_VLO, k] if mode == MODE_LOW else leg[L_VHI, k]
-            out[k] = v - leg[L_RADD, k] * y[Y_IA + k]
-
-
-@jit
-def write_sample(t, y, iv, prm, leg, seg_angle, seg_f0, seg_slope, seg_code, samples, n, f, e,
-                 vt):
-    shape_f(y, iv, prm, seg_angle, seg_f0, seg_slope, f)
-    torque = 0.0
-    for k in range(3):
-        e[k] = prm[P_KE] * y[Y_W] * f[k]
-        torque += prm[P_KE] * f[k] * y[Y_IA + k]
-    vn = neutral(y, iv, prm, leg, e)
-    terminal_voltages(y, iv, prm, leg, e, vn, vt)
-    row = samples[n]
-    row[S_T] = t
-    for k in range(3):
-        row[S_IA + k] = y[Y_IA + k]
-        row[S_VA + k] = vt[k]
-    row[S_VN] = vn
-    row[S_TE] = torque
-    row[S_W] = y[Y_W]
-    row[S_TH] = y[Y_TH]
-    row[S_CODE] = seg_code[iv[I_SEG_J]]
-
-
-@jit
-def emit_samples(t0, t1, y0, y1, k0, iv, prm, leg, seg_angle, seg_f0, seg_slope, seg_code,
-                 samples, n_samples, f, e, vt, yi, dy):
-    """Write the samples due in (t0, t1) by cubic Hermite interpolation of the step.
-
-    The step holds no event, so one smooth solution spans it; with the derivatives at both
-    ends the interpolant is as accurate as the RK4 step itself, and steps need not land on
-    every output sample.
-    """
-    dt = prm[P_SAMPLE_DT]
-    idx = iv[I_NEXT_SAMPLE]
-    ts = idx * dt
-    if ts >= t1:
-        return n_samples
-    deriv(t1, y1, iv, prm, leg, seg_angle, seg_f0, seg_slope, dy, f, e)
-    h = t1 - t0
-    while ts < t1:
-        s = (ts - t0) / h
-        s2 = s * s
-        s3 = s2 * s
-        h01 = 3.0 * s2 - 2.0 * s3             # h00 = 1 - h01: constants stay exact
-        h10 = (s3 - 2.0 * s2 + s) * h
-        h11 = (s3 - s2) * h
-        for n in range(Y_TH + 1):
-            yi[n] = y0[n] + h01 * (y1[n] - y0[n]) + h10 * k0[n] + h11 * dy[n]
-        write_sample(ts, yi, iv, prm, leg, seg_angle, seg_f0, seg_slope, seg_code, samples,
-                     n_samples, f, e, vt)
-        n_samples += 1
-        idx += 1
-        ts = idx * dt
-    iv[I_NEXT_SAMPLE] = idx
-    return n_samples
-
-
-@jit
-def locate(t, y, h, g0, g1, q, iv, prm, leg, seg_angle, seg_f0, seg_slope, yr, stages, yt, dy,
-           gs, f, e, counters):
-    """Step length in (0, h] at which event q happens (Illinois), returned on the g >= 0 side."""
     a = 0.0
     b = h
-    ga = min(g0[q], 0.0)
-    gb = g1[q]
+    ga = min(g_start[q], 0.0)
+    gb = g_end[q]
     side = 0
+    tol = model.event_tolerance
     for _ in range(100):
         # Done when the bracket is narrow, or when b (on the crossed side) is predicted to be
         # within the tolerance of the root.
-        if b - a <= prm[P_EVENT_TOL] or gb * (b - a) <= prm[P_EVENT_TOL] * (gb - ga):
+        if b - a <= tol or gb * (b - a) <= tol * (gb - ga):
             break
         c = (a * gb - b * ga) / (gb - ga)
         if not (a < c < b):
             c = 0.5 * (a + b)
-        counters[2] += 1
-        rk4(t, y, c, iv, prm, leg, seg_angle, seg_f0, seg_slope, yr, stages, yt, dy, f, e)
-        events(yr, iv, prm, leg, seg_angle, seg_f0, seg_slope, gs, f, e)
-        gc = gs[q]
+        counters[COUNT_ROOT_STEPS] += 1
+        rk4(model, span, legs, modes, load, stepper, t, y, c, y_trial)
+        event_functions(model, span, legs, modes, y_trial, g_trial)
+        gc = g_trial[q]
         if gc >= 0.0:                 # the root itself counts as crossed
             b, gb = c, gc
             if side == 1:
@@ -507,162 +517,435 @@ def locate(t, y, h, g0, g1, q, iv, prm, leg, seg_angle, seg_f0, seg_slope, yr, s
     return b
 
 
+# -- conduction modes and the bridge -------------------------------------------------------
 @jit
-def cross_boundary(t, y, iv, prm, up, seg_angle, seg_code, bound_mask, edges, n_edges):
-    """Move to the neighbouring angle segment; record the Hall edges at the boundary."""
-    m = seg_angle.shape[0]
-    seg = iv[I_SEG]
-    boundary = seg + 1 if up else seg
-    y[Y_TH] = prm[P_TH_HI] if up else prm[P_TH_LO]
-    iv[I_SEG] = seg + 1 if up else seg - 1
-    enter_segment(iv, prm, seg_angle)
-    mask = bound_mask[boundary % m]
+def resolve_modes(model, span, legs, modes, load, dy, t, y):
+    """Choose each leg's conduction mode consistently with its current and terminal voltage.
+
+    dy: scratch for the derivative."""
+    for k in range(3):
+        if legs[k].pinned:
+            modes[k] = MODE_LOW if y[Y_IA + k] >= 0.0 else MODE_HIGH
+        elif modes[k] == MODE_FLOAT:
+            y[Y_IA + k] = 0.0
+        elif y[Y_IA + k] * modes[k] < 0.0:
+            modes[k] = -modes[k]
+    for _ in range(8):
+        f, e = back_emf(model, span, y)
+        vn = neutral(model, modes, legs, y, e)
+        n_c = conducting_legs(modes)
+        # The worst floating leg outside its rails starts to conduct.
+        worst = -1
+        worst_mode = MODE_FLOAT
+        worst_v = 0.0
+        for k in range(3):
+            if modes[k] == MODE_FLOAT:
+                v_float = e[k] + vn
+                if legs[k].v_low - v_float > worst_v:
+                    worst, worst_mode, worst_v = k, MODE_LOW, legs[k].v_low - v_float
+                if v_float - legs[k].v_high > worst_v:
+                    worst, worst_mode, worst_v = k, MODE_HIGH, v_float - legs[k].v_high
+        if worst >= 0:
+            modes[worst] = worst_mode
+            if n_c == 0:
+                # Nothing conducted: the rail-to-rail gap closed; the opposite extreme leg
+                # conducts too (the other end of the same current path).
+                other = -1
+                other_v = -1e300
+                for k in range(3):
+                    if k != worst and modes[k] == MODE_FLOAT:
+                        v_float = e[k] + vn
+                        gap = (v_float - legs[k].v_high if worst_mode == MODE_LOW
+                               else legs[k].v_low - v_float)
+                        if gap > other_v:
+                            other, other_v = k, gap
+                if other >= 0:
+                    modes[other] = -worst_mode
+            continue
+        # A leg held at zero current by a rail it does not push current through floats.
+        changed = False
+        if n_c >= 2:
+            deriv(model, span, legs, modes, load, t, y, dy)
+        for k in range(3):
+            mode = modes[k]
+            if mode == MODE_FLOAT or legs[k].pinned or y[Y_IA + k] != 0.0:
+                continue
+            if n_c < 2 or dy[Y_IA + k] * mode < 0.0:
+                modes[k] = MODE_FLOAT
+                changed = True
+                break
+        if not changed:
+            return
+
+
+@jit
+def leg_circuit(model, high, low):
+    """Averaged (or instantaneous 0/1) duties of a leg's switches -> its Leg."""
+    ud = model.bus_voltage
+    vf = model.diode_drop
+    off = max(0.0, 1.0 - high - low)
+    return Leg(v_low=high * ud - off * vf, v_high=high * ud + off * (ud + vf),
+               r_added=(high + low) * model.switch_resistance, off_fraction=off,
+               high_duty=high, pinned=off <= 0.0)
+
+
+@jit
+def set_legs(model, high_duty, low_duty):
+    """The three Legs for these high and low switch duties."""
+    return (leg_circuit(model, high_duty[0], low_duty[0]),
+            leg_circuit(model, high_duty[1], low_duty[1]),
+            leg_circuit(model, high_duty[2], low_duty[2]))
+
+
+@jit
+def apply_duties(model, span, legs, modes, load, dy, duty, bridge, t, y):
+    """New switch duties take effect now (switching PWM: from the next PWM edge search).
+    Returns the Legs in force."""
+    if model.switching:
+        pwm_windows(duty, bridge.windows)
+        return legs
+    high_on, low_on = bridge.high_on, bridge.low_on
+    for k in range(3):
+        high_on[k] = duty[k]
+        low_on[k] = duty[3 + k]
+    legs = set_legs(model, high_on, low_on)
+    resolve_modes(model, span, legs, modes, load, dy, t, y)
+    return legs
+
+
+@jit
+def pwm_windows(duty, windows):
+    """On-window [start, end) of each switch within a carrier period, as period fractions.
+
+    High switches (and low switches of a leg whose high switch is idle) are centred on the
+    period middle, so switches that chop together do so in phase; a low switch that shares its
+    leg with a chopping high switch is centred on the period boundary instead, so the two never
+    overlap while their duties sum to at most 1. Leg k: high switch duty[k], low duty[3 + k].
+    """
+    for s in range(6):
+        d = duty[s]
+        leg_partner = duty[s - 3] if s >= 3 else 0.0
+        if s >= 3 and leg_partner > 0.0 and d < 1.0:
+            # Complement placement: on during [1 - d/2, 1) and [0, d/2).
+            windows[s, 0] = 1.0 - 0.5 * d
+            windows[s, 1] = 0.5 * d
+        else:
+            windows[s, 0] = 0.5 * (1.0 - d)
+            windows[s, 1] = 0.5 * (1.0 + d)
+
+
+@jit
+def switch_on(windows, s, d, x):
+    """Is switch s on at period fraction x in [0, 1)?"""
+    if d <= 0.0:
+        return False
+    if d >= 1.0:
+        return True
+    a = windows[s, 0]
+    b = windows[s, 1]
+    if a <= b:
+        return a <= x < b
+    return x >= a or x < b
+
+
+@jit
+def next_pwm_edge(model, duty, windows, t):
+    period = model.carrier_period
+    n = math.floor(t / period)
+    x = t / period - n
+    eps = 1e-9
+    best = 2.0
+    first = 2.0
+    for s in range(6):
+        d = duty[s]
+        if d <= 0.0 or d >= 1.0:
+            continue
+        for c in range(2):
+            edge = windows[s, c]
+            if edge >= 1.0:
+                edge -= 1.0
+            first = min(first, edge)
+            if edge > x + eps:
+                best = min(best, edge)
+    if best < 2.0:
+        return (n + best) * period
+    if first < 2.0:
+        return (n + 1.0 + first) * period
+    return 1e300
+
+
+@jit
+def switch_states(model, duty, bridge, t_mid):
+    period = model.carrier_period
+    x = t_mid / period - math.floor(t_mid / period)
+    windows, high_on, low_on = bridge.windows, bridge.high_on, bridge.low_on
+    for k in range(3):
+        high_on[k] = 1.0 if switch_on(windows, k, duty[k], x) else 0.0
+        low_on[k] = 1.0 if switch_on(windows, 3 + k, duty[3 + k], x) else 0.0
+
+
+@jit
+def enter_pwm_interval(model, span, modes, load, dy, duty, bridge, t, y):
+    """Switching PWM: the switch states until the next carrier edge; returns that edge and
+    the Legs in force until then."""
+    t_pwm = next_pwm_edge(model, duty, bridge.windows, t)
+    switch_states(model, duty, bridge, t + 0.5 * min(t_pwm - t, model.carrier_period))
+    legs = set_legs(model, bridge.high_on, bridge.low_on)
+    resolve_modes(model, span, legs, modes, load, dy, t, y)
+    return t_pwm, legs
+
+
+# -- outputs -------------------------------------------------------------------------------
+@jit
+def write_sample(model, span, legs, modes, t, y, row):
+    f, e = back_emf(model, span, y)
+    torque = 0.0
+    for k in range(3):
+        torque += model.ke * f[k] * y[Y_IA + k]
+    vn = neutral(model, modes, legs, y, e)
+    row[S_T] = t
+    for k in range(3):
+        mode = modes[k]
+        if mode == MODE_FLOAT:
+            v_terminal = e[k] + vn
+        else:
+            v_terminal = applied_voltage(legs[k], mode) - legs[k].r_added * y[Y_IA + k]
+        row[S_IA + k] = y[Y_IA + k]
+        row[S_VA + k] = v_terminal
+    row[S_VN] = vn
+    row[S_TE] = torque
+    row[S_W] = y[Y_W]
+    row[S_TH] = y[Y_TH]
+    row[S_CODE] = span.code
+
+
+@jit_inline
+def emit_samples(model, span, legs, modes, load, stages, dy, samples, fill, next_sample, y0, y1,
+                 y_sample, t0, t1):
+    """Write the samples due in (t0, t1) by cubic Hermite interpolation of the step from y0
+    (derivative stages[0]) to y1; dy and y_sample are scratch.
+
+    The step holds no event, so one smooth solution spans it; with the derivatives at both
+    ends the interpolant is as accurate as the RK4 step itself, and steps need not land on
+    every output sample.
+    """
+    dt = model.sample_interval
+    idx = next_sample[0]
+    ts = idx * dt
+    if ts >= t1:
+        return
+    deriv(model, span, legs, modes, load, t0, y1, dy)
+    h = t1 - t0
+    n = fill[FILL_SAMPLES]
+    while ts < t1:
+        s = (ts - t0) / h
+        s2 = s * s
+        s3 = s2 * s
+        h01 = 3.0 * s2 - 2.0 * s3             # h00 = 1 - h01: constants stay exact
+        h10 = (s3 - 2.0 * s2 + s) * h
+        h11 = (s3 - s2) * h
+        for c in range(Y_TH + 1):
+            y_sample[c] = y0[c] + h01 * (y1[c] - y0[c]) + h10 * stages[0, c] + h11 * dy[c]
+        write_sample(model, span, legs, modes, ts, y_sample, samples[n])
+        n += 1
+        idx += 1
+        ts = idx * dt
+    fill[FILL_SAMPLES] = n
+    next_sample[0] = idx
+
+
+@jit
+def cross_boundary(model, segments, span, y, segment, edges, fill, t, up):
+    """Move to the neighbouring angle segment (segment[0]); record the Hall edges at the
+    boundary. Returns (a Hall edge was crossed, the new Span)."""
+    index = segment[0]
+    boundary = index + 1 if up else index
+    y[Y_TH] = span.end if up else span.start
+    segment[0] = index + 1 if up else index - 1
+    span = segment_span(segments, segment[0])
+    mask = segments.hall_mask[boundary % segments.angle.shape[0]]
     if mask == 0:
-        return n_edges, False
-    code = seg_code[iv[I_SEG_J]]
-    n_sensors = int(prm[P_N_HALLS])
+        return False, span
+    code = span.code
+    n_sensors = model.hall_count
+    n = fill[FILL_EDGES]
     for s in range(n_sensors):
         if mask & (1 << s):
-            row = edges[n_edges]
+            row = edges[n]
             row[H_T] = t
             row[H_SENSOR] = s
             row[H_LEVEL] = (code >> (n_sensors - 1 - s)) & 1
             row[H_CODE] = code
             row[H_TH] = y[Y_TH]
-            n_edges += 1
-    return n_edges, True
+            n += 1
+    fill[FILL_EDGES] = n
+    return True, span
 
 
 @jit
-def advance(clock, y, iv, prm, duty, t_stop, seg_angle, seg_f0, seg_slope, seg_code, bound_mask,
-            samples, n_samples, edges, n_edges, counters, meas, gate_lut):
-    """Integrate from clock[0] to t_stop, or to the first Hall edge if P_STOP_ON_HALL is set.
+def apply_gate_table(gate_duties, code, duty):
+    duty[:] = gate_duties[code]
 
-    Returns (status, n_samples, n_edges); meas receives the final state as one output sample
-    row. counters: RK4 steps, events, root-finding steps. With prm[P_GATE_TABLE] set, duty is
-    rewritten from gate_lut[Hall code] (engine order) at the start and at every Hall edge.
+
+# -- the loop ------------------------------------------------------------------------------
+@jit
+def step_length(model, w, t, t_next):
+    """The RK4 step from t at speed w: at most max_step, to t_next, and ~10 deg electrical,
+    so that a step crosses at most one angle boundary."""
+    h = min(model.max_step, t_next - t)
+    w_e = abs(w) * model.pole_pairs
+    if w_e * h > 0.17:
+        h = 0.17 / w_e
+    return h
+
+
+@jit_inline
+def integrate_step(model, span, legs, modes, load, stepper, counters, g_start, g_end, y_trial,
+                   g_trial, y_sample, samples, fill, next_sample, y, y_end, t, h, landed_at):
+    """One RK4 step of length h from t, cut short at the first event it crosses.
+
+    Advances y (through y_end) and writes the samples due inside; returns (new time, event
+    or -1). landed_at: the time event the full step lands on (exactly, not t + h).
     """
+    rk4(model, span, legs, modes, load, stepper, t, y, h, y_end)
+    counters[COUNT_STEPS] += 1
+    event_functions(model, span, legs, modes, y_end, g_end)
+    event = -1
+    h_event = h
+    for q in range(N_EV):
+        if g_end[q] > 0.0:
+            hq = locate(model, span, legs, modes, load, stepper, counters, g_start, g_end, y_trial,
+                        g_trial, t, y, h, q)
+            if event < 0 or hq < h_event:
+                event = q
+                h_event = hq
+    t_new = landed_at
+    if event >= 0:
+        rk4(model, span, legs, modes, load, stepper, t, y, h_event, y_end)
+        t_new = t + h_event
+    emit_samples(model, span, legs, modes, load, stepper.stages, stepper.dy, samples, fill,
+                 next_sample, y, y_end, y_sample, t, t_new)
+    y[:] = y_end
+    return t_new, event
+
+
+@jit
+def handle_event(model, tables, segments, span, legs, modes, load, dy, duty, bridge, y, segment,
+                 counters, edges, fill, t, event):
+    """Apply an event at t. Returns (hall edge crossed, PWM interval to be recomputed, the
+    Span and the Legs in force)."""
+    counters[COUNT_EVENTS] += 1
+    kind = EVENT_KIND[event]
+    hall = False
+    new_duties = False
+    if kind == KIND_CURRENT_ZERO:
+        # A diode current reached zero: pin it there; the leg floats unless its terminal
+        # voltage says otherwise (resolve_modes).
+        modes[EVENT_LEG[event]] = MODE_FLOAT
+        enforce_kirchhoff(modes, y)
+    elif kind == KIND_ANGLE:
+        hall, span = cross_boundary(model, segments, span, y, segment, edges, fill, t,
+                                    event == EV_ANGLE_UP)
+        if hall and model.gate_table:
+            apply_gate_table(tables.gate_duties, span.code, duty)
+            legs = apply_duties(model, span, legs, modes, load, dy, duty, bridge, t, y)
+            new_duties = True
+    # KIND_RAIL: a floating leg that reached a rail starts conducting here.
+    resolve_modes(model, span, legs, modes, load, dy, t, y)
+    return hall, new_duties, span, legs
+
+
+@jit
+def prepare(model, tables, segments, state, work, t):
+    """Bring the legs and conduction modes in line with the duties. Returns the next PWM
+    edge (switching PWM; else -1), the Span and the Legs."""
+    modes, load, dy, duty, bridge, y = (state.modes, load_setting(state), work.stepper.dy,
+                                        state.duty, work.bridge, state.y)
+    span = segment_span(segments, state.segment[0])
+    if model.gate_table:
+        apply_gate_table(tables.gate_duties, span.code, duty)
+    zero = Leg(0.0, 0.0, 0.0, 0.0, 0.0, False)
+    legs = apply_duties(model, span, (zero, zero, zero), modes, load, dy, duty, bridge, t, y)
+    if model.switching:
+        t_pwm, legs = enter_pwm_interval(model, span, modes, load, dy, duty, bridge, t, y)
+        return t_pwm, span, legs
+    return -1.0, span, legs
+
+
+@jit
+def measure(model, tables, segments, state, work, out):
+    """The state now into out.measurement, exactly as a zero-length advance() reports it."""
+    _, span, legs = prepare(model, tables, segments, state, work, state.clock[0])
+    write_sample(model, span, legs, state.modes, state.clock[0], state.y, out.measurement)
+
+
+@jit
+def advance(model, tables, segments, state, work, out, t_stop):
+    """Integrate from state.clock[0] to t_stop, or to the first Hall edge if
+    model.stop_at_hall_edges. Returns STATUS_*; out.measurement receives the final state as
+    one sample row. With model.gate_table the duties come from tables.gate_duties[Hall code]
+    at the start and at every Hall edge.
+    """
+    # The one place State, Work and Buffers are taken apart (see the module docs): the loop
+    # hands each step the arrays it uses.
+    clock, y, modes, segment, next_sample, duty, _, counters = state
+    stepper, bridge, y_end, y_trial, y_sample, g_start, g_end, g_trial = work
+    samples, edges, fill, measurement = out
+    load, dy = load_setting(state), stepper.dy
+    load_event_times = tables.load_event_times
     t = clock[0]
-    leg = np.zeros((N_LEG, 3))
-    win = np.zeros((6, 2))
-    dh = np.zeros(3)
-    dl = np.zeros(3)
-    stages = np.zeros((4, N_Y))
-    yt = np.zeros(N_Y)
-    y1 = np.zeros(N_Y)
-    yr = np.zeros(N_Y)
-    g0 = np.zeros(N_EV)
-    g1 = np.zeros(N_EV)
-    gs = np.zeros(N_EV)
-    f = np.zeros(3)
-    e = np.zeros(3)
-    vt = np.zeros(3)
-    dy = np.zeros(N_Y)
-    yi = np.zeros(N_Y)
-    enter_segment(iv, prm, seg_angle)
-    switching = prm[P_SWITCHING] > 0.5
-    load_step = int(prm[P_LOAD_MODE]) == LOAD_STEP
-    period = prm[P_CARRIER_T]
-    gate_table = prm[P_GATE_TABLE] > 0.5
-    if gate_table:
-        duty[:] = gate_lut[seg_code[iv[I_SEG_J]]]
-    apply_duties(t, y, iv, prm, duty, leg, win, dh, dl, switching, seg_angle, seg_f0,
-                 seg_slope, f, e, dy)
-    t_pwm = -1.0
+    t_pwm, span, legs = prepare(model, tables, segments, state, work, t)
     zero_length_events = 0
-    status = ST_TIME
+    status = STATUS_T_STOP
     while True:
-        prm[P_TL_NOW] = prm[P_TL2] if load_step and t >= prm[P_T_STEP] else prm[P_TL]
-        if switching and t_pwm <= t:
-            t_pwm = next_pwm_edge(t, prm, duty, win)
-            switch_states(t + 0.5 * min(t_pwm - t, period), prm, duty, win, dh, dl)
-            set_legs(prm, dh, dl, leg)
-            resolve_modes(t, y, iv, prm, leg, seg_angle, seg_f0, seg_slope, f, e, dy)
-        t_sample = iv[I_NEXT_SAMPLE] * prm[P_SAMPLE_DT]
-        if t_sample <= t:
-            if n_samples >= samples.shape[0]:
-                status = ST_SAMPLES_FULL
+        if model.switching and t_pwm <= t:
+            t_pwm, legs = enter_pwm_interval(model, span, modes, load, dy, duty, bridge, t, y)
+        if next_sample[0] * model.sample_interval <= t:
+            if fill[FILL_SAMPLES] >= samples.shape[0]:
+                status = STATUS_SAMPLES_FULL
                 break
-            write_sample(t, y, iv, prm, leg, seg_angle, seg_f0, seg_slope, seg_code, samples,
-                         n_samples, f, e, vt)
-            n_samples += 1
-            iv[I_NEXT_SAMPLE] += 1
+            write_sample(model, span, legs, modes, t, y, samples[fill[FILL_SAMPLES]])
+            fill[FILL_SAMPLES] += 1
+            next_sample[0] += 1
             continue
         if t >= t_stop:
             break
-        if n_edges + 6 > edges.shape[0]:
-            status = ST_EDGES_FULL
+        if fill[FILL_EDGES] + MAX_EDGES_PER_BOUNDARY > edges.shape[0]:
+            status = STATUS_EDGES_FULL
             break
-        t_next = t_stop
-        if switching:
+        t_next = min(t_stop, next_load_event(load_event_times, t))
+        if model.switching:
             t_next = min(t_next, t_pwm)
-        if load_step and t < prm[P_T_STEP]:
-            t_next = min(t_next, prm[P_T_STEP])
-        h = min(prm[P_MAX_STEP], t_next - t)
-        # Keep a step below ~10 deg electrical so it crosses at most one angle boundary.
-        w_e = abs(y[Y_W]) * prm[P_POLES]
-        if w_e * h > 0.17:
-            h = 0.17 / w_e
-        landed = t + h >= t_next
-        if n_samples + int(h / prm[P_SAMPLE_DT]) + 2 > samples.shape[0]:
-            status = ST_SAMPLES_FULL
+        h = step_length(model, y[Y_W], t, t_next)
+        if fill[FILL_SAMPLES] + int(h / model.sample_interval) + 2 > samples.shape[0]:
+            status = STATUS_SAMPLES_FULL
             break
-        events(y, iv, prm, leg, seg_angle, seg_f0, seg_slope, g0, f, e)
-        ev = -1
-        for q in range(N_EV):
-            if g0[q] > 0.0:
-                ev = q                 # already due (several events at one instant)
-                break
-        if ev >= 0:
+        event_functions(model, span, legs, modes, y, g_start)
+        event = first_due_event(g_start)      # several events at one instant
+        if event >= 0:
             zero_length_events += 1
             if zero_length_events > MAX_ZERO_LENGTH_EVENTS:
-                status = ST_STUCK
+                status = STATUS_STUCK
                 break
         else:
             zero_length_events = 0
-            rk4(t, y, h, iv, prm, leg, seg_angle, seg_f0, seg_slope, y1, stages, yt, dy, f, e)
-            counters[0] += 1
-            events(y1, iv, prm, leg, seg_angle, seg_f0, seg_slope, g1, f, e)
-            h_ev = h
-            for q in range(N_EV):
-                if g1[q] > 0.0:
-                    hq = locate(t, y, h, g0, g1, q, iv, prm, leg, seg_angle, seg_f0, seg_slope,
-                                yr, stages, yt, dy, gs, f, e, counters)
-                    if ev < 0 or hq < h_ev:
-                        ev = q
-                        h_ev = hq
-            t_new = t_next if landed else t + h
-            if ev >= 0:
-                rk4(t, y, h_ev, iv, prm, leg, seg_angle, seg_f0, seg_slope, y1, stages, yt, dy,
-                    f, e)
-                t_new = t + h_ev
-            n_samples = emit_samples(t, t_new, y, y1, stages[0], iv, prm, leg, seg_angle,
-                                     seg_f0, seg_slope, seg_code, samples, n_samples, f, e, vt,
-                                     yi, dy)
-            y[:] = y1
-            t = t_new
-            if ev < 0:
+            t, event = integrate_step(model, span, legs, modes, load, stepper, counters, g_start,
+                                      g_end, y_trial, g_trial, y_sample, samples, fill,
+                                      next_sample, y, y_end, t, h,
+                                      t_next if t + h >= t_next else t + h)
+            if abs(y[Y_W]) > model.max_speed and not model.speed_imposed:
+                status = STATUS_OVERSPEED
+                break
+            if event < 0:
                 continue
-        counters[1] += 1
-        if ev < EV_FLOAT_LO:
-            # A diode current reached zero: pin it there; the leg floats unless its terminal
-            # voltage says otherwise (resolve_modes).
-            iv[I_MODE + ev - EV_ZERO] = MODE_FLOAT
-            enforce_kirchhoff(y, iv)
-        elif ev >= EV_TH_UP:
-            n_edges, is_hall = cross_boundary(t, y, iv, prm, ev == EV_TH_UP, seg_angle, seg_code,
-                                              bound_mask, edges, n_edges)
-            if is_hall and gate_table:
-                duty[:] = gate_lut[seg_code[iv[I_SEG_J]]]
-                apply_duties(t, y, iv, prm, duty, leg, win, dh, dl, switching, seg_angle, seg_f0,
-                             seg_slope, f, e, dy)
-                t_pwm = -1.0
-            if is_hall and prm[P_STOP_ON_HALL] > 0.5:
-                status = ST_HALL
-        # A floating leg that reached a rail starts conducting here.
-        resolve_modes(t, y, iv, prm, leg, seg_angle, seg_f0, seg_slope, f, e, dy)
-        if status != ST_TIME:
+        hall, new_duties, span, legs = handle_event(model, tables, segments, span, legs,
+                                                    modes, load, dy, duty, bridge, y, segment,
+                                                    counters, edges, fill, t, event)
+        if new_duties:
+            t_pwm = -1.0
+        if hall and model.stop_at_hall_edges:
+            status = STATUS_HALL_EDGE
             break
     clock[0] = t
-    write_sample(t, y, iv, prm, leg, seg_angle, seg_f0, seg_slope, seg_code, meas, 0, f, e, vt)
-    return status, n_samples, n_edges
+    write_sample(model, span, legs, modes, t, y, measurement)
+    return status

@@ -26,7 +26,7 @@ from bldc_commutator_pkg.specs import (
 )
 
 EMF_SHAPES = ('trapezoidal', 'sinusoidal')
-LOAD_MODES = ('constant', 'step', 'fan', 'fixed_speed')
+from .loads import LOAD_MODES  # noqa: E402, I001 (in place of the tuple, to keep the diff minimal)
 MAX_HALL_OFFSET_DEG = 30.0
 
 
