@@ -57,3 +57,5 @@ lock:
 
 clean:
 	rm -rf $(VENV) .pytest_cache build */build */*.egg-info
+	@# numba caches the compiled engine beside its source (__pycache__/*.nbi, *.nbc)
+	find . -name __pycache__ -not -path './$(VENV)/*' -prune -exec rm -rf {} +

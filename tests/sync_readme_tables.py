@@ -14,12 +14,14 @@ from pathlib import Path
 
 from bldc_commutator_pkg.docs_tables import all_markdown
 from bldc_sim_pkg.plant.params import parameter_table_markdown
+from bldc_sim_pkg.plant.plant import option_table_markdown
 
 README = Path(__file__).parents[1] / 'README.md'
 
 
 def generated_tables() -> dict[str, str]:
-    return {'plant_params': parameter_table_markdown(), **all_markdown()}
+    return {'plant_params': parameter_table_markdown(),
+            'plant_options': option_table_markdown(), **all_markdown()}
 
 
 def sync(text: str) -> str:

@@ -5,6 +5,7 @@ from pathlib import Path
 
 from bldc_sim_pkg.plant import PlantOptions
 from bldc_sim_pkg.plant.params import parameter_table_markdown
+from bldc_sim_pkg.plant.plant import option_table_markdown
 
 README = Path(__file__).parents[2] / 'README.md'
 
@@ -16,5 +17,7 @@ def test_readme_has_the_current_parameter_table():
 
 def test_readme_names_every_plant_option():
     text = README.read_text()
+    assert option_table_markdown() in text, (
+        'README.md is out of date: run tests/sync_readme_tables.py')
     for field in dataclasses.fields(PlantOptions):
         assert f'| `{field.name}` |' in text, f'README.md lacks option {field.name}'

@@ -25,10 +25,10 @@ from bldc_commutator_pkg.specs import (
     validate_dataclass,
 )
 
-EMF_SHAPES = ('trapezoidal', 'sinusoidal')
-from .loads import LOAD_MODES  # noqa: E402, I001 (in place of the tuple, to keep the diff minimal)
-MAX_HALL_OFFSET_DEG = 30.0
+from .loads import LOAD_MODES
 
+EMF_SHAPES = ('trapezoidal', 'sinusoidal')
+MAX_HALL_OFFSET_DEG = 30.0
 
 
 def _physics(name: str, unit: str, description: str, **rule: Any) -> Spec:
@@ -141,7 +141,7 @@ _UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG,
 def read_yaml_mapping(text: str, source: str) -> dict[str, Any]:
     """A YAML mapping of names to values, each name once; errors name `source`."""
     try:
-        values = yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 (a SafeLoader)
+        values = yaml.load(text, Loader=_UniqueKeyLoader)  # a SafeLoader
     except ParameterError as exc:
         raise ParameterError(f'{source}: {exc}') from None
     except yaml.YAMLError as exc:

@@ -17,7 +17,13 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from bldc_commutator_pkg.specs import Spec, by_name, validate_dataclass
+from bldc_commutator_pkg.specs import (
+    Spec,
+    by_name,
+    default_field,
+    markdown_table,
+    validate_dataclass,
+)
 
 from . import engine as eng
 from .bridge import checked_duties
@@ -70,7 +76,7 @@ OPTION_SPECS: tuple[Spec, ...] = (
          low=0.0, low_open=True, optional=True),
     Spec('event_tolerance', 's', 'event location accuracy', default=1e-12, low=0.0,
          low_open=True),
-    Spec('max_speed', 'rad/s', 'over-speed limit on |omega_m| (OverspeedError; not checked in '
+    Spec('max_speed', 'rad/s', 'over-speed limit on abs(omega_m) (OverspeedError; not checked in '
          'fixed_speed mode); none: 3 x the no-load speed Ud / (2 ke)', default=None, low=0.0,
          low_open=True, optional=True),
 )
@@ -81,21 +87,31 @@ OPTION_SPECS_BY_NAME = by_name(OPTION_SPECS)
 class PlantOptions:
     """How the plant is simulated (the physics is in PlantParams); see OPTION_SPECS."""
 
-    hall_count: int = 3
-    pwm: str = 'averaged'
-    carrier_hz: float = 20e3
-    sample_rate_hz: float = 20e3          # at most MAX_SAMPLE_RATE_HZ
-    control_rate_hz: float | None = None
-    stop_at_hall_edges: bool = True
-    max_step: float | None = None
-    event_tolerance: float = 1e-12
+    hall_count: int = default_field(OPTION_SPECS_BY_NAME['hall_count'])
+    pwm: str = default_field(OPTION_SPECS_BY_NAME['pwm'])
+    carrier_hz: float = default_field(OPTION_SPECS_BY_NAME['carrier_hz'])
+    sample_rate_hz: float = default_field(OPTION_SPECS_BY_NAME['sample_rate_hz'])
+    control_rate_hz: float | None = default_field(OPTION_SPECS_BY_NAME['control_rate_hz'])
+    stop_at_hall_edges: bool = default_field(OPTION_SPECS_BY_NAME['stop_at_hall_edges'])
+    max_step: float | None = default_field(OPTION_SPECS_BY_NAME['max_step'])
+    event_tolerance: float = default_field(OPTION_SPECS_BY_NAME['event_tolerance'])
     # Hall code -> six duties (Q1..Q6), applied inside the engine at every Hall edge, as a
     # gate driver with a commutation table does; for batch runs without a controller in the loop.
     gate_table: Mapping[int, Sequence[float]] | None = None
-    max_speed: float | None = None
+    max_speed: float | None = default_field(OPTION_SPECS_BY_NAME['max_speed'])
 
     def __post_init__(self) -> None:
         validate_dataclass(self, {**OPTION_SPECS_BY_NAME, 'gate_table': _ANY}, 'PlantOptions')
+
+
+GATE_TABLE_ROW = ('| `gate_table` | - | none | Hall code -> six duties | applied inside the '
+                  'engine at every Hall edge (a gate driver with a commutation table): batch '
+                  'runs without a controller in the loop |')
+
+
+def option_table_markdown() -> str:
+    """The README's options table, rendered from OPTION_SPECS (gate_table is not a Spec)."""
+    return markdown_table(OPTION_SPECS) + '\n' + GATE_TABLE_ROW
 
 
 class _AnySpec:
