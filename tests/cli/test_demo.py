@@ -66,3 +66,10 @@ def test_the_rated_point_compares_the_modes_in_rad_per_s(capsys):
     assert code == 0 and '!' not in out
     assert 'rad/s' in out and ' r/s' not in out
     assert 'relative change 6-Hall vs 3-Hall' in out
+
+
+def test_an_overhauling_load_stops_at_the_over_speed_guard(capsys):
+    # Regression: --load 1000 spun the rotor up without bound and the run never ended.
+    code, out, _ = run_demo(capsys, '--load', '1000')
+    assert code == 0
+    assert out.count('run stopped: over-speed') == 2 and 'no comparison' in out
