@@ -1,0 +1,1 @@
+"""ROS 2 nodes (the only layer with rclpy, with the terminal commands)."""
