@@ -25,6 +25,9 @@ setup(
     entry_points={
         'console_scripts': [
             'bldc_demo = bldc_sim_pkg.cli.demo:main',
+            'plant_node = bldc_sim_pkg.nodes.plant_node:main',
+            'bldc_launch = bldc_sim_pkg.cli.launch:main',
+            'bldc_topic = bldc_sim_pkg.cli.topic:main',
         ],
     },
 )

@@ -102,3 +102,13 @@ def parse_gates(data: Sequence[float]) -> tuple[list[float], int | None, int, in
         return ([float(d) for d in data[:6]], int(data[6]), int(data[7]), int(data[8]))
     raise ValueError(f'gates message must hold {PLAIN_GATES} duties Q1..Q6 or the '
                      f'{ANSWER_LENGTH} fields {GATES_LABEL}; got {n} values')
+
+
+def answer(commutator, stamp: int, code: int) -> tuple[Sequence[float], int]:
+    """The commutator's answer to a stop: its duties and wake time in ns (rounded up).
+
+    The one place both the commutator node and the in-process driver compute it, so the two
+    runs see the same floats.
+    """
+    out = commutator.update(ns_to_s(stamp), code)
+    return out.duties, wake_ns(out.wake_time)

@@ -20,9 +20,7 @@ from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-import numpy as np
-
-from bldc_commutator_pkg.protocol import NO_WAKE, ns_to_s, stop_ns, wake_ns
+from bldc_commutator_pkg.protocol import NO_WAKE, answer, ns_to_s, stop_ns
 
 from ..plant import Measurement, Plant
 
@@ -102,12 +100,6 @@ class LockstepPlant:
         self.plant.set_duties(OFF)
 
 
-def answer_of(commutator, stamp: int, code: int) -> tuple[np.ndarray, int]:
-    """What the commutator answers to a stop: its duties and the wake time in ns (rounded up)."""
-    out = commutator.update(ns_to_s(stamp), code)
-    return out.duties, wake_ns(out.wake_time)
-
-
 def run_in_process(lockstep: LockstepPlant, commutator, t_end: float,
                    on_stop: Callable[[Stop], None] | None = None) -> int:
     """The lock-step loop with the commutator called directly; returns the number of stops."""
@@ -116,7 +108,7 @@ def run_in_process(lockstep: LockstepPlant, commutator, t_end: float,
     while stop is not None:
         if on_stop is not None:
             on_stop(stop)
-        duties, wake = answer_of(commutator, stop.stamp_ns, stop.code)
+        duties, wake = answer(commutator, stop.stamp_ns, stop.code)
         lockstep.answer(stop.seq, duties, wake)
         stops += 1
         stop = lockstep.next_stop(t_end)

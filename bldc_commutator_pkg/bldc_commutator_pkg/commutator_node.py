@@ -1,0 +1,267 @@
+"""commutator_node: the commutator library on ROS 2 (Hall in, gate duties out).
+
+Subscribes `hall` (sensor_msgs/JointState, see protocol.py), `speed_command` (std_msgs/Float64,
+rad/s mechanical) and `duty_command` (std_msgs/Float64, signed open-loop duty); with
+`vesc_topics` also `commands/motor/speed` (electrical RPM) and `commands/motor/duty_cycle`
+([-1, 1]). Publishes `gates` (std_msgs/Float64MultiArray: the lock-step answer Q1..Q6, seq,
+wake_ns, stamp_ns) and `/diagnostics`. Services `~/reset` (std_srvs/Trigger: clears a latched
+fault) and `~/enable` (std_srvs/SetBool). Time is the hall message's stamp, never the receive
+time, so a replay of recorded hall messages gives the same gate commands.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from array import array
+from dataclasses import fields, replace
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
+from std_srvs.srv import SetBool, Trigger
+
+from . import ros_params
+from .commutator import Commutator
+from .conventions import HALL_NAMES
+from .params import SPECS, CommutatorParams, SpeedLoopParams
+from .protocol import ANSWER_LENGTH, GATES_LABEL, answer, ns_to_s, parse_hall
+from .specs import ParameterError, Spec
+
+NODE_SPECS = {s.name: s for s in (
+    Spec('speed_setpoint', 'rad/s', 'speed set-point at start-up (mechanical; the '
+         'speed_command topic changes it)', default=0.0),
+    Spec('vesc_topics', '-', 'also accept VESC-style commands/motor/speed [electrical RPM] and '
+         'commands/motor/duty_cycle [-1, 1]', kind=bool, default=False, read_only=True),
+    Spec('diagnostics_period', 's', 'wall-clock period of /diagnostics', default=1.0,
+         low=0.01, high=60.0),
+)}
+LIVE = ('pwm_scheme', 'dead_time', 'kp', 'ki', 'duty_max', 'setpoint_rate_limit',
+        'reverse_braking', 'speed_setpoint', 'diagnostics_period')
+COMMUTATOR_FIELDS = [f.name for f in fields(CommutatorParams)]
+LOOP_FIELDS = [f.name for f in fields(SpeedLoopParams)]
+QOS_LOCKSTEP = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                          history=HistoryPolicy.KEEP_LAST)
+
+
+class CommutatorNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__('bldc_commutator', **kwargs)
+        values = ros_params.declare(self, SPECS.values())
+        values.update(ros_params.declare(self, NODE_SPECS.values()))
+        self.params = CommutatorParams(**{k: values[k] for k in COMMUTATOR_FIELDS})
+        self.loop_params = SpeedLoopParams(**{k: values[k] for k in LOOP_FIELDS})
+        self.values = values
+        self.commutator = self._new_commutator()
+        self.enabled = True
+        self.last_seq: int | None = None
+        self.last_stamp = -1
+        self.last_answer: Float64MultiArray | None = None
+        self.answers = 0
+        self.repeats = 0
+        self.update_s = 0.0
+        self._faults_seen = 0
+        self._gates = Float64MultiArray()
+        self._gates.layout.dim = [MultiArrayDimension(label=GATES_LABEL, size=ANSWER_LENGTH,
+                                                      stride=ANSWER_LENGTH)]
+        self.gates_pub = self.create_publisher(Float64MultiArray, 'gates', QOS_LOCKSTEP)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_subscription(JointState, 'hall', self._on_hall, QOS_LOCKSTEP)
+        self.create_subscription(Float64, 'speed_command', self._on_speed, 10)
+        self.create_subscription(Float64, 'duty_command', self._on_duty, 10)
+        if values['vesc_topics']:
+            self.create_subscription(Float64, 'commands/motor/speed', self._on_erpm, 10)
+            self.create_subscription(Float64, 'commands/motor/duty_cycle', self._on_vesc_duty,
+                                     10)
+        self.create_service(Trigger, '~/reset', self._on_reset)
+        self.create_service(SetBool, '~/enable', self._on_enable)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._diag_timer = self.create_timer(values['diagnostics_period'],
+                                             self.publish_diagnostics, clock=self._steady)
+
+    def _new_commutator(self) -> Commutator:
+        c = Commutator(self.params, self.loop_params)
+        c.set_speed(self.values['speed_setpoint'])
+        return c
+
+    # -- the loop ----------------------------------------------------------------------
+    def _on_hall(self, msg: JointState) -> None:
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        code, seq = parse_hall(msg.name, msg.position)
+        if seq is not None and seq == self.last_seq and self.last_answer is not None:
+            self.repeats += 1                     # the plant asked again: same answer
+            self.gates_pub.publish(self.last_answer)
+            return
+        if stamp < self.last_stamp:
+            self.get_logger().warning(
+                f'sim time went back ({ns_to_s(stamp):.9f} s < {ns_to_s(self.last_stamp):.9f}'
+                ' s): the plant restarted; commutator back to power-on state')
+            self.commutator = self._new_commutator()
+        t0 = time.perf_counter()
+        duties, wake = answer(self.commutator, stamp, code)
+        self.update_s += time.perf_counter() - t0
+        if not self.enabled:
+            duties = (0.0,) * 6
+        gates = self._gates
+        gates.data = array('d', (*duties, -1.0 if seq is None else float(seq), float(wake),
+                                 float(stamp)))
+        self.gates_pub.publish(gates)
+        self.last_seq, self.last_stamp, self.answers = seq, stamp, self.answers + 1
+        self.last_answer = gates
+        faults = self.commutator.tracker.faults
+        if len(faults) > self._faults_seen:
+            for fault in faults[self._faults_seen:]:
+                self.get_logger().warning(f'Hall fault: {fault}')
+            self._faults_seen = len(faults)
+            self.publish_diagnostics()
+
+    # -- commands ----------------------------------------------------------------------
+    def _on_speed(self, msg: Float64) -> None:
+        if not math.isfinite(msg.data):
+            self.get_logger().warning(f'speed_command {msg.data!r} refused: must be finite')
+            return
+        self.commutator.set_speed(msg.data)
+
+    def _set_duty(self, duty: float, topic: str) -> None:
+        try:
+            self.commutator.set_duty(duty)
+        except ValueError as exc:
+            self.get_logger().warning(f'{topic} {duty!r} refused: {exc}')
+
+    def _on_duty(self, msg: Float64) -> None:
+        self._set_duty(msg.data, 'duty_command')
+
+    def _on_erpm(self, msg: Float64) -> None:
+        if math.isfinite(msg.data):
+            self.commutator.set_speed(msg.data * 2.0 * math.pi / 60.0 / self.params.pole_pairs)
+
+    def _on_vesc_duty(self, msg: Float64) -> None:
+        if not -1.0 <= msg.data <= 1.0:
+            self.get_logger().warning(f'commands/motor/duty_cycle {msg.data!r} refused: '
+                                      'must be in [-1, 1]')
+            return
+        self._set_duty(msg.data, 'commands/motor/duty_cycle')
+
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response):
+        fault = self.commutator.status.active_fault
+        self.commutator.reset()
+        response.success = True
+        response.message = f'reset; cleared: {fault}' if fault else 'reset; no active fault'
+        self.get_logger().info(response.message)
+        return response
+
+    def _on_enable(self, request: SetBool.Request, response: SetBool.Response):
+        if request.data and not self.enabled:
+            self.commutator.reset()     # the interlock starts again from all switches off
+        self.enabled = bool(request.data)
+        response.success = True
+        response.message = 'gates enabled' if self.enabled else 'gates disabled (all off)'
+        self.get_logger().info(response.message)
+        return response
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        try:
+            values = ros_params.check_update({**SPECS, **NODE_SPECS}, params)
+            fixed = sorted(set(values) - set(LIVE))
+            if fixed:
+                raise ParameterError(f'parameter(s) {", ".join(fixed)} can be set at start-up '
+                                     'only')
+            com = {k: v for k, v in values.items() if k in COMMUTATOR_FIELDS}
+            loop = {k: v for k, v in values.items() if k in LOOP_FIELDS}
+            new_params = replace(self.params, **com) if com else self.params
+            new_loop = replace(self.loop_params, **loop) if loop else self.loop_params
+            if 'duty_max' in loop and self.commutator.loop.open_loop_duty is not None \
+                    and abs(self.commutator.loop.open_loop_duty) > new_loop.duty_max:
+                raise ParameterError(f'duty_max {new_loop.duty_max} is below the open-loop '
+                                     f'duty {self.commutator.loop.open_loop_duty}')
+        except (ParameterError, ValueError) as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        self.params, self.loop_params = new_params, new_loop
+        c = self.commutator
+        c.params, c.loop_params, c.loop.params = new_params, new_loop, new_loop
+        c.interlock.dead_time = new_params.dead_time
+        if 'speed_setpoint' in values:
+            c.set_speed(values['speed_setpoint'])
+        if 'diagnostics_period' in values:
+            self._diag_timer.cancel()
+            self._diag_timer = self.create_timer(values['diagnostics_period'],
+                                                 self.publish_diagnostics, clock=self._steady)
+        self.values.update(values)
+        return SetParametersResult(successful=True)
+
+    # -- diagnostics -------------------------------------------------------------------
+    def publish_diagnostics(self) -> None:
+        s = self.commutator.status
+        status = DiagnosticStatus(name=f'{self.get_fully_qualified_name()}: commutator',
+                                  hardware_id='bldc_commutator')
+        if s.active_fault is not None:
+            status.level, status.message = DiagnosticStatus.ERROR, str(s.active_fault)
+        elif not self.enabled:
+            status.level, status.message = DiagnosticStatus.WARN, 'gates disabled'
+        elif s.failed_sensor is not None:
+            status.level = DiagnosticStatus.WARN
+            status.message = f'sensor {HALL_NAMES[s.failed_sensor]} failed: degraded mode'
+        else:
+            status.level, status.message = DiagnosticStatus.OK, 'running'
+        per_update = self.update_s / self.answers if self.answers else math.nan
+        pairs = {
+            'sector': 'none' if s.sector is None else str(s.sector),
+            'omega_m_estimate [rad/s]': f'{s.omega_m:.6g}',
+            'duty': f'{s.duty:.6g}',
+            'set-point [rad/s]': f'{self.commutator.loop.target:.6g}',
+            'gates_enabled': str(s.gates_enabled and self.enabled).lower(),
+            'active_fault': 'none' if s.active_fault is None else s.active_fault.kind.value,
+            'failed_sensor': 'none' if s.failed_sensor is None else HALL_NAMES[s.failed_sensor],
+            'faults': str(len(s.faults)), 'recoveries': str(s.recoveries),
+            'interlock_conflicts': str(s.interlock_conflicts),
+            'updates': str(self.answers), 'repeated_answers': str(self.repeats),
+            'update_time [us]': f'{1e6 * per_update:.3g}',
+            'sim_time [s]': f'{ns_to_s(max(self.last_stamp, 0)):.9f}',
+        }
+        status.values = [KeyValue(key=k, value=v) for k, v in pairs.items()]
+        array_msg = DiagnosticArray(status=[status])
+        array_msg.header.stamp.sec, ns = divmod(max(self.last_stamp, 0), 1_000_000_000)
+        array_msg.header.stamp.nanosec = ns
+        self.diag_pub.publish(array_msg)
+
+
+def make_executor():
+    from rclpy.experimental import EventsExecutor
+    return EventsExecutor()
+
+
+def main(args=None) -> int:
+    try:
+        rclpy.init(args=args)
+    except Exception as exc:       # a malformed --ros-args
+        print(f'commutator_node: {exc}', file=sys.stderr)
+        return 2
+    node = None
+    try:
+        node = CommutatorNode()
+        executor = make_executor()
+        executor.add_node(node)
+        while rclpy.ok():          # EventsExecutor.spin() busy-waits and misses Ctrl-C
+            executor.spin_once(timeout_sec=0.1)
+    except ParameterError as exc:
+        print(f'commutator_node: {exc}', file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,425 @@
+"""plant_node: the BLDC plant on ROS 2; it owns sim time and publishes /clock.
+
+Lock-step mode (default): advance to the next Hall edge or the wake time of the last answer,
+publish `hall` for that stop, wait for the `gates` answer carrying the same sequence number,
+apply it (after `commutation_delay`), go on. Nothing depends on when a message arrives: the
+same parameters give the same telemetry every run. Watchdog: no answer within
+`watchdog_timeout` wall seconds turns the bridge off and reports the fault; the node then idles
+(no spinning) until stopped. The stop is re-sent every `resend_period` meanwhile (an answer
+lost before the two sides matched); the commutator answers a repeated stop with the same
+answer.
+
+Real-time mode: sim time follows the wall clock times `rate`; gate commands (the lock-step
+answer, or six plain duties from any publisher) are applied when they arrive; the
+Hall-edge-to-applied-gates latency is reported in /diagnostics.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from array import array
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Vector3Stamped
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
+
+from bldc_commutator_pkg import ros_params
+from bldc_commutator_pkg.protocol import (
+    TELEMETRY_COLUMNS,
+    TELEMETRY_LABEL,
+    hall_names,
+    hall_positions,
+    parse_gates,
+    stop_ns,
+)
+from bldc_commutator_pkg.specs import ParameterError, Spec
+
+from ..cosim import LockstepPlant, RealtimePlant, Stop
+from ..plant import PARAM_SPECS, Plant, PlantOptions, load_params
+from ..plant import engine as eng
+from ..plant.params import SPECS_BY_NAME
+
+NODE_SPECS = {s.name: s for s in (
+    Spec('motor_file', '-', 'motor parameter file (a flat YAML mapping such as '
+         'config/default_motor.yaml); empty: the packaged default motor. Single motor '
+         'parameters given as ROS parameters override it', kind=str, default='',
+         read_only=True),
+    Spec('hall_count', '-', 'Hall sensors fitted (3 or 6)', kind=int, default=6,
+         choices=(3, 6), read_only=True),
+    Spec('mode', '-', 'lockstep: wait for each answer (deterministic); realtime: pace to the '
+         'wall clock and apply gates on arrival', kind=str, default='lockstep',
+         choices=('lockstep', 'realtime'), read_only=True),
+    Spec('duration', 's', 'sim time to run, then stop and exit; 0: run until stopped',
+         default=0.0, low=0.0),
+    Spec('commutation_delay', 's', 'lock-step: delay from a stop to applying its answer',
+         default=0.0, low=0.0, high=0.01, read_only=True),
+    Spec('watchdog_timeout', 's', 'wall time without an answer (lock-step) or a gates message '
+         '(real-time, once one came) after which the bridge is turned off', default=2.0,
+         low=0.01, high=3600.0),
+    Spec('resend_period', 's', 'lock-step: wall time after which an unanswered stop is sent '
+         'again', default=0.25, low=0.001, high=3600.0),
+    Spec('rate', '-', 'real-time: sim seconds per wall second', default=1.0, low=1e-3,
+         high=100.0),
+    Spec('realtime_step', 's', 'real-time: wall period of the pacing timer (also the longest '
+         'sim step between gate applications at rate 1)', default=2e-4, low=1e-5, high=0.1,
+         read_only=True),
+    Spec('pwm', '-', 'bridge model: averaged or switching (20 kHz carrier)', kind=str,
+         default='averaged', choices=('averaged', 'switching'), read_only=True),
+    Spec('sample_rate_hz', 'Hz', 'telemetry sample rate', default=20e3, low=1.0, high=1e7,
+         read_only=True),
+    Spec('telemetry_period', 's', 'sim time per telemetry message (samples batched)',
+         default=0.01, low=1e-4, high=1.0),
+    Spec('state_period', 's', 'sim time between /clock, joint_states and phase_currents '
+         'messages (also sent at every end of run)', default=1e-3, low=1e-6, high=1.0),
+    Spec('joint_name', '-', 'joint name in joint_states', kind=str, default='rotor',
+         read_only=True),
+    Spec('wait_for_commutator', 's', 'lock-step: wall time to wait for the commutator to '
+         'appear before starting; 0: wait forever', default=0.0, low=0.0),
+)}
+LIVE = ('load_torque', 'duration', 'watchdog_timeout', 'resend_period', 'rate',
+        'telemetry_period', 'state_period', 'wait_for_commutator')
+RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                      history=HistoryPolicy.KEEP_LAST)
+# Telemetry is kept for late joiners (a recorder started with the run misses nothing).
+TELEMETRY_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                           history=HistoryPolicy.KEEP_LAST,
+                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
+NS = 1_000_000_000
+
+
+def set_load_torque(plant: Plant, value: float) -> None:
+    """The constant load torque [N*m] from now on (Plant.set_load_torque where it exists)."""
+    setter = getattr(plant, 'set_load_torque', None)
+    if setter is not None:
+        setter(value)
+    else:
+        plant._P[eng.P_TL] = value
+
+
+class PlantNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__('bldc_plant', **kwargs)
+        opts = ros_params.declare(self, NODE_SPECS.values())
+        base = load_params(opts['motor_file'] or None)
+        motor = ros_params.declare(self, PARAM_SPECS, defaults=base.as_dict())
+        self.params = base.replace(source='ROS parameter', **motor)
+        self.opts = opts
+        self.sensors = opts['hall_count']
+        self.plant = Plant(self.params, PlantOptions(
+            hall_count=self.sensors, pwm=opts['pwm'], sample_rate_hz=opts['sample_rate_hz']))
+        self.lockstep = opts['mode'] == 'lockstep'
+        self.core = (LockstepPlant(self.plant, opts['commutation_delay']) if self.lockstep
+                     else RealtimePlant(self.plant, max_step=opts['realtime_step'] *
+                                        opts['rate']))
+        self.state = 'waiting'                 # waiting, running, finished, fault
+        self.fault = ''
+        self.done = False
+        # Messages reused from stop to stop.
+        self._hall = JointState(name=hall_names(self.sensors))
+        self._hall.header.frame_id = 'hall'
+        self._joint = JointState(name=[opts['joint_name']])
+        self._currents = Vector3Stamped()
+        self._currents.header.frame_id = 'phases_abc'
+        self._clock_msg = ClockMsg()
+        self.hall_pub = self.create_publisher(JointState, 'hall', RELIABLE)
+        self.clock_pub = self.create_publisher(ClockMsg, '/clock', 10)
+        self.joint_pub = self.create_publisher(JointState, 'joint_states', 10)
+        self.currents_pub = self.create_publisher(Vector3Stamped, 'phase_currents', 10)
+        self.telemetry_pub = self.create_publisher(Float64MultiArray, 'telemetry', TELEMETRY_QOS)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.gates_sub = self.create_subscription(Float64MultiArray, 'gates', self._on_gates,
+                                                  RELIABLE)
+        self.create_subscription(Float64, 'load_torque', self._on_load_torque, 10)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        # Bookkeeping and timing (wall clock, perf_counter seconds).
+        self.stops = 0
+        self.resends = 0
+        self.bad_gates = 0
+        self._published_at = 0.0
+        self._last_gates_at: float | None = None
+        self._next_state = 0.0
+        self._next_telemetry = opts['telemetry_period']
+        self.plant_s = self.publish_s = self.wait_s = 0.0
+        self._run_wall0 = None
+        self._run_wall_end = None
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._start_wait = time.monotonic()
+        self._start_timer = self.create_timer(0.02, self._try_start, clock=self._steady)
+        self._watchdog = self.create_timer(0.05, self._check_watchdog, clock=self._steady)
+        self.create_timer(1.0, self.publish_diagnostics, clock=self._steady)
+        self._pace_timer = None
+
+    @property
+    def t_end(self) -> float:
+        return self.opts['duration'] if self.opts['duration'] > 0 else math.inf
+
+    # -- start ---------------------------------------------------------------------------
+    def _try_start(self) -> None:
+        if self.lockstep:
+            ready = (self.hall_pub.get_subscription_count() > 0
+                     and self.count_publishers(self.gates_sub.topic_name) > 0)
+            if not ready:
+                limit = self.opts['wait_for_commutator']
+                if limit and time.monotonic() - self._start_wait > limit:
+                    self._set_fault(f'no commutator on {self.hall_pub.topic_name} / '
+                                    f'{self.gates_sub.topic_name} within {limit:g} s')
+                    self._start_timer.cancel()
+                return
+        self._start_timer.cancel()
+        self.state = 'running'
+        self._run_wall0 = time.perf_counter()
+        self.get_logger().info(
+            f'{self.opts["mode"]} run, {self.sensors} Halls, '
+            f'{"until stopped" if math.isinf(self.t_end) else f"{self.t_end:g} s sim"}')
+        first = self.core.first_stop()
+        self._publish_stop(first)
+        if not self.lockstep:
+            self._pace_timer = self.create_timer(self.opts['realtime_step'], self._pace,
+                                                 clock=self._steady)
+
+    # -- outputs -------------------------------------------------------------------------
+    def _publish_stop(self, stop: Stop) -> None:
+        t0 = time.perf_counter()
+        t = stop.measurement.t
+        if t >= self._next_state:
+            self._publish_state(stop)
+            self._next_state = t + self.opts['state_period']
+        if t >= self._next_telemetry:
+            self.publish_telemetry()
+        hall = self._hall
+        hall.header.stamp.sec, hall.header.stamp.nanosec = divmod(stop.stamp_ns, NS)
+        hall.position = array('d', hall_positions(stop.code, self.sensors, stop.seq))
+        self.hall_pub.publish(hall)
+        self.stops += 1
+        self._published_at = now = time.perf_counter()
+        self.publish_s += now - t0
+
+    def _publish_state(self, stop: Stop) -> None:
+        m = stop.measurement
+        sec, nanosec = divmod(stop.stamp_ns, NS)
+        self._clock_msg.clock.sec, self._clock_msg.clock.nanosec = sec, nanosec
+        self.clock_pub.publish(self._clock_msg)
+        j = self._joint
+        j.header.stamp.sec, j.header.stamp.nanosec = sec, nanosec
+        j.position, j.velocity, j.effort = [m.theta_m], [m.omega_m], [m.torque]
+        self.joint_pub.publish(j)
+        c = self._currents
+        c.header.stamp.sec, c.header.stamp.nanosec = sec, nanosec
+        c.vector.x, c.vector.y, c.vector.z = m.ia, m.ib, m.ic
+        self.currents_pub.publish(c)
+
+    def publish_telemetry(self) -> None:
+        samples = self.plant.samples(clear=True)
+        rows = len(samples['t'])
+        self._next_telemetry = self.plant.t + self.opts['telemetry_period']
+        if rows == 0:
+            return
+        table = np.column_stack([samples[name] for name in TELEMETRY_COLUMNS]).astype(float)
+        msg = Float64MultiArray()
+        cols = len(TELEMETRY_COLUMNS)
+        msg.layout.dim = [MultiArrayDimension(label='samples', size=rows, stride=rows * cols),
+                          MultiArrayDimension(label=TELEMETRY_LABEL, size=cols, stride=cols)]
+        data = array('d')
+        data.frombytes(np.ascontiguousarray(table).tobytes())
+        msg.data = data
+        self.telemetry_pub.publish(msg)
+
+    # -- lock-step ---------------------------------------------------------------------
+    def _on_gates(self, msg: Float64MultiArray) -> None:
+        now = time.perf_counter()
+        try:
+            duties, seq, wake, _ = parse_gates(msg.data)
+        except ValueError as exc:
+            self.bad_gates += 1
+            self.get_logger().warning(str(exc), throttle_duration_sec=5.0)
+            return
+        self._last_gates_at = now
+        if self.state != 'running':
+            return
+        try:
+            if not self.lockstep:
+                self.core.apply(duties, seq, wake)
+                return
+            if seq is None or not self.core.answer(seq, duties, wake):
+                return                            # a repeated answer, or plain duties
+        except ValueError as exc:                 # e.g. a shoot-through command
+            self._set_fault(f'gate command refused: {exc}')
+            return
+        self.wait_s += now - self._published_at
+        t0 = time.perf_counter()
+        stop = self.core.next_stop(self.t_end)
+        self.plant_s += time.perf_counter() - t0
+        if stop is None:
+            self._finish()
+        else:
+            self._publish_stop(stop)
+
+    def _check_watchdog(self) -> None:
+        if self.state != 'running':
+            return
+        now = time.perf_counter()
+        timeout = self.opts['watchdog_timeout']
+        if self.lockstep and self.core.awaiting is not None:
+            waited = now - self._published_at
+            if waited > timeout:
+                self._set_fault(f'watchdog: no answer to stop {self.core.awaiting} '
+                                f'(t = {self.plant.t:.9f} s) within {timeout:g} s')
+            elif waited > self.opts['resend_period'] * (1 + self._resent_for_stop()):
+                self.resends += 1
+                self._resends_this_stop += 1
+                self.hall_pub.publish(self._hall)
+        elif not self.lockstep and self._last_gates_at is not None \
+                and now - self._last_gates_at > timeout:
+            self._set_fault(f'watchdog: no gates message within {timeout:g} s')
+
+    _resends_this_stop = 0
+    _resend_seq = -1
+
+    def _resent_for_stop(self) -> int:
+        if self._resend_seq != self.core.awaiting:
+            self._resend_seq, self._resends_this_stop = self.core.awaiting, 0
+        return self._resends_this_stop
+
+    def _set_fault(self, text: str) -> None:
+        self.core.bridge_off()
+        self.state, self.fault = 'fault', text
+        self._run_wall_end = time.perf_counter()
+        if self._pace_timer is not None:
+            self._pace_timer.cancel()
+        self.get_logger().error(f'{text}: bridge off')
+        self.publish_diagnostics()
+
+    def _finish(self) -> None:
+        self.state = 'finished'
+        self._run_wall_end = time.perf_counter()
+        last = self.plant.measurement()
+        self._publish_state(Stop(-1, stop_ns(last.t), last.hall_code, last))
+        self.publish_telemetry()
+        self.publish_diagnostics()
+        wall = self._run_wall_end - self._run_wall0
+        self.get_logger().info(f'finished: {self.plant.t:g} s sim in {wall:.3f} s wall '
+                               f'(RTF {self.plant.t / wall:.3g}), {self.stops} stops')
+        self.done = True
+
+    # -- real-time -----------------------------------------------------------------------
+    def _pace(self) -> None:
+        if self.state != 'running':
+            return
+        t0 = time.perf_counter()
+        target = min(self.t_end, (t0 - self._run_wall0) * self.opts['rate'])
+        stops = self.core.advance_to(target)
+        self.plant_s += time.perf_counter() - t0
+        for stop in stops:
+            self._publish_stop(stop)
+        if self.plant.t >= self.t_end:
+            self._pace_timer.cancel()
+            self._finish()
+
+    # -- inputs and parameters ---------------------------------------------------------
+    def _on_load_torque(self, msg: Float64) -> None:
+        if not math.isfinite(msg.data):
+            self.get_logger().warning(f'load_torque {msg.data!r} refused: must be finite')
+            return
+        set_load_torque(self.plant, msg.data)
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        try:
+            values = ros_params.check_update({**SPECS_BY_NAME, **NODE_SPECS}, params)
+            fixed = sorted(set(values) - set(LIVE))
+            if fixed:
+                raise ParameterError(f'parameter(s) {", ".join(fixed)} can be set at start-up '
+                                     'only')
+        except ParameterError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        if 'load_torque' in values:
+            set_load_torque(self.plant, values.pop('load_torque'))
+        self.opts.update(values)
+        return SetParametersResult(successful=True)
+
+    # -- diagnostics ---------------------------------------------------------------------
+    def timing(self) -> dict[str, float]:
+        wall_end = self._run_wall_end or time.perf_counter()
+        wall = wall_end - self._run_wall0 if self._run_wall0 else math.nan
+        n = max(self.stops, 1)
+        return {'wall': wall, 'rtf': self.plant.t / wall if wall else math.nan,
+                'round_trips_per_s': self.stops / wall if wall else math.nan,
+                'plant_us': 1e6 * self.plant_s / n, 'publish_us': 1e6 * self.publish_s / n,
+                'wait_us': 1e6 * self.wait_s / n}
+
+    def publish_diagnostics(self) -> None:
+        status = DiagnosticStatus(name=f'{self.get_fully_qualified_name()}: plant',
+                                  hardware_id='bldc_plant')
+        level = {'fault': DiagnosticStatus.ERROR, 'waiting': DiagnosticStatus.WARN}
+        status.level = level.get(self.state, DiagnosticStatus.OK)
+        status.message = self.fault or self.state
+        tm = self.timing()
+        pairs = {'state': self.state, 'mode': self.opts['mode'], 'fault': self.fault or 'none',
+                 'sim_time [s]': f'{self.plant.t:.9f}', 'stops': str(self.stops),
+                 'rtf': f'{tm["rtf"]:.4g}', 'round_trips_per_s': f'{tm["round_trips_per_s"]:.4g}',
+                 'plant_per_stop [us]': f'{tm["plant_us"]:.4g}',
+                 'publish_per_stop [us]': f'{tm["publish_us"]:.4g}',
+                 'wait_per_stop [us]': f'{tm["wait_us"]:.4g}',
+                 'resends': str(self.resends), 'bad_gates': str(self.bad_gates),
+                 'bridge_on': str(self.core.bridge_on).lower()}
+        if not self.lockstep:
+            lat = self.core.latency.summary()
+            pairs.update({'latency_count': str(lat['count']),
+                          'latency_median [us]': f'{1e6 * lat["median"]:.4g}',
+                          'latency_p99 [us]': f'{1e6 * lat["p99"]:.4g}',
+                          'latency_max [us]': f'{1e6 * lat["max"]:.4g}',
+                          'late_answers': str(self.core.late)})
+        status.values = [KeyValue(key=k, value=v) for k, v in pairs.items()]
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self._clock_msg.clock
+        self.diag_pub.publish(msg)
+
+
+def make_executor():
+    from rclpy.experimental import EventsExecutor
+    return EventsExecutor()
+
+
+def spin_until_done(executor, nodes) -> None:
+    """Spin until every node that can finish (has .done) has, or until shutdown."""
+    finishers = [n for n in nodes if hasattr(n, 'done')]
+    while rclpy.ok() and not (finishers and all(n.done for n in finishers)):
+        executor.spin_once(timeout_sec=0.1)
+
+
+def main(args=None) -> int:
+    try:
+        rclpy.init(args=args)
+    except Exception as exc:       # a malformed --ros-args
+        print(f'plant_node: {exc}', file=sys.stderr)
+        return 2
+    node = None
+    try:
+        node = PlantNode()
+        executor = make_executor()
+        executor.add_node(node)
+        spin_until_done(executor, [node])
+    except ParameterError as exc:
+        print(f'plant_node: {exc}', file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 1 if node is not None and node.state == 'fault' else 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
