@@ -84,6 +84,12 @@ NODE_SPECS = {s.name: s for s in (
          'messages (also sent at every end of run)', default=1e-3, low=1e-6, high=1.0),
     Spec('joint_name', '-', 'joint name in joint_states', kind=str, default='rotor',
          read_only=True),
+    Spec('hall_readers', '-', 'lock-step: start once hall has this many readers (the '
+         'commutator, plus any recorder that must see every stop)', kind=int, default=1,
+         low=1, high=1000, read_only=True),
+    Spec('telemetry_readers', '-', 'start once telemetry has this many readers (a recorder '
+         'that must see every sample)', kind=int, default=0, low=0, high=1000,
+         read_only=True),
     Spec('wait_for_commutator', 's', 'lock-step: wall time to wait for the commutator to '
          'appear before starting; 0: wait forever', default=0.0, low=0.0),
 )}
@@ -166,16 +172,18 @@ class PlantNode(Node):
 
     # -- start ---------------------------------------------------------------------------
     def _try_start(self) -> None:
+        ready = self.telemetry_pub.get_subscription_count() >= self.opts['telemetry_readers']
         if self.lockstep:
-            ready = (self.hall_pub.get_subscription_count() > 0
+            ready = (ready and
+                     self.hall_pub.get_subscription_count() >= self.opts['hall_readers']
                      and self.count_publishers(self.gates_sub.topic_name) > 0)
-            if not ready:
-                limit = self.opts['wait_for_commutator']
-                if limit and time.monotonic() - self._start_wait > limit:
-                    self._set_fault(f'no commutator on {self.hall_pub.topic_name} / '
-                                    f'{self.gates_sub.topic_name} within {limit:g} s')
-                    self._start_timer.cancel()
-                return
+        if not ready:
+            limit = self.opts['wait_for_commutator']
+            if self.lockstep and limit and time.monotonic() - self._start_wait > limit:
+                self._set_fault(f'no commutator on {self.hall_pub.topic_name} / '
+                                f'{self.gates_sub.topic_name} within {limit:g} s')
+                self._start_timer.cancel()
+            return
         self._start_timer.cancel()
         self.state = 'running'
         self._run_wall0 = time.perf_counter()
@@ -312,6 +320,12 @@ class PlantNode(Node):
                                f'(RTF {self.plant.t / wall:.3g}), {self.stops} stops')
         self.done = True
 
+    def flush(self, timeout: float = 2.0) -> None:
+        """Wait (bounded) until the reliable readers acknowledged everything sent."""
+        from rclpy.duration import Duration
+        for pub in (self.telemetry_pub, self.hall_pub, self.diag_pub):
+            pub.wait_for_all_acked(Duration(seconds=timeout))
+
     # -- real-time -----------------------------------------------------------------------
     def _pace(self) -> None:
         if self.state != 'running':
@@ -409,6 +423,7 @@ def main(args=None) -> int:
         executor = make_executor()
         executor.add_node(node)
         spin_until_done(executor, [node])
+        node.flush()
     except ParameterError as exc:
         print(f'plant_node: {exc}', file=sys.stderr)
         return 2

@@ -1,0 +1,121 @@
+"""Helpers for the node tests: node command lines, child output readers, an in-process listener.
+
+(A uniquely named module rather than a conftest.py, so it cannot clash with other test dirs.)
+"""
+
+from __future__ import annotations
+
+import re
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from ros_isolation import Processes, ros_env, use_isolated_ros_domain  # noqa: E402
+
+__all__ = ['COMMUTATOR', 'LAUNCH', 'PLANT', 'TOPIC', 'Listener', 'Output', 'Processes',
+           'ros_env', 'telemetry_table', 'use_isolated_ros_domain']
+
+PY = sys.executable
+PLANT = [PY, '-m', 'bldc_sim_pkg.nodes.plant_node']
+COMMUTATOR = [PY, '-m', 'bldc_commutator_pkg.commutator_node']
+LAUNCH = [PY, '-m', 'bldc_sim_pkg.cli.launch']
+TOPIC = [PY, '-m', 'bldc_sim_pkg.cli.topic']
+
+
+class Output:
+    """Collects a child's output lines in a thread; wait_for(pattern) blocks until one matches."""
+
+    def __init__(self, child):
+        self.child = child
+        self.lines: list[str] = []
+        self._thread = threading.Thread(target=self._read, daemon=True)
+        self._thread.start()
+
+    def _read(self):
+        for line in self.child.stdout:
+            self.lines.append(line.rstrip('\n'))
+
+    def wait_for(self, pattern: str, timeout: float = 30.0) -> str:
+        deadline = time.monotonic() + timeout
+        rx = re.compile(pattern)
+        seen = 0
+        while time.monotonic() < deadline:
+            while seen < len(self.lines):
+                if rx.search(self.lines[seen]):
+                    return self.lines[seen]
+                seen += 1
+            if self.child.poll() is not None and seen >= len(self.lines):
+                self._thread.join(1.0)
+                if seen >= len(self.lines):
+                    break
+            time.sleep(0.02)
+        raise AssertionError(f'no line matching {pattern!r} within {timeout} s; '
+                             f'output:\n' + '\n'.join(self.lines))
+
+    def text(self) -> str:
+        self._thread.join(2.0)
+        return '\n'.join(self.lines)
+
+
+class Listener:
+    """An rclpy node in the test process, spun in a thread, collecting what it subscribes."""
+
+    def __init__(self, name: str = 'test_listener'):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+
+        self.rclpy = rclpy
+        self.node = Node(name)
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        self.messages: dict[str, list] = {}
+        self._lock = threading.Lock()
+        self._run = True
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self):
+        while self._run and self.rclpy.ok():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def subscribe(self, msg_type, topic: str, qos=100) -> list:
+        box = self.messages.setdefault(topic, [])
+
+        def keep(msg):
+            with self._lock:
+                box.append(msg)
+        with self._lock:
+            self.node.create_subscription(msg_type, topic, keep, qos)
+        return box
+
+    def wait(self, predicate, timeout: float = 30.0, what: str = 'condition') -> None:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if predicate():
+                return
+            time.sleep(0.02)
+        raise AssertionError(f'timed out after {timeout} s waiting for {what}')
+
+    def close(self):
+        self._run = False
+        self._thread.join(2.0)
+        self.executor.shutdown()
+        self.node.destroy_node()
+
+
+def telemetry_table(messages) -> np.ndarray:
+    """Telemetry messages joined into one (rows, columns) array, checking the layout labels."""
+    from bldc_commutator_pkg.protocol import TELEMETRY_COLUMNS, TELEMETRY_LABEL
+    parts = []
+    for msg in messages:
+        dims = msg.layout.dim
+        assert dims[0].label == 'samples' and dims[1].label == TELEMETRY_LABEL
+        assert dims[1].size == len(TELEMETRY_COLUMNS)
+        parts.append(np.asarray(msg.data).reshape(dims[0].size, dims[1].size))
+    return np.vstack(parts) if parts else np.zeros((0, len(TELEMETRY_COLUMNS)))
