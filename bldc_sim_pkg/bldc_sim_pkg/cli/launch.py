@@ -1,2 +1,213 @@
+"""bldc_launch: start the plant and the commutator as separate processes from one YAML config.
+
+Each child's output is printed with its name in front. Ctrl-C (or SIGTERM) stops every child
+by its PID: SIGINT, then SIGTERM and SIGKILL after a grace period each. The launcher exits 0
+when the run ended well (the plant finished, or Ctrl-C), non-zero if a child failed; either
+way no child is left running. --composed runs both nodes in one process (EventsExecutor).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from importlib import resources
+from pathlib import Path
+
+import yaml
+
+GRACE_S = 5.0
+NODE_NAMES = {'plant': 'bldc_plant', 'commutator': 'bldc_commutator'}
+MODULES = {'plant': 'bldc_sim_pkg.nodes.plant_node',
+           'commutator': 'bldc_commutator_pkg.commutator_node',
+           'composed': 'bldc_sim_pkg.nodes.composed'}
+
+
+class UsageError(Exception):
+    """A user mistake: reported in one line, exit code 2."""
+
+
+class OneLineParser(argparse.ArgumentParser):
+    def error(self, message):
+        raise UsageError(f'{message} (see {self.prog} --help)')
+
+
+def default_config() -> Path:
+    return Path(str(resources.files('bldc_sim_pkg').joinpath('config', 'launch_default.yaml')))
+
+
+def read_config(path: Path) -> dict:
+    try:
+        config = yaml.safe_load(path.read_text())
+    except OSError as exc:
+        raise UsageError(f'cannot read config {path}: {exc.strerror}') from None
+    except yaml.YAMLError as exc:
+        raise UsageError(f'config {path} is not valid YAML: {exc}') from None
+    if not isinstance(config, dict):
+        raise UsageError(f'config {path}: expected a mapping with plant: and commutator:')
+    unknown = sorted(set(config) - {'namespace', 'plant', 'commutator'})
+    if unknown:
+        raise UsageError(f'config {path}: unknown key(s) {", ".join(unknown)} (allowed: '
+                         'namespace, plant, commutator)')
+    for key in ('plant', 'commutator'):
+        config[key] = config.get(key) or {}
+        if not isinstance(config[key], dict):
+            raise UsageError(f'config {path}: {key} must be a mapping of ROS parameters')
+    ns = config.get('namespace') or ''
+    if ns and not ns.startswith('/'):
+        ns = '/' + ns
+    config['namespace'] = ns.rstrip('/')
+    return config
+
+
+def params_file(config: dict, directory: str) -> str:
+    """The config's node parameters as a ROS params file (fully qualified node names)."""
+    ns = config['namespace']
+    content = {f'{ns}/{NODE_NAMES[key]}': {'ros__parameters': config[key]}
+               for key in ('plant', 'commutator')}
+    path = os.path.join(directory, 'bldc_launch_params.yaml')
+    with open(path, 'w') as f:
+        yaml.safe_dump(content, f)
+    return path
+
+
+# -- recorder hook -------------------------------------------------------------------------
+# `--record DIR` starts `bldc_bag record` beside the nodes. The bag tools live in
+# bldc_sim_pkg.cli.bag (another work item); until that module exists --record is refused.
+def recorder_command(directory: str, namespace: str) -> list[str]:
+    try:
+        import bldc_sim_pkg.cli.bag  # noqa: F401
+    except ImportError:
+        raise UsageError('--record needs bldc_bag record, which is not installed yet') from None
+    argv = [sys.executable, '-m', 'bldc_sim_pkg.cli.bag', 'record', '--output', directory]
+    return argv + (['--namespace', namespace] if namespace else [])
+# -------------------------------------------------------------------------------------------
+
+
+class Child:
+    def __init__(self, name: str, argv: list[str]):
+        self.name = name
+        self.proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                     text=True, start_new_session=True,
+                                     env={**os.environ, 'PYTHONUNBUFFERED': '1'})
+        self.reader = threading.Thread(target=self._relay, daemon=True)
+        self.reader.start()
+        print(f'[launch] started {name} (pid {self.proc.pid})', flush=True)
+
+    def _relay(self) -> None:
+        for line in self.proc.stdout:
+            sys.stdout.write(f'[{self.name}] {line}')
+            sys.stdout.flush()
+
+    def stop(self, grace: float = GRACE_S) -> int:
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+            if self.proc.poll() is not None:
+                break
+            try:
+                self.proc.send_signal(sig)
+            except ProcessLookupError:
+                break
+            deadline = time.monotonic() + grace
+            while self.proc.poll() is None and time.monotonic() < deadline:
+                time.sleep(0.02)
+        code = self.proc.wait()
+        self.reader.join(1.0)
+        return code
+
+
+def parse_args(argv):
+    ap = OneLineParser(prog='bldc_launch', description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument('config', nargs='?', type=Path, default=None,
+                    help='YAML config (default: the packaged config/launch_default.yaml)')
+    ap.add_argument('--composed', action='store_true',
+                    help='both nodes in one process on the EventsExecutor')
+    ap.add_argument('--duration', type=float, default=None,
+                    help='sim time to run [s], overriding plant.duration (0: until Ctrl-C)')
+    ap.add_argument('--namespace', default=None, help='overrides the config namespace')
+    ap.add_argument('--record', metavar='DIR', default=None,
+                    help='also record the run with bldc_bag record into DIR')
+    ap.add_argument('--grace', type=float, default=GRACE_S,
+                    help=f'seconds between SIGINT, SIGTERM and SIGKILL (default {GRACE_S:g})')
+    return ap.parse_args(argv)
+
+
 def main(argv=None) -> int:
-    raise SystemExit("not yet")
+    try:
+        args = parse_args(sys.argv[1:] if argv is None else argv)
+        config = read_config(args.config or default_config())
+        if args.duration is not None:
+            if not args.duration >= 0:
+                raise UsageError(f'--duration must be >= 0 s, got {args.duration}')
+            config['plant']['duration'] = float(args.duration)
+        if args.namespace is not None:
+            config['namespace'] = ('/' + args.namespace.strip('/')) if args.namespace.strip(
+                '/') else ''
+        recorder = recorder_command(args.record, config['namespace']) if args.record else None
+    except UsageError as exc:
+        print(f'bldc_launch: {exc}', file=sys.stderr)
+        return 2
+    with tempfile.TemporaryDirectory(prefix='bldc_launch_') as tmp:
+        ros_args = ['--ros-args', '--params-file', params_file(config, tmp)]
+        if config['namespace']:
+            ros_args += ['-r', f'__ns:={config["namespace"]}']
+        if args.composed:
+            plan = [('composed', MODULES['composed'])]
+        else:
+            plan = [('commutator', MODULES['commutator']), ('plant', MODULES['plant'])]
+        return run(plan, ros_args, recorder, args.grace)
+
+
+def run(plan, ros_args, recorder, grace) -> int:
+    stopping = threading.Event()
+
+    def on_signal(signum, frame):
+        stopping.set()
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    children: list[Child] = []
+    failed = None
+    try:
+        if recorder:
+            children.append(Child('record', recorder))
+        for name, module in plan:
+            if stopping.is_set():
+                break
+            children.append(Child(name, [sys.executable, '-m', module, *ros_args]))
+        main_child = children[-1]            # the plant (or the composed process) ends a run
+        while not stopping.is_set():
+            for child in children:
+                code = child.proc.poll()
+                if code is None:
+                    continue
+                if code != 0:
+                    failed = (child.name, code)
+                stopping.set()
+                if code == 0 and child is not main_child:
+                    failed = (child.name, code)      # a node must not end by itself
+                break
+            stopping.wait(0.05)
+    finally:
+        codes = {}
+        for child in reversed(children):
+            codes[child.name] = child.stop(grace)
+        for s, handler in old.items():
+            signal.signal(s, handler)
+    if failed:
+        name, code = failed
+        print(f'[launch] {name} exited with code {code}; stopped the others', flush=True)
+        return code if code > 0 else 1
+    bad = {n: c for n, c in codes.items() if c not in (0, -signal.SIGINT, 130)}
+    if bad:
+        print(f'[launch] children exited with {bad}', flush=True)
+        return 1
+    print('[launch] every child stopped', flush=True)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

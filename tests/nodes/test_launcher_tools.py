@@ -1,0 +1,94 @@
+"""bldc_launch and bldc_topic in real processes: children stopped by PID, one-line errors."""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import time
+
+import pytest
+from node_harness import LAUNCH, TOPIC, Output, Processes
+
+
+def _pids(out: Output, count: int) -> dict[str, int]:
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline:
+        found = dict(re.findall(r'\[launch\] started (\w+) \(pid (\d+)\)', '\n'.join(out.lines)))
+        if len(found) >= count:
+            return {k: int(v) for k, v in found.items()}
+        time.sleep(0.05)
+    raise AssertionError(out.text())
+
+
+def _gone(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    with open(f'/proc/{pid}/stat') as f:          # a zombie not yet reaped counts as gone
+        return f.read().rsplit(')', 1)[1].split()[0] == 'Z'
+
+
+def test_launcher_stops_every_child_on_sigint():
+    with Processes() as procs:
+        launcher = procs.start(LAUNCH + ['--namespace', 'left_wheel', '--grace', '3'])
+        out = Output(launcher)
+        pids = _pids(out, 2)
+        out.wait_for(r'\[plant\] .*lockstep run', timeout=60)
+        launcher.send_signal(signal.SIGINT)
+        assert launcher.wait(timeout=30) == 0, out.text()
+    assert '[launch] every child stopped' in out.text()
+    assert all(_gone(pid) for pid in pids.values())
+
+
+def test_launcher_stops_the_others_and_fails_when_a_child_dies():
+    with Processes() as procs:
+        launcher = procs.start(LAUNCH + ['--namespace', 'right_wheel', '--grace', '3'])
+        out = Output(launcher)
+        pids = _pids(out, 2)
+        out.wait_for(r'\[plant\] .*lockstep run', timeout=60)
+        os.kill(pids['commutator'], signal.SIGKILL)
+        assert launcher.wait(timeout=30) != 0
+    assert 'commutator exited with code -9' in out.text()
+    assert all(_gone(pid) for pid in pids.values())
+
+
+def test_launcher_composed_run_to_the_end():
+    with Processes() as procs:
+        launcher = procs.start(LAUNCH + ['--composed', '--duration', '0.05'])
+        out = Output(launcher)
+        assert launcher.wait(timeout=60) == 0, out.text()
+    assert re.search(r'\[composed\] .*finished: 0.05 s sim', out.text())
+
+
+@pytest.mark.parametrize('argv', [
+    LAUNCH + ['/nonexistent/config.yaml'],
+    LAUNCH + ['--duration', '-1'],
+    LAUNCH + ['--record', '/tmp/bldc-no-such-recorder'],
+    LAUNCH + ['--bogus'],
+    TOPIC + ['echo'],
+    TOPIC + ['hz', '/x', '--window', '0'],
+    TOPIC + ['frobnicate'],
+])
+def test_user_mistakes_are_one_line_and_exit_2(argv):
+    with Processes() as procs:
+        child = procs.start(argv)
+        out = Output(child)
+        code = child.wait(timeout=60)
+        text = out.text().strip()
+    if 'record' in argv and code == 0:
+        pytest.skip('bldc_bag is installed')
+    assert code == 2, text
+    assert 'Traceback' not in text
+    assert len(text.splitlines()) == 1, text
+
+
+@pytest.mark.parametrize('argv', [LAUNCH, TOPIC, TOPIC + ['list'], TOPIC + ['echo'],
+                                  TOPIC + ['hz']])
+def test_every_command_has_help(argv):
+    with Processes() as procs:
+        child = procs.start(argv + ['--help'])
+        out = Output(child)
+        assert child.wait(timeout=60) == 0
+    assert 'usage:' in out.text()
