@@ -14,7 +14,6 @@ from __future__ import annotations
 import math
 import sys
 import time
-from array import array
 from dataclasses import fields, replace
 
 import rclpy
@@ -25,14 +24,14 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64, Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
 from . import ros_params
 from .commutator import Commutator
 from .conventions import HALL_NAMES
 from .params import SPECS, CommutatorParams, SpeedLoopParams
-from .protocol import ANSWER_LENGTH, GATES_LABEL, answer, ns_to_s, parse_hall
+from .protocol import GatesEncoder, answer, decode_joint_state, ns_to_s, parse_hall
 from .specs import ParameterError, Spec
 
 NODE_SPECS = {s.name: s for s in (
@@ -63,17 +62,16 @@ class CommutatorNode(Node):
         self.enabled = True
         self.last_seq: int | None = None
         self.last_stamp = -1
-        self.last_answer: Float64MultiArray | None = None
+        self.last_answer: bytes | None = None
         self.answers = 0
         self.repeats = 0
         self.update_s = 0.0
         self._faults_seen = 0
-        self._gates = Float64MultiArray()
-        self._gates.layout.dim = [MultiArrayDimension(label=GATES_LABEL, size=ANSWER_LENGTH,
-                                                      stride=ANSWER_LENGTH)]
+        self._encoder = GatesEncoder()
         self.gates_pub = self.create_publisher(Float64MultiArray, 'gates', QOS_LOCKSTEP)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_subscription(JointState, 'hall', self._on_hall, QOS_LOCKSTEP)
+        # Raw: the hot path works on the serialised bytes (protocol.py), no message objects.
+        self.create_subscription(JointState, 'hall', self._on_hall, QOS_LOCKSTEP, raw=True)
         self.create_subscription(Float64, 'speed_command', self._on_speed, 10)
         self.create_subscription(Float64, 'duty_command', self._on_duty, 10)
         if values['vesc_topics']:
@@ -93,9 +91,13 @@ class CommutatorNode(Node):
         return c
 
     # -- the loop ----------------------------------------------------------------------
-    def _on_hall(self, msg: JointState) -> None:
-        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        code, seq = parse_hall(msg.name, msg.position)
+    def _on_hall(self, raw: bytes) -> None:
+        try:
+            stamp, names, position = decode_joint_state(raw)
+            code, seq = parse_hall(names, position)
+        except (ValueError, IndexError) as exc:
+            self.get_logger().warning(f'hall message refused: {exc}', throttle_duration_sec=5)
+            return
         if seq is not None and seq == self.last_seq and self.last_answer is not None:
             self.repeats += 1                     # the plant asked again: same answer
             self.gates_pub.publish(self.last_answer)
@@ -110,9 +112,7 @@ class CommutatorNode(Node):
         self.update_s += time.perf_counter() - t0
         if not self.enabled:
             duties = (0.0,) * 6
-        gates = self._gates
-        gates.data = array('d', (*duties, -1.0 if seq is None else float(seq), float(wake),
-                                 float(stamp)))
+        gates = self._encoder.encode(duties, -1 if seq is None else seq, wake, stamp)
         self.gates_pub.publish(gates)
         self.last_seq, self.last_stamp, self.answers = seq, stamp, self.answers + 1
         self.last_answer = gates

@@ -21,6 +21,7 @@ wants to be asked again at the latest (NO_WAKE: only at the next Hall edge).
 from __future__ import annotations
 
 import math
+import struct
 from collections.abc import Sequence
 
 from .conventions import HALL_NAMES, SWITCHES
@@ -112,3 +113,136 @@ def answer(commutator, stamp: int, code: int) -> tuple[Sequence[float], int]:
     """
     out = commutator.update(ns_to_s(stamp), code)
     return out.duties, wake_ns(out.wake_time)
+
+
+# -- CDR: the two lock-step messages as bytes (no message objects on the hot path) ----------
+# rclpy publishes bytes as a serialised message and hands raw subscriptions bytes, which skips
+# building Python message objects (tens of us per message). The layouts are the standard
+# sensor_msgs/JointState and std_msgs/Float64MultiArray in XCDR1: a 4-byte encapsulation
+# header, then fields aligned to their size counted from its end.
+
+class _CdrReader:
+    def __init__(self, buf: bytes):
+        if len(buf) < 4 or buf[1] not in (0, 1):
+            raise ValueError('not a CDR message')
+        self.buf, self.pos = buf, 4
+        self.end = '<' if buf[1] == 1 else '>'
+
+    def _align(self, n: int) -> None:
+        self.pos += (-(self.pos - 4)) % n
+
+    def u32(self) -> int:
+        self._align(4)
+        (value,) = struct.unpack_from(self.end + 'I', self.buf, self.pos)
+        self.pos += 4
+        return value
+
+    def string(self) -> str:
+        n = self.u32()
+        text = self.buf[self.pos:self.pos + max(n - 1, 0)].decode()
+        self.pos += n
+        return text
+
+    def doubles(self) -> tuple[float, ...]:
+        n = self.u32()
+        if not n:
+            return ()
+        self._align(8)
+        values = struct.unpack_from(f'{self.end}{n}d', self.buf, self.pos)
+        self.pos += 8 * n
+        return values
+
+
+class _CdrWriter:
+    def __init__(self):
+        self.buf = bytearray(b'\x00\x01\x00\x00')
+
+    def _align(self, n: int) -> None:
+        self.buf += b'\x00' * ((-(len(self.buf) - 4)) % n)
+
+    def u32(self, value: int) -> None:
+        self._align(4)
+        self.buf += struct.pack('<I', value)
+
+    def string(self, text: str) -> None:
+        data = text.encode() + b'\x00'
+        self.u32(len(data))
+        self.buf += data
+
+    def doubles(self, values: Sequence[float]) -> int:
+        """Writes the sequence; returns the offset of its first double."""
+        self.u32(len(values))
+        if values:
+            self._align(8)
+        at = len(self.buf)
+        self.buf += struct.pack(f'<{len(values)}d', *values)
+        return at
+
+
+def decode_joint_state(buf: bytes) -> tuple[int, list[str], tuple[float, ...]]:
+    """(stamp_ns, name, position) of a serialised sensor_msgs/JointState."""
+    r = _CdrReader(buf)
+    sec, nanosec = struct.unpack_from(r.end + 'iI', buf, 4)
+    r.pos = 12
+    r.string()                                   # frame_id
+    names = [r.string() for _ in range(r.u32())]
+    return sec * NS_PER_S + nanosec, names, r.doubles()
+
+
+def decode_float64_array(buf: bytes) -> tuple[float, ...]:
+    """data of a serialised std_msgs/Float64MultiArray."""
+    r = _CdrReader(buf)
+    for _ in range(r.u32()):                     # layout.dim
+        r.string()
+        r.u32()
+        r.u32()
+    r.u32()                                      # layout.data_offset
+    return r.doubles()
+
+
+class HallEncoder:
+    """Serialised hall JointState messages for one set of sensors: stamp and values patched."""
+
+    def __init__(self, sensors: int, frame_id: str = 'hall'):
+        self.sensors = sensors
+        w = _CdrWriter()
+        w.buf += struct.pack('<iI', 0, 0)
+        w.string(frame_id)
+        names = hall_names(sensors)
+        w.u32(len(names))
+        for name in names:
+            w.string(name)
+        self._values_at = w.doubles([0.0] * len(names))
+        w.u32(0)                                 # velocity
+        w.u32(0)                                 # effort
+        self._template = bytes(w.buf)
+        self._format = f'<{len(names)}d'
+
+    def encode(self, stamp: int, code: int, seq: int) -> bytes:
+        buf = bytearray(self._template)
+        sec, nanosec = divmod(stamp, NS_PER_S)
+        struct.pack_into('<iI', buf, 4, sec, nanosec)
+        struct.pack_into(self._format, buf, self._values_at,
+                         *hall_positions(code, self.sensors, seq))
+        return bytes(buf)
+
+
+class GatesEncoder:
+    """Serialised lock-step answers (Float64MultiArray with the GATE_FIELDS layout)."""
+
+    def __init__(self):
+        w = _CdrWriter()
+        w.u32(1)
+        w.string(GATES_LABEL)
+        w.u32(ANSWER_LENGTH)
+        w.u32(ANSWER_LENGTH)
+        w.u32(0)
+        self._values_at = w.doubles([0.0] * ANSWER_LENGTH)
+        self._template = bytes(w.buf)
+        self._format = f'<{ANSWER_LENGTH}d'
+
+    def encode(self, duties: Sequence[float], seq: int, wake: int, stamp: int) -> bytes:
+        buf = bytearray(self._template)
+        struct.pack_into(self._format, buf, self._values_at,
+                         *answer_data(duties, seq, wake, stamp))
+        return bytes(buf)

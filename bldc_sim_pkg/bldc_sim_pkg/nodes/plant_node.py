@@ -38,8 +38,8 @@ from bldc_commutator_pkg import ros_params
 from bldc_commutator_pkg.protocol import (
     TELEMETRY_COLUMNS,
     TELEMETRY_LABEL,
-    hall_names,
-    hall_positions,
+    HallEncoder,
+    decode_float64_array,
     parse_gates,
     stop_ns,
 )
@@ -81,7 +81,7 @@ NODE_SPECS = {s.name: s for s in (
     Spec('telemetry_period', 's', 'sim time per telemetry message (samples batched)',
          default=0.01, low=1e-4, high=1.0),
     Spec('state_period', 's', 'sim time between /clock, joint_states and phase_currents '
-         'messages (also sent at every end of run)', default=1e-3, low=1e-6, high=1.0),
+         'messages (also sent at every end of run)', default=5e-3, low=1e-6, high=1.0),
     Spec('joint_name', '-', 'joint name in joint_states', kind=str, default='rotor',
          read_only=True),
     Spec('hall_readers', '-', 'lock-step: start once hall has this many readers (the '
@@ -132,8 +132,8 @@ class PlantNode(Node):
         self.fault = ''
         self.done = False
         # Messages reused from stop to stop.
-        self._hall = JointState(name=hall_names(self.sensors))
-        self._hall.header.frame_id = 'hall'
+        self._hall_encoder = HallEncoder(self.sensors)
+        self._hall = b''
         self._joint = JointState(name=[opts['joint_name']])
         self._currents = Vector3Stamped()
         self._currents.header.frame_id = 'phases_abc'
@@ -144,8 +144,9 @@ class PlantNode(Node):
         self.currents_pub = self.create_publisher(Vector3Stamped, 'phase_currents', 10)
         self.telemetry_pub = self.create_publisher(Float64MultiArray, 'telemetry', TELEMETRY_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        # Raw: the hot path works on the serialised bytes (protocol.py), no message objects.
         self.gates_sub = self.create_subscription(Float64MultiArray, 'gates', self._on_gates,
-                                                  RELIABLE)
+                                                  RELIABLE, raw=True)
         self.create_subscription(Float64, 'load_torque', self._on_load_torque, 10)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         # Bookkeeping and timing (wall clock, perf_counter seconds).
@@ -205,10 +206,8 @@ class PlantNode(Node):
             self._next_state = t + self.opts['state_period']
         if t >= self._next_telemetry:
             self.publish_telemetry()
-        hall = self._hall
-        hall.header.stamp.sec, hall.header.stamp.nanosec = divmod(stop.stamp_ns, NS)
-        hall.position = array('d', hall_positions(stop.code, self.sensors, stop.seq))
-        self.hall_pub.publish(hall)
+        self._hall = self._hall_encoder.encode(stop.stamp_ns, stop.code, stop.seq)
+        self.hall_pub.publish(self._hall)
         self.stops += 1
         self._published_at = now = time.perf_counter()
         self.publish_s += now - t0
@@ -244,10 +243,10 @@ class PlantNode(Node):
         self.telemetry_pub.publish(msg)
 
     # -- lock-step ---------------------------------------------------------------------
-    def _on_gates(self, msg: Float64MultiArray) -> None:
+    def _on_gates(self, raw: bytes) -> None:
         now = time.perf_counter()
         try:
-            duties, seq, wake, _ = parse_gates(msg.data)
+            duties, seq, wake, _ = parse_gates(decode_float64_array(raw))
         except ValueError as exc:
             self.bad_gates += 1
             self.get_logger().warning(str(exc), throttle_duration_sec=5.0)
@@ -315,9 +314,11 @@ class PlantNode(Node):
         self._publish_state(Stop(-1, stop_ns(last.t), last.hall_code, last))
         self.publish_telemetry()
         self.publish_diagnostics()
-        wall = self._run_wall_end - self._run_wall0
-        self.get_logger().info(f'finished: {self.plant.t:g} s sim in {wall:.3f} s wall '
-                               f'(RTF {self.plant.t / wall:.3g}), {self.stops} stops')
+        tm = self.timing()
+        self.get_logger().info(
+            f'finished: {self.plant.t:g} s sim in {tm["wall"]:.3f} s wall (RTF {tm["rtf"]:.3g}),'
+            f' {self.stops} stops; per stop: plant {tm["plant_us"]:.0f} us, publish '
+            f'{tm["publish_us"]:.0f} us, waiting for the answer {tm["wait_us"]:.0f} us')
         self.done = True
 
     def flush(self, timeout: float = 2.0) -> None:
