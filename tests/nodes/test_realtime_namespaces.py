@@ -1,0 +1,119 @@
+"""Real-time mode, plain gate commands from any publisher, two drives side by side, and the
+CDR codecs of the lock-step hot path against rclpy's own serialisation."""
+
+from __future__ import annotations
+
+import math
+import re
+import time
+
+import pytest
+from node_harness import COMMUTATOR, LAUNCH, PLANT, Listener, Output, Processes
+from test_lockstep_nodes import ros  # noqa: F401  (the module-scoped rclpy fixture)
+
+from bldc_commutator_pkg import protocol
+
+
+@pytest.fixture
+def listener(ros):  # noqa: F811
+    node = Listener('rt_listener')
+    yield node
+    node.close()
+
+
+def _values(diagnostics, suffix: str) -> dict[str, str]:
+    for array_msg in reversed(diagnostics):
+        for status in array_msg.status:
+            if status.name.endswith(suffix):
+                return {kv.key: kv.value for kv in status.values}
+    return {}
+
+
+def test_realtime_mode_paces_to_the_wall_clock_and_reports_latency(listener):
+    from diagnostic_msgs.msg import DiagnosticArray
+    from std_msgs.msg import Float64MultiArray
+    diagnostics = listener.subscribe(DiagnosticArray, '/diagnostics')
+    listener.subscribe(Float64MultiArray, '/rt/telemetry')     # the plant waits for it
+    with Processes() as procs:
+        procs.start(COMMUTATOR + ['--ros-args', '-p', 'speed_setpoint:=100.0',
+                                  '-r', '__ns:=/rt'])
+        plant = procs.start(PLANT + ['--ros-args', '-p', 'mode:=realtime',
+                                     '-p', 'duration:=1.5', '-p', 'telemetry_readers:=1',
+                                     '-r', '__ns:=/rt'])
+        out = Output(plant)
+        assert plant.wait(timeout=60) == 0, out.text()
+    line = out.wait_for('finished')
+    wall = float(re.search(r'in ([\d.]+) s wall', line).group(1))
+    assert 1.45 < wall < 2.5, line                   # paced: about 1 s wall per 1 s sim
+    listener.wait(lambda: _values(diagnostics, '/rt/bldc_plant: plant').get('state') ==
+                  'finished', timeout=10,
+                  what='the final plant diagnostics')
+    values = _values(diagnostics, '/rt/bldc_plant: plant')
+    assert int(values['latency_count']) > 100
+    median, p99 = float(values['latency_median [us]']), float(values['latency_p99 [us]'])
+    assert 0 < median <= p99 < 1e5
+
+
+def test_plain_six_duty_gates_from_any_publisher_drive_the_plant(listener):
+    from geometry_msgs.msg import Vector3Stamped
+    from std_msgs.msg import Float64MultiArray
+    currents = listener.subscribe(Vector3Stamped, '/plain/phase_currents')
+    pub = listener.node.create_publisher(Float64MultiArray, '/plain/gates', 10)
+    with Processes() as procs:
+        plant = procs.start(PLANT + ['--ros-args', '-p', 'mode:=realtime',
+                                     '-r', '__ns:=/plain'])
+        out = Output(plant)
+        out.wait_for('realtime run', timeout=60)
+        listener.wait(lambda: pub.get_subscription_count() > 0, timeout=20, what='the plant')
+        msg = Float64MultiArray(data=[1.0, 0.0, 0.0, 0.0, 0.0, 1.0])    # Q1 A+ and Q6 B-
+        for _ in range(50):
+            pub.publish(msg)
+            if currents and currents[-1].vector.x > 1.0:
+                break
+            time.sleep(0.1)
+        listener.wait(lambda: currents and currents[-1].vector.x > 1.0, timeout=10,
+                      what='current from A to B')
+        last = currents[-1].vector
+        assert last.x + last.y + last.z == pytest.approx(0.0, abs=1e-6)   # star point
+        assert plant.poll() is None
+
+
+def test_two_drives_side_by_side_under_two_namespaces():
+    with Processes() as procs:
+        launchers = {ns: procs.start(LAUNCH + ['--namespace', ns, '--duration', '0.1'])
+                     for ns in ('left_wheel', 'right_wheel')}
+        outputs = {ns: Output(child) for ns, child in launchers.items()}
+        for ns, child in launchers.items():
+            assert child.wait(timeout=90) == 0, outputs[ns].text()
+    for ns, out in outputs.items():
+        assert re.search(rf'\[plant\] .*\[{ns}\.bldc_plant\]: finished: 0.1 s sim', out.text()), \
+            out.text()
+
+
+def test_cdr_codecs_match_rclpy_serialisation(ros):  # noqa: F811
+    from rclpy.serialization import deserialize_message, serialize_message
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+    for sensors in (3, 6):
+        raw = protocol.HallEncoder(sensors).encode(3 * 10**9 + 17, 0b101, 42)
+        msg = deserialize_message(raw, JointState)
+        assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (3, 17)
+        assert list(msg.name) == protocol.hall_names(sensors)
+        assert list(msg.position) == protocol.hall_positions(0b101, sensors, 42)
+        assert protocol.decode_joint_state(serialize_message(msg)) == (
+            3 * 10**9 + 17, list(msg.name), tuple(msg.position))
+    raw = protocol.GatesEncoder().encode([0.25, 0, 0, 0, 0, 1], 7, 123456789, 123)
+    msg = deserialize_message(raw, Float64MultiArray)
+    assert msg.layout.dim[0].label == protocol.GATES_LABEL
+    assert list(msg.data) == [0.25, 0, 0, 0, 0, 1, 7, 123456789, 123]
+    other = Float64MultiArray(data=[1.0] * 6)
+    other.layout.dim = [MultiArrayDimension(label='x' * 5, size=6, stride=6)]
+    assert protocol.decode_float64_array(serialize_message(other)) == (1.0,) * 6
+
+
+@pytest.mark.parametrize('t', [0.0, 1e-9, 0.1, 0.3, 1.0000000005, 123.456789012345, math.pi])
+def test_wake_times_round_up_and_stop_times_to_the_nearest_ns(t):
+    ns = protocol.wake_ns(t)
+    assert protocol.ns_to_s(ns) >= t and protocol.ns_to_s(ns - 1) < t
+    assert abs(protocol.stop_ns(t) - t * 1e9) <= 0.5 + 1e-6 * t * 1e9 * 1e-9
+    assert protocol.wake_ns(math.inf) == protocol.NO_WAKE
