@@ -92,3 +92,25 @@ def test_every_command_has_help(argv):
         out = Output(child)
         assert child.wait(timeout=60) == 0
     assert 'usage:' in out.text()
+
+
+def test_topic_list_echo_and_hz_against_a_running_plant():
+    from node_harness import PLANT
+    with Processes() as procs:
+        plant = procs.start(PLANT + ['--ros-args', '-p', 'mode:=realtime',
+                                     '-r', '__ns:=/tt'])
+        Output(plant).wait_for('realtime run', timeout=60)
+        runs = {}
+        for name, argv in (('list', ['list', '--wait', '1.5']),
+                           ('echo', ['echo', '/tt/joint_states', '--count', '2']),
+                           ('hz', ['hz', 'clock', '--duration', '2.5', '--ros-args', '-r',
+                                   '__ns:=/'])):
+            child = procs.start(TOPIC + argv)
+            out = Output(child)
+            assert child.wait(timeout=60) == 0, out.text()
+            runs[name] = out.text()
+    assert '/tt/hall [sensor_msgs/msg/JointState]' in runs['list']
+    assert '/tt/telemetry [std_msgs/msg/Float64MultiArray]' in runs['list']
+    assert runs['echo'].count('---') == 2 and "name: ['rotor']" in runs['echo']
+    rate = float(re.search(r'average rate ([\d.e+]+) Hz', runs['hz']).group(1))
+    assert 100 < rate < 400                  # /clock every 5 ms of sim time, paced at 1x

@@ -222,3 +222,24 @@ def test_bad_run_time_parameter_is_refused_and_the_node_keeps_running(listener):
         listener.wait(future.done, timeout=10, what='get kp')
         assert future.result().values[0].double_value == 3e-3
         assert child.poll() is None
+
+
+def test_motor_file_and_a_ros_params_file_are_accepted(tmp_path):
+    from bldc_sim_pkg.plant.params import default_motor_path
+    params = tmp_path / 'plant.yaml'
+    params.write_text('/**:\n  ros__parameters:\n    mode: realtime\n    duration: 0.02\n'
+                      f'    motor_file: {default_motor_path()}\n    resistance: 0.25\n')
+    with Processes() as procs:
+        child = procs.start(PLANT + ['--ros-args', '--params-file', str(params)])
+        out = Output(child)
+        assert child.wait(timeout=60) == 0, out.text()
+    assert 'finished: 0.02 s sim' in out.text()
+
+
+def test_a_missing_motor_file_is_one_line_and_exit_2():
+    with Processes() as procs:
+        child = procs.start(PLANT + ['--ros-args', '-p', 'motor_file:=/nonexistent.yaml'])
+        out = Output(child)
+        assert child.wait(timeout=60) == 2
+    text = out.text().strip()
+    assert len(text.splitlines()) == 1 and '/nonexistent.yaml' in text, text
