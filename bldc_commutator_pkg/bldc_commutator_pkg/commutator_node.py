@@ -51,7 +51,9 @@ QOS_LOCKSTEP = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
 
 
 class CommutatorNode(Node):
-    def __init__(self, **kwargs):
+    def __init__(self, *, local: bool = False, **kwargs):
+        """local: the plant is in this process and hands each stop to `answer_stop` directly
+        (no hall subscription); the answers are still published on gates."""
         super().__init__('bldc_commutator', **kwargs)
         values = ros_params.declare(self, SPECS.values())
         values.update(ros_params.declare(self, NODE_SPECS.values()))
@@ -71,7 +73,9 @@ class CommutatorNode(Node):
         self.gates_pub = self.create_publisher(Float64MultiArray, 'gates', QOS_LOCKSTEP)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         # Raw: the hot path works on the serialised bytes (protocol.py), no message objects.
-        self.create_subscription(JointState, 'hall', self._on_hall, QOS_LOCKSTEP, raw=True)
+        if not local:
+            self.create_subscription(JointState, 'hall', self._on_hall, QOS_LOCKSTEP,
+                                     raw=True)
         self.create_subscription(Float64, 'speed_command', self._on_speed, 10)
         self.create_subscription(Float64, 'duty_command', self._on_duty, 10)
         if values['vesc_topics']:
@@ -92,16 +96,20 @@ class CommutatorNode(Node):
 
     # -- the loop ----------------------------------------------------------------------
     def _on_hall(self, raw: bytes) -> None:
+        self.answer_stop(raw)
+
+    def answer_stop(self, raw: bytes) -> bytes | None:
+        """Answer one serialised hall message: the gates message published, or None."""
         try:
             stamp, names, position = decode_joint_state(raw)
             code, seq = parse_hall(names, position)
         except (ValueError, IndexError) as exc:
             self.get_logger().warning(f'hall message refused: {exc}', throttle_duration_sec=5)
-            return
+            return None
         if seq is not None and seq == self.last_seq and self.last_answer is not None:
             self.repeats += 1                     # the plant asked again: same answer
             self.gates_pub.publish(self.last_answer)
-            return
+            return self.last_answer
         if stamp < self.last_stamp:
             self.get_logger().warning(
                 f'sim time went back ({ns_to_s(stamp):.9f} s < {ns_to_s(self.last_stamp):.9f}'
@@ -122,6 +130,7 @@ class CommutatorNode(Node):
                 self.get_logger().warning(f'Hall fault: {fault}')
             self._faults_seen = len(faults)
             self.publish_diagnostics()
+        return gates
 
     # -- commands ----------------------------------------------------------------------
     def _on_speed(self, msg: Float64) -> None:

@@ -21,8 +21,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'nodes'))
 
 from node_harness import (  # noqa: E402
     COMMUTATOR,
+    COMPOSED,
     PLANT,
-    PY,
     Listener,
     Output,
     Processes,
@@ -38,7 +38,6 @@ from bldc_commutator_pkg import (  # noqa: E402
 from bldc_sim_pkg.cosim import LockstepPlant, run_in_process  # noqa: E402
 from bldc_sim_pkg.plant import Plant, PlantOptions, load_params  # noqa: E402
 
-COMPOSED = [PY, '-m', 'bldc_sim_pkg.nodes.composed']
 FINISH = re.compile(r'finished: ([\d.]+) s sim in ([\d.]+) s wall \(RTF ([\d.]+)\), (\d+) stops;'
                     r' per stop: plant (\d+) us, publish (\d+) us, waiting for the answer '
                     r'(\d+) us')

@@ -17,13 +17,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from ros_isolation import Processes, ros_env, use_isolated_ros_domain  # noqa: E402
 
-__all__ = ['COMMUTATOR', 'LAUNCH', 'PLANT', 'TOPIC', 'Listener', 'Output', 'Processes',
+__all__ = ['COMMUTATOR', 'COMPOSED', 'LAUNCH', 'PLANT', 'TOPIC', 'Listener', 'Output', 'Processes',
            'ros_env', 'telemetry_table', 'use_isolated_ros_domain']
 
 PY = sys.executable
 PLANT = [PY, '-m', 'bldc_sim_pkg.nodes.plant_node']
 COMMUTATOR = [PY, '-m', 'bldc_commutator_pkg.commutator_node']
 LAUNCH = [PY, '-m', 'bldc_sim_pkg.cli.launch']
+COMPOSED = [PY, '-m', 'bldc_sim_pkg.nodes.composed']
 TOPIC = [PY, '-m', 'bldc_sim_pkg.cli.topic']
 
 

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 from node_harness import (
     COMMUTATOR,
+    COMPOSED,
     PLANT,
     Listener,
     Output,
@@ -243,3 +244,20 @@ def test_a_missing_motor_file_is_one_line_and_exit_2():
         assert child.wait(timeout=60) == 2
     text = out.text().strip()
     assert len(text.splitlines()) == 1 and '/nonexistent.yaml' in text, text
+
+
+def test_composed_lockstep_gives_the_same_telemetry(listener):
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import Float64MultiArray
+    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    telemetry = listener.subscribe(Float64MultiArray, '/composed/telemetry', qos)
+    with Processes() as procs:
+        child = procs.start(COMPOSED + ['--ros-args', '-p', f'duration:={DURATION}',
+                                        '-p', f'speed_setpoint:={SPEED}',
+                                        '-p', 'telemetry_readers:=1', '-r', '__ns:=/composed'])
+        out = Output(child)
+        assert child.wait(timeout=60) == 0, out.text()
+    listener.wait(lambda: telemetry and telemetry_table(telemetry)[-1, 0] >= DURATION - 1e-4,
+                  timeout=10, what='the last telemetry batch')
+    np.testing.assert_array_equal(telemetry_table(telemetry), in_process())

@@ -1,7 +1,9 @@
 """composed: the plant and commutator nodes in one process, on rclpy's EventsExecutor.
 
 Same parameters (`--ros-args --params-file`, node names bldc_plant and bldc_commutator) and
-topics as the two processes; the process ends when the plant's run ends.
+topics as the two processes; the process ends when the plant's run ends. In lock-step the plant
+hands each stop to the commutator object directly (no DDS wait) and both still publish hall
+and gates, so a recorder sees the same messages.
 """
 
 from __future__ import annotations
@@ -26,8 +28,9 @@ def main(args=None) -> int:
     nodes = []
     plant = None
     try:
-        nodes.append(CommutatorNode())
-        plant = PlantNode()
+        commutator = CommutatorNode(local=True)
+        nodes.append(commutator)
+        plant = PlantNode(local_answer=commutator.answer_stop)
         nodes.append(plant)
         executor = make_executor()
         for node in nodes:

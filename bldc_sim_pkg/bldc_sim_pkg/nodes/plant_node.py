@@ -20,6 +20,7 @@ import math
 import sys
 import time
 from array import array
+from collections.abc import Callable
 
 import numpy as np
 import rclpy
@@ -114,8 +115,13 @@ def set_load_torque(plant: Plant, value: float) -> None:
 
 
 class PlantNode(Node):
-    def __init__(self, **kwargs):
+    def __init__(self, *, local_answer: Callable[[bytes], bytes | None] | None = None,
+                 **kwargs):
+        """local_answer: a commutator in this process (composed), called with each serialised
+        stop and returning its serialised answer: the lock-step loop then runs without waiting
+        on DDS (every message is still published)."""
         super().__init__('bldc_plant', **kwargs)
+        self.local_answer = local_answer
         opts = ros_params.declare(self, NODE_SPECS.values())
         base = load_params(opts['motor_file'] or None)
         motor = ros_params.declare(self, PARAM_SPECS, defaults=base.as_dict())
@@ -145,8 +151,11 @@ class PlantNode(Node):
         self.telemetry_pub = self.create_publisher(Float64MultiArray, 'telemetry', TELEMETRY_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         # Raw: the hot path works on the serialised bytes (protocol.py), no message objects.
-        self.gates_sub = self.create_subscription(Float64MultiArray, 'gates', self._on_gates,
-                                                  RELIABLE, raw=True)
+        # A composed lock-step plant gets its answers from local_answer, not from the topic.
+        self.gates_sub = None
+        if not (self.lockstep and local_answer is not None):
+            self.gates_sub = self.create_subscription(Float64MultiArray, 'gates',
+                                                      self._on_gates, RELIABLE, raw=True)
         self.create_subscription(Float64, 'load_torque', self._on_load_torque, 10)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         # Bookkeeping and timing (wall clock, perf_counter seconds).
@@ -174,7 +183,10 @@ class PlantNode(Node):
     # -- start ---------------------------------------------------------------------------
     def _try_start(self) -> None:
         ready = self.telemetry_pub.get_subscription_count() >= self.opts['telemetry_readers']
-        if self.lockstep:
+        if self.lockstep and self.local_answer is not None:     # the commutator is here
+            ready = ready and (self.hall_pub.get_subscription_count()
+                               >= self.opts['hall_readers'] - 1)
+        elif self.lockstep:
             ready = (ready and
                      self.hall_pub.get_subscription_count() >= self.opts['hall_readers']
                      and self.count_publishers(self.gates_sub.topic_name) > 0)
@@ -193,6 +205,8 @@ class PlantNode(Node):
             f'{"until stopped" if math.isinf(self.t_end) else f"{self.t_end:g} s sim"}')
         first = self.core.first_stop()
         self._publish_stop(first)
+        if self.lockstep and self.local_answer is not None:
+            self._local_timer = self.create_timer(0.001, self._local_burst, clock=self._steady)
         if not self.lockstep:
             self._pace_timer = self.create_timer(self.opts['realtime_step'], self._pace,
                                                  clock=self._steady)
@@ -271,6 +285,18 @@ class PlantNode(Node):
             self._finish()
         else:
             self._publish_stop(stop)
+
+    def _local_burst(self, budget: float = 0.01) -> None:
+        """Composed lock-step: stops answered by the in-process commutator, for up to `budget`
+        wall seconds per call (the executor serves timers and services in between)."""
+        end = time.perf_counter() + budget
+        while self.state == 'running' and time.perf_counter() < end:
+            raw = self.local_answer(self._hall)
+            if raw is None:
+                return
+            self._on_gates(raw)
+        if self.state != 'running':
+            self._local_timer.cancel()
 
     def _check_watchdog(self) -> None:
         if self.state != 'running':
