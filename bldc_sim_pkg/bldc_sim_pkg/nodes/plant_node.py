@@ -385,6 +385,9 @@ class PlantNode(Node):
             return SetParametersResult(successful=False, reason=str(exc))
         if 'load_torque' in values:
             set_load_torque(self.plant, values.pop('load_torque'))
+        if 'rate' in values and self._run_wall0 is not None and not self.lockstep:
+            # Rebase the pacing so sim time goes on from where it is, at the new rate.
+            self._run_wall0 = time.perf_counter() - self.plant.t / values['rate']
         self.opts.update(values)
         return SetParametersResult(successful=True)
 
