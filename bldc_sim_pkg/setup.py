@@ -13,6 +13,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob('bldc_sim_pkg/config/*.yaml')),
+        ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
     ],
     install_requires=['setuptools', 'numpy', 'numba', 'PyYAML', 'bldc_commutator_pkg'],
     extras_require={'dask': ['dask[distributed]']},   # bldc_map --scheduler
@@ -26,6 +27,10 @@ setup(
     entry_points={
         'console_scripts': [
             'bldc_demo = bldc_sim_pkg.cli.demo:main',
+            # the nodes alone (ros2 run), and the launcher and topic tools
+            'plant_node = bldc_sim_pkg.nodes.plant_node:main',
+            'bldc_launch = bldc_sim_pkg.cli.launch:main',
+            'bldc_topic = bldc_sim_pkg.cli.topic:main',
             'bldc_map = bldc_sim_pkg.cli.map:main',
             'bldc_compare = bldc_sim_pkg.cli.compare:main',
             # recording and replay (bldc_bag; the nodes alone for ros2 run)

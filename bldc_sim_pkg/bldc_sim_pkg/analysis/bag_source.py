@@ -3,8 +3,8 @@
 A bag of one drive holds (relative to the drive's namespace):
 - `telemetry` (std_msgs/Float64MultiArray batches: dim[0] the samples, dim[1].label the
   comma-separated column names, row-major) — the 20 kHz samples;
-- `plant_description` and `commutator_description` (std_msgs/String, YAML, published once
-  with transient-local durability): the parameters the run was made with.
+- `plant_description` and `commutator_description` (std_msgs/String, JSON, which YAML reads,
+  transient-local, republished on change): the parameters the run was made with.
 The analysis reads them through the bag reader and its own CDR decoding, so it needs no ROS.
 """
 
@@ -16,12 +16,12 @@ from typing import Any
 import numpy as np
 import yaml
 
+from bldc_commutator_pkg.protocol import COMMUTATOR_DESCRIPTION, PLANT_DESCRIPTION
+
 from ..bag import BagError, cdr, open_bag
 from .runs import Run, RunError
 
 TELEMETRY = 'telemetry'
-PLANT_DESCRIPTION = 'plant_description'
-COMMUTATOR_DESCRIPTION = 'commutator_description'
 FLOAT64_MULTIARRAY = 'std_msgs/msg/Float64MultiArray'
 STRING = 'std_msgs/msg/String'
 
@@ -39,15 +39,14 @@ def _topic(topics: dict[str, Any], name: str, namespace: str | None, source: str
 
 
 def _description(bag: Any, topic: str | None, source: str) -> dict[str, Any]:
-    if topic is None:
-        return {}
-    for message in bag.messages([topic]):
+    """The last description on `topic` (a node republishes it when it changes)."""
+    document: Any = {}
+    for message in bag.messages([topic]) if topic is not None else ():
         try:
             document = yaml.safe_load(cdr.string(message.data, topic))
         except yaml.YAMLError as exc:
             raise RunError(f'{source}: {topic} is not YAML: {exc}') from None
-        return document if isinstance(document, dict) else {}
-    return {}
+    return document if isinstance(document, dict) else {}
 
 
 def run_from_bag(path: str | Path, *, label: str | None = None,

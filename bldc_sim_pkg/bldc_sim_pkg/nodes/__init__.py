@@ -1,2 +1,2 @@
-"""ROS 2 nodes of the simulator (plant, recorder, player): messages in, library call,
-messages out."""
+"""ROS 2 nodes (plant, recorder, player; with the terminal commands the only layer that imports
+rclpy): messages in, library call, messages out."""
