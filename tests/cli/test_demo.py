@@ -9,7 +9,7 @@ from bldc_sim_pkg.cli import demo
 
 
 def run_demo(capsys, *argv):
-    code = demo.main(list(argv))
+    code = demo.main(['--in-process', *argv])
     out = capsys.readouterr()
     return code, out.out, out.err
 
@@ -21,6 +21,7 @@ def run_demo(capsys, *argv):
     (['--duration', '-1'], "argument --duration: must be > 0, got '-1'"),
     (['--duration', '1e6'], 'argument --duration: at most 30 s'),
     (['--settle', '0.7'], 'argument --settle: must be below --duration'),
+    (['--out', '/tmp'], 'argument --out: /tmp exists already'),
     (['--speed', 'fast'], "argument --speed: not a number: 'fast'"),
 ])
 def test_a_bad_flag_is_one_line_and_exit_code_2(argv, message):
@@ -34,38 +35,39 @@ def test_a_bad_flag_is_one_line_and_exit_code_2(argv, message):
 
 @pytest.mark.parametrize('argv', [['--speed', '0', '--load', '0', '--duration', '0.05',
                                    '--settle', '0.02'],
-                                  ['--duration', '0.001', '--settle', '0.00099']])
+                                  ['--duration', '0.001', '--settle', '0.00099'],
+                                  ['--duration', '0.001']])
 def test_degenerate_runs_report_instead_of_crashing(capsys, argv):
     # Regression: ZeroDivisionError in report() on both.
     code, out, _ = run_demo(capsys, *argv)
     assert code == 0
-    assert 'relative change' in out or 'no comparison' in out
+    assert 'p-p ripple 6-Hall vs 3-Hall' in out or 'no comparison' in out
 
 
-def test_zero_reference_ripple_gives_no_percentage(capsys):
+def test_a_rotor_that_never_turns_has_no_ripple_figures(capsys):
     code, out, _ = run_demo(capsys, '--speed', '0', '--load', '0', '--duration', '0.05',
                             '--settle', '0.02')
-    assert code == 0 and 'n/a (reference is 0)' in out
+    assert code == 0 and 'never reached steady state' in out and 'no comparison' in out
 
 
 @pytest.mark.parametrize('argv, warning', [
     (['--load', '-5', '--duration', '0.3', '--settle', '0.2'], 'speed not reached'),
     (['--speed', '-167.55', '--duration', '0.3', '--settle', '0.2'], 'duty at 0'),
-    (['--duration', '0.01', '--settle', '0.005'], 'speed not reached'),
+    (['--duration', '0.01', '--settle', '0.005'], 'never reached steady state'),
 ])
 def test_a_run_that_did_not_do_what_was_asked_is_flagged_not_compared(capsys, argv, warning):
     # Regression: --load -5 and --speed -167.55 printed identical rows and "-0.0 %".
     code, out, _ = run_demo(capsys, *argv)
     assert code == 0
     assert warning in out
-    assert 'no comparison' in out and 'relative change' not in out
+    assert 'no comparison' in out and 'p-p ripple 6-Hall vs 3-Hall' not in out
 
 
 def test_the_rated_point_compares_the_modes_in_rad_per_s(capsys):
     code, out, _ = run_demo(capsys, '--duration', '0.45', '--settle', '0.35')
     assert code == 0 and '!' not in out
     assert 'rad/s' in out and ' r/s' not in out
-    assert 'relative change 6-Hall vs 3-Hall' in out
+    assert 'p-p ripple 6-Hall vs 3-Hall: -14.' in out
 
 
 def test_an_overhauling_load_stops_at_the_over_speed_guard(capsys):

@@ -138,8 +138,9 @@ def compare(runs: list[Run], **window) -> list[Analysis]:
 def headline(analyses: list[Analysis]) -> str:
     """One line: the p-p change of the second run against the first, next to the paper's."""
     if len(analyses) < 2 or not all(a.valid for a in analyses[:2]):
-        bad = [f'{a.run.label}: {"; ".join(a.warnings)}' for a in analyses[:2] if not a.valid]
-        return 'no comparison: ' + ' | '.join(bad)
+        bad = [a.run.label for a in analyses[:2] if not a.valid]
+        return (f'no comparison: {" and ".join(bad)} did not do what was asked (the warnings '
+                f'above say why)')
     old, new = (a.figures for a in analyses[:2])
     assert old is not None and new is not None
     change = percent(new.ripple_pp_median, old.ripple_pp_median)

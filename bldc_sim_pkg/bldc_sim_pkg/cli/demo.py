@@ -1,33 +1,49 @@
-"""bldc_demo: the Hall-driven closed loop at the rated point, 3-Hall (6-state) vs 6-Hall
-(12-state), with the steady-state torque figures of each and their relative change.
+"""bldc_demo: the paper's experiment. The drive at the rated point, 3-Hall (6-state) against
+6-Hall (12-state): by default over ROS 2, plant and commutator as separate processes in
+lock-step, each run recorded to a bag; then the bags are analysed and compared, and a report
+with plots is written.
 
-A row whose run did not do what was asked (speed off the set-point, duty saturated, still in
-transient, stopped by the over-speed guard) is flagged as such, and no change is computed from
-it."""
+A run that did not do what was asked (speed off the set-point, duty saturated, never settled,
+stopped by the over-speed guard, Hall faults) is flagged as such, and no change is computed
+from it."""
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import json
+import os
+import subprocess
 import sys
 import time
-from dataclasses import dataclass, field
+from datetime import datetime
+from pathlib import Path
 
 import numpy as np
 
 from bldc_commutator_pkg import Commutator, CommutatorParams, SpeedLoopParams
 from bldc_commutator_pkg.conventions import PWM_SCHEMES
 
+from ..analysis.bag_source import run_from_bag
+from ..analysis.compare import (
+    Analysis,
+    analyse,
+    comparison_rows,
+    headline,
+    text_table,
+    write_report,
+)
+from ..analysis.runs import RunError, check_comparable, from_samples
 from ..argtypes import finite_float, positive_float, user_error
+from ..bag import BagError
 from ..closed_loop import ClosedLoop
 from ..plant import ParameterError, PlantError, load_params
 
 MAX_DURATION = 30.0          # s simulated per mode: a longer run belongs in a script
-PROGRESS_AFTER = 3.0         # s of wall time before progress is shown
+PROGRESS_AFTER = 3.0         # s of wall time before in-process progress is shown
 CHUNK = 0.02                 # s simulated between progress checks
-# A row is a result only if the mean speed is within this of the set-point (relative, or
-# absolute near zero speed) and the speed drifts less than this over the window.
-SPEED_TOLERANCE = 0.01
-SPEED_TOLERANCE_ABS = 1.0    # rad/s
+MODES = ((3, '3-Hall'), (6, '6-Hall'))
+RUN_TIMEOUT_S = 600.0        # wall time one ROS run may take before it is stopped
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
@@ -35,13 +51,19 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument('--duration', type=positive_float, default=0.6,
                     help=f'simulated time per mode [s] (default 0.6, at most {MAX_DURATION:g})')
-    ap.add_argument('--settle', type=positive_float, default=0.35,
-                    help='start-up transient discarded [s] (default 0.35)')
     ap.add_argument('--speed', type=finite_float, default=None,
                     help='speed set-point [rad/s mechanical] (default: the motor\'s rated speed)')
     ap.add_argument('--load', type=finite_float, default=None,
                     help='constant load torque [N*m], signed (default: the motor\'s rated '
                          'torque)')
+    ap.add_argument('--settle', type=positive_float, default=None,
+                    help='analyse from this time [s] (default: the detected steady state)')
+    ap.add_argument('--out', type=Path, default=None,
+                    help='folder for the bags and the report (default out/demo-<date-time>; '
+                         'an existing folder is refused)')
+    ap.add_argument('--in-process', action='store_true',
+                    help='run the closed loop in this process (no ROS 2, no bags): the same '
+                         'plant and commutator libraries')
     ap.add_argument('--pwm', choices=('averaged', 'switching'), default='averaged',
                     help='plant bridge model (default averaged: commutation ripple only)')
     ap.add_argument('--scheme', choices=PWM_SCHEMES, default='h_pwm_l_on',
@@ -49,29 +71,24 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     args = ap.parse_args(argv)
     if args.duration > MAX_DURATION:
         ap.error(f'argument --duration: at most {MAX_DURATION:g} s, got {args.duration:g}')
-    if not args.settle < args.duration:
+    if args.settle is not None and not args.settle < args.duration:
         ap.error(f'argument --settle: must be below --duration ({args.duration:g} s), '
                  f'got {args.settle:g}')
+    if args.out is not None and args.out.exists():
+        ap.error(f'argument --out: {args.out} exists already (nothing is overwritten)')
     return args
 
 
-@dataclass
-class ModeResult:
-    name: str
-    figures: dict[str, float] = field(default_factory=dict)
-    warnings: list[str] = field(default_factory=list)
-
-    @property
-    def valid(self) -> bool:
-        return bool(self.figures) and not self.warnings
+def window(args: argparse.Namespace) -> dict[str, float]:
+    return {} if args.settle is None else {'t_start': args.settle}
 
 
-def run_mode(params, hall_count: int, args: argparse.Namespace, name: str) -> ModeResult:
+# -- in this process ------------------------------------------------------------------------
+def run_in_process(params, hall_count: int, label: str, args: argparse.Namespace) -> Analysis:
     commutator = Commutator(CommutatorParams(hall_count=hall_count, pwm_scheme=args.scheme,
                                              pole_pairs=params.pole_pairs), SpeedLoopParams())
     commutator.set_speed(args.speed)
     loop = ClosedLoop(params, commutator, pwm=args.pwm, trace=True)
-    result = ModeResult(name)
     started = time.monotonic()
     shown = False
     try:
@@ -81,105 +98,150 @@ def run_mode(params, hall_count: int, args: argparse.Namespace, name: str) -> Mo
             loop.run_until(t)
             wall = time.monotonic() - started
             if wall > PROGRESS_AFTER:
-                print(f'\r  {name}: {t:.2f} / {args.duration:g} s simulated, {wall:.0f} s',
+                print(f'\r  {label}: {t:.2f} / {args.duration:g} s simulated, {wall:.0f} s',
                       end='', file=sys.stderr, flush=True)
                 shown = True
     except PlantError as exc:
-        result.warnings.append(f'run stopped: {exc}')
-        return result
+        return stopped(params, hall_count, label, f'run stopped: {exc}')
     finally:
         if shown:
             print(file=sys.stderr)
-    result.figures = steady_figures(loop, args)
-    result.warnings += run_warnings(result.figures, args, commutator)
-    return result
+    run = from_samples(label, loop.plant.samples(), params, hall_count,
+                       speed_setpoint=args.speed, carrier_hz=carrier(args))
+    try:
+        analysis = analyse(run, **window(args))
+    except ValueError as exc:                 # e.g. a window with too few samples
+        return stopped(params, hall_count, label, str(exc))
+    return dataclasses.replace(analysis, warnings=analysis.warnings + loop_warnings(
+        loop, analysis, args))
 
 
-def steady_figures(loop: ClosedLoop, args: argparse.Namespace) -> dict[str, float]:
-    samples = loop.plant.samples()
-    keep = samples['t'] >= args.settle
-    if np.count_nonzero(keep) < 2:
-        return {}
-    torque = samples['torque'][keep]
-    speed = samples['omega_m'][keep]
-    half = len(speed) // 2
-    assert loop.trace is not None          # run_mode asks for one
-    trace = loop.trace.arrays()
-    duty = np.abs(trace['duty'][trace['t'] >= args.settle])
-    return {
-        'mean': float(torque.mean()), 'ripple_pp': float(torque.max() - torque.min()),
-        'omega_mean': float(speed.mean()),
-        'omega_drift': float(abs(speed[half:].mean() - speed[:half].mean())),
-        'duty_max': float(duty.max()) if duty.size else 0.0,
-        'duty_min': float(duty.min()) if duty.size else 0.0,
-        'faults': float(sum(loop.commutator.status.fault_counts.values())),
-    }
+def stopped(params, hall_count: int, label: str, why: str) -> Analysis:
+    """An analysis with no figures, for a run that could not give any."""
+    from ..analysis.window import Window
+    nothing = {name: np.zeros(3) for name in ('t', 'ia', 'ib', 'ic', 'va', 'vb', 'vc',
+                                               'torque', 'omega_m', 'theta_e', 'hall_code')}
+    nothing['t'] = np.arange(3.0)
+    return Analysis(from_samples(label, nothing, params, hall_count), Window(0.0, 0.0, 0, False),
+                    None, warnings=[why])
 
 
-def run_warnings(f: dict[str, float], args: argparse.Namespace, commutator) -> list[str]:
-    if not f:
-        return ['window too short: fewer than two samples after --settle']
-    tolerance = max(SPEED_TOLERANCE * abs(args.speed), SPEED_TOLERANCE_ABS)
+def loop_warnings(loop: ClosedLoop, analysis: Analysis, args: argparse.Namespace) -> list[str]:
+    """What the analysis cannot see in the torque: the duty and the faults."""
+    assert loop.trace is not None
     warnings = []
-    if abs(f['omega_mean'] - args.speed) > tolerance:
-        warnings.append(f'speed not reached: mean {f["omega_mean"]:.1f} rad/s against the '
-                        f'set-point {args.speed:.1f}')
-    duty_limit = commutator.loop_params.duty_max
-    if f['duty_max'] >= duty_limit:
+    trace = loop.trace.arrays()
+    duty = np.abs(trace['duty'][trace['t'] >= analysis.window.t_start])
+    duty_limit = loop.commutator.loop_params.duty_max
+    if duty.size and duty.max() >= duty_limit:
         warnings.append(f'duty saturated at {duty_limit:g}: the drive cannot give more voltage')
-    elif f['duty_min'] <= 0.0 and abs(args.speed) > 0.0:
+    elif duty.size and duty.min() <= 0.0 and args.speed != 0.0:
         warnings.append('duty at 0: the load drives the rotor (no braking without '
                         'reverse_braking)')
-    if f['omega_drift'] > tolerance:
-        warnings.append(f'still in transient: the speed moves {f["omega_drift"]:.2f} rad/s '
-                        f'across the window (lengthen --duration or --settle)')
-    if f['faults']:
-        warnings.append(f'{int(f["faults"])} Hall fault(s): {commutator.status.faults[-1]}')
+    status = loop.commutator.status
+    faults = sum(status.fault_counts.values())
+    if faults:
+        warnings.append(f'{faults} Hall fault(s): {status.faults[-1]}')
     return warnings
 
 
-def percent_change(new: float, old: float) -> str:
-    return 'n/a (reference is 0)' if old == 0.0 else f'{100 * (new / old - 1):+.1f} %'
+def carrier(args: argparse.Namespace) -> float | None:
+    return 20e3 if args.pwm == 'switching' else None
 
 
-def report(args: argparse.Namespace) -> None:
-    params = load_params()
-    args.speed = params.rated_speed if args.speed is None else args.speed
-    load = params.rated_torque if args.load is None else args.load
+# -- over ROS 2 -----------------------------------------------------------------------------
+def launch_config(params, hall_count: int, args: argparse.Namespace, load: float) -> dict:
+    return {
+        'namespace': '',
+        'plant': {'mode': 'lockstep', 'hall_count': hall_count, 'duration': args.duration,
+                  'load_torque': load, 'pwm': args.pwm},
+        'commutator': {'hall_count': hall_count, 'pole_pairs': params.pole_pairs,
+                       'pwm_scheme': args.scheme,
+                       'speed_setpoint': args.speed},
+    }
+
+
+def run_over_ros(params, hall_count: int, label: str, args: argparse.Namespace, load: float,
+                 out: Path) -> Analysis:
+    """One mode over ROS 2: bldc_launch (plant and commutator processes, lock-step) with
+    bldc_bag record, then the bag analysed."""
+    name = f'{hall_count}hall'
+    config = out / f'{name}_launch.yaml'
+    # JSON is YAML: the launcher reads it as its config.
+    config.write_text(json.dumps(launch_config(params, hall_count, args, load), indent=2) + '\n')
+    bag, log = out / f'{name}_bag', out / f'{name}_launch.log'
+    env = {**os.environ}
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    started = time.monotonic()
+    print(f'  {label}: plant and commutator over ROS 2, lock-step, recording {bag.name} ...',
+          end='', flush=True)
+    with log.open('w') as stream:
+        try:
+            done = subprocess.run([sys.executable, '-m', 'bldc_sim_pkg.cli.launch',
+                                   str(config), '--record', str(bag)], stdout=stream,
+                                  stderr=subprocess.STDOUT, env=env, timeout=RUN_TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            print(' stopped')
+            return stopped(params, hall_count, label, f'the run took over {RUN_TIMEOUT_S:g} s; '
+                           f'see {log}')
+    finished = [line for line in log.read_text().splitlines() if 'finished:' in line]
+    print(f' {time.monotonic() - started:.1f} s'
+          + (f' ({finished[-1].split("finished: ")[1].split(";")[0]})' if finished else ''))
+    if done.returncode != 0:
+        tail = log.read_text().strip().splitlines()[-3:]
+        return stopped(params, hall_count, label, f'bldc_launch exited with code '
+                       f'{done.returncode}; see {log}: ' + ' | '.join(tail))
+    try:
+        run = run_from_bag(bag, label=label)
+        return analyse(run, **window(args))
+    except (BagError, RunError, ValueError) as exc:
+        return stopped(params, hall_count, label, str(exc))
+
+
+# -- the report -----------------------------------------------------------------------------
+def report(args: argparse.Namespace) -> int:
+    base = load_params()
+    args.speed = base.rated_speed if args.speed is None else args.speed
+    load = base.rated_torque if args.load is None else args.load
     params = load_params(overrides_from='--load', load_mode='constant', load_torque=load)
-    print(f'closed loop, {args.pwm} bridge, {args.scheme}: set-point {args.speed:.1f} rad/s, '
-          f'load {load:.2f} N*m, figures over t = {args.settle:g}..{args.duration:g} s')
-    print(f'{"mode":<22}{"mean torque":>13}{"p-p ripple":>12}{"mean speed":>14}{"max duty":>10}')
-    results = []
-    for hall_count, name in ((3, '3-Hall, 6-state'), (6, '6-Hall, 12-state')):
-        r = run_mode(params, hall_count, args, name)
-        results.append(r)
-        f = r.figures
-        if f:
-            print(f'{name:<22}{f["mean"]:>10.3f} Nm{f["ripple_pp"]:>9.3f} Nm'
-                  f'{f["omega_mean"]:>8.1f} rad/s{f["duty_max"]:>10.3f}')
+    where = 'in this process' if args.in_process else 'over ROS 2 (lock-step, two processes)'
+    print(f'bldc_demo: {args.pwm} bridge, {args.scheme}, set-point {args.speed:.2f} rad/s, '
+          f'load {load:.2f} N*m, {args.duration:g} s per mode, {where}')
+    out = args.out or Path('out') / f'demo-{datetime.now():%Y%m%d-%H%M%S}'
+    if not args.in_process:
+        out.mkdir(parents=True)
+    analyses = []
+    for hall_count, label in MODES:
+        if args.in_process:
+            analyses.append(run_in_process(params, hall_count, label, args))
         else:
-            print(f'{name:<22}{"no figures":>13}')
-        for warning in r.warnings:
-            print(f'  ! {warning}')
-    three, six = results
-    if not (three.valid and six.valid):
-        print('no comparison: a run above did not do what was asked (see !)')
-        return
-    print(f'relative change 6-Hall vs 3-Hall: mean torque '
-          f'{percent_change(six.figures["mean"], three.figures["mean"])}, p-p ripple '
-          f'{percent_change(six.figures["ripple_pp"], three.figures["ripple_pp"])}')
+            analyses.append(run_over_ros(params, hall_count, label, args, load, out))
+    check_comparable([a.run for a in analyses])
+    print()
+    if any(a.figures is not None for a in analyses):
+        print(text_table(comparison_rows(analyses)))
+    for a in analyses:
+        for warning in a.warnings:
+            print(f'  ! {a.run.label}: {warning}')
+    print(headline(analyses))
+    if not args.in_process:
+        notes = [f'{where}; bags {out.name}/3hall_bag and {out.name}/6hall_bag',
+                 f'set-point {args.speed:.2f} rad/s, constant load {load:.2f} N*m, '
+                 f'{args.pwm} bridge, {args.scheme}, {args.duration:g} s per mode']
+        path = write_report(analyses, out, title='3-Hall vs 6-Hall at the rated point',
+                            notes=notes)
+        print(f'report: {path}')
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(sys.argv[1:] if argv is None else argv)
     try:
-        report(args)
-    except ParameterError as exc:
+        return report(args)
+    except (ParameterError, RunError) as exc:
         return user_error('bldc_demo', exc)
     except KeyboardInterrupt:
         return 130
-    return 0
 
 
 if __name__ == '__main__':
