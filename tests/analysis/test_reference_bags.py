@@ -1,0 +1,27 @@
+"""The reference bags in bags/: rosbag2 bags an independent reader opens, whose analysis gives
+the figures bags/README.md states."""
+
+from pathlib import Path
+
+from rosbags.rosbag2 import Reader
+
+from bldc_sim_pkg.analysis.bag_source import run_from_bag
+from bldc_sim_pkg.analysis.compare import analyse, comparison_rows, headline, markdown_table
+
+BAGS = Path(__file__).parents[2] / 'bags'
+
+
+def test_the_reference_bags_give_the_figures_their_readme_states():
+    analyses = [analyse(run_from_bag(BAGS / name)) for name in ('rated_3hall', 'rated_6hall')]
+    assert all(a.valid for a in analyses)
+    assert markdown_table(comparison_rows(analyses)) in (BAGS / 'README.md').read_text(), (
+        'bags/README.md does not state what the bags give: run bags/make_reference_bags.py')
+    assert 'p-p ripple 6-Hall vs 3-Hall: -14.3 %' in headline(analyses)
+
+
+def test_an_independent_reader_opens_them():
+    for name in ('rated_3hall', 'rated_6hall'):
+        with Reader(BAGS / name) as reader:
+            topics = {c.topic for c in reader.connections}
+            assert topics == {'/telemetry', '/plant_description', '/commutator_description'}
+            assert sum(1 for _ in reader.messages()) > 60
