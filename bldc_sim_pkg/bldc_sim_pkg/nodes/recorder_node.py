@@ -18,12 +18,17 @@ import re
 import signal
 import sys
 import time
-from typing import Any
+from collections.abc import Callable
+from typing import Any, cast
 
 import rclpy
+from rclpy._rclpy_pybind11 import WaitSet
+from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
+from rclpy.subscription import Subscription
+from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
 from ..argtypes import (
@@ -38,6 +43,9 @@ from ..bag.qos import INFINITE, default_qos
 from ..bag.reader import LOSS_KEY, LOSSLESS_KEY
 
 HIDDEN = ('/rosout', '/parameter_events')
+POLL = 0.05            # s: longest wait between turns of the services and stop checks
+CONTROL_TURNS = 3      # executor turns (service requests, parameters) per POLL
+DRAIN_LIMIT = 10_000   # messages taken from one subscription before looking at the others
 
 
 def message_class(msgtype: str) -> Any:
@@ -76,9 +84,18 @@ class TopicStats:
 
 
 class RecorderNode(Node):
+    """Subscriptions, services and bag writing; `run()` is the recording loop.
+
+    The loop waits on one reused rcl wait set holding every recording subscription (and the
+    /clock subscription with use_sim_time) and drains each ready one with `take_message` until
+    it is empty: no executor per message. Between waits it polls the graph for new topics,
+    closes the chunk in progress every `flush_interval` and gives the services (~/resume,
+    ~/pause, parameters) a turn of an ordinary executor."""
+
     def __init__(self, writer: BagWriter, *, topics: list[str], regex: str | None,
                  record_all: bool, reliability: str, durability: str, depth: int,
-                 start_paused: bool, flush_interval: float, discovery_interval: float = 0.25):
+                 start_paused: bool, flush_interval: float,
+                 discovery_interval: float = 0.25) -> None:
         super().__init__('bldc_bag_recorder')
         self.writer = writer
         self.wanted = set(topics)
@@ -88,14 +105,26 @@ class RecorderNode(Node):
         self.durability = durability
         self.depth = depth
         self.paused = start_paused
+        self.flush_interval = flush_interval
+        self.discovery_interval = discovery_interval
         self.stats: dict[str, TopicStats] = {}
         self._subs: dict[str, Any] = {}
-        self._sim_time = self.get_parameter('use_sim_time').value
+        # (subscription, handler(msg, info)) of everything the loop waits on; the wait set is
+        # rebuilt when this list changes.
+        self._taken: list[tuple[Subscription, Callable[[Any, dict], None]]] = []
+        self._wait_set: WaitSet | None = None
+        self._sim_time = bool(self.get_parameter('use_sim_time').value)
+        self._sim_now = 0
+        if self._sim_time:
+            # log_time is the latest /clock taken by the loop itself (the node clock would
+            # only follow /clock when an executor turns).
+            clock_sub = self.create_subscription(
+                Clock, '/clock', self._on_clock,
+                QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                           reliability=ReliabilityPolicy.BEST_EFFORT))
+            self._taken.append((clock_sub, self._on_clock))
         self.create_service(Trigger, '~/resume', self._on_resume)
         self.create_service(Trigger, '~/pause', self._on_pause)
-        self.create_timer(discovery_interval, self.discover)
-        if flush_interval > 0:
-            self.create_timer(flush_interval, self.writer.flush)
         self.discover()
 
     # -- control ----------------------------------------------------------------------------
@@ -106,15 +135,20 @@ class RecorderNode(Node):
             self.paused = False
             self.get_logger().info('recording resumed')
 
-    def _on_resume(self, request, response):
+    def _on_resume(self, request: Trigger.Request,
+                   response: Trigger.Response) -> Trigger.Response:
         self.resume()
         response.success, response.message = True, 'recording'
         return response
 
-    def _on_pause(self, request, response):
+    def _on_pause(self, request: Trigger.Request,
+                  response: Trigger.Response) -> Trigger.Response:
         self.paused = True
         response.success, response.message = True, 'paused'
         return response
+
+    def _on_clock(self, msg: Clock, info: dict | None = None) -> None:
+        self._sim_now = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
 
     # -- topics -----------------------------------------------------------------------------
     def _selected(self, name: str) -> bool:
@@ -162,14 +196,18 @@ class RecorderNode(Node):
                 self._subs[name] = None
                 continue
             stats = self.stats[name] = TopicStats()
-            self._subs[name] = self.create_subscription(
-                cls, name, self._callback(name, stats), qos, raw=True)
+            handler = self._callback(name, stats)
+            # rclpy's annotation names one-argument callbacks only; it calls two-argument
+            # ones with (message, message info).
+            sub = self.create_subscription(cls, name, cast(Callable[[Any], None], handler),
+                                           qos, raw=True)
+            self._subs[name] = sub
+            self._taken.append((sub, handler))
+            self._wait_set = None
             self.get_logger().info(f'subscribed to {name} ({msgtype})')
 
-    def _callback(self, name: str, stats: TopicStats):
+    def _callback(self, name: str, stats: TopicStats) -> Callable[[Any, dict], None]:
         write = self.writer.write
-        clock = self.get_clock()
-        sim = self._sim_time
         now_ns = time.time_ns
 
         def on_message(data: bytes, info: dict) -> None:
@@ -182,10 +220,63 @@ class RecorderNode(Node):
                     stats.lost += seq - last - 1
                 stats.last_seq = seq
             stats.received += 1
-            log_time = clock.now().nanoseconds if sim else now_ns()
+            log_time = self._sim_now if self._sim_time else now_ns()
             write(name, data, log_time, info.get('source_timestamp') or log_time, seq or 0)
 
         return on_message
+
+    # -- the recording loop -----------------------------------------------------------------
+    def take_ready(self, timeout: float) -> int:
+        """Wait up to `timeout` s for messages, then take every message of every ready
+        subscription (each drained until empty, up to `DRAIN_LIMIT`); the number taken."""
+        if not self._taken:                       # rcl refuses to wait on an empty set
+            time.sleep(max(timeout, 0.0))
+            return 0
+        if self._wait_set is None:
+            self._wait_set = WaitSet(len(self._taken), 0, 0, 0, 0, 0, self.context.handle)
+        wait_set = self._wait_set
+        wait_set.clear_entities()
+        for sub, _ in self._taken:
+            wait_set.add_subscription(sub.handle)
+        wait_set.wait(int(max(timeout, 0.0) * 1e9))
+        ready = wait_set.get_ready_entities('subscription')
+        if not ready:
+            return 0
+        taken = 0
+        for sub, handler in self._taken:
+            if sub.handle.pointer not in ready:
+                continue
+            take, cls, raw = sub.handle.take_message, sub.msg_type, sub.raw
+            for _ in range(DRAIN_LIMIT):
+                got = take(cls, raw)
+                if got is None:
+                    break
+                handler(*got)
+                taken += 1
+        return taken
+
+    def run(self, executor: Executor, stopped: Callable[[], bool]) -> None:
+        """Record until `stopped()` (checked at least every `POLL` s)."""
+        now = time.monotonic
+        next_discovery = now() + self.discovery_interval
+        next_flush = now() + self.flush_interval
+        next_control = now()
+        while not stopped() and rclpy.ok(context=self.context):
+            t = now()
+            if t >= next_control:
+                # Services and parameters: a few turns of the executor, never waiting.
+                for _ in range(CONTROL_TURNS):
+                    executor.spin_once(timeout_sec=0)
+                next_control = t + POLL
+            if t >= next_discovery:
+                self.discover()
+                next_discovery = t + self.discovery_interval
+            if self.flush_interval > 0 and t >= next_flush:
+                self.writer.flush()
+                next_flush = t + self.flush_interval
+            deadline = min(next_control, next_discovery,
+                           next_flush if self.flush_interval > 0 else next_control)
+            self.take_ready(deadline - now())
 
     def loss_report(self) -> dict[str, dict[str, int]]:
         return {name: {'received': s.received, 'published': s.received + s.lost,
@@ -264,16 +355,17 @@ def main(args: list[str] | None = None) -> int:
                             durability=opts.qos_durability, depth=opts.qos_depth,
                             start_paused=opts.start_paused, flush_interval=opts.flush_interval,
                             discovery_interval=opts.discovery_interval or 0.25)
-        signal.signal(signal.SIGUSR1, lambda signum, frame: node.resume())
-        # SingleThreadedExecutor: rclpy 7.1's EventsExecutor fails (SystemError) on raw
-        # subscriptions whose callback takes the message info.
-        executor = rclpy.executors.SingleThreadedExecutor()
+        recorder = node
+        signal.signal(signal.SIGUSR1, lambda signum, frame: recorder.resume())
+        # The executor only serves the services and parameters; messages are taken by
+        # node.run() from its own wait set (rclpy 7.1's EventsExecutor fails with a
+        # SystemError on raw subscriptions whose callback takes the message info, and the
+        # SingleThreadedExecutor manages about 3k messages/s).
+        executor = SingleThreadedExecutor()
         executor.add_node(node)
         print(f'recording to {writer.path}' + (' (paused)' if opts.start_paused else ''),
               file=sys.stderr, flush=True)
-        never = rclpy.task.Future()
-        while not stop['now'] and rclpy.ok():
-            executor.spin_until_future_complete(never, timeout_sec=0.1)
+        node.run(executor, lambda: stop['now'])
     except KeyboardInterrupt:
         pass
     finally:
