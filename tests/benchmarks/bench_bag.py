@@ -1,10 +1,11 @@
 """Speed of the bag recorder and player over real DDS (not a test: prints figures).
 
 - recorder: a publisher in another process sends pre-serialised messages at a fixed rate for
-  --seconds on one topic (reliable, KEEP_LAST 1000 on both sides); `bldc_bag record` writes
-  them. A rate passes if the bag holds every message published and the recorder counted no
-  sequence gap. The rate doubles until a run fails, then bisects: the figure is the highest
-  passing rate (msg/s and MB/s), for ~100 B messages (std_msgs/String) and ~6 kB batched
+  --seconds on one topic (reliable; KEEP_LAST 1000 publisher, the recorder's default depth);
+  `bldc_bag record` writes them. A rate passes if the bag holds every message published and
+  the recorder counted no sequence gap. The rate doubles until a run fails, then bisects: the
+  figure is the highest passing rate (msg/s and MB/s; one run per rate, so other load on the
+  machine can only lower it), for ~100 B messages (std_msgs/String) and ~6 kB batched
   telemetry (std_msgs/Float64MultiArray of 750 float64).
 - player: a bag of small messages, 1 us apart, played by `bldc_bag play` (so it publishes as
   fast as it can) and recorded again; the figure is messages received over the span of their
@@ -29,6 +30,8 @@ from ros_isolation import Processes, ros_env  # noqa: E402
 BAG_CMD = str(Path(sys.executable).parent / 'bldc_bag')
 TOPIC = '/bench/data'
 VERBOSE = False
+PUB_DEPTH = 1000
+RECORD_ARGS: list[str] = []
 
 
 def payload(kind: str) -> tuple[type, bytes]:
@@ -50,7 +53,7 @@ def publisher_main(kind: str, rate: float, seconds: float) -> int:
     node = rclpy.create_node('bench_publisher')
     cls, data = payload(kind)
     pub = node.create_publisher(cls, TOPIC, QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+        history=HistoryPolicy.KEEP_LAST, depth=PUB_DEPTH, reliability=ReliabilityPolicy.RELIABLE))
     deadline = time.monotonic() + 30
     while pub.get_subscription_count() == 0:
         if time.monotonic() > deadline:
@@ -90,8 +93,9 @@ def record_run(procs: Processes, work: Path, kind: str, rate: float,
                seconds: float) -> tuple[bool, int, float]:
     """One recording at `rate`; (lossless, messages published, achieved publish rate)."""
     out = work / f'{kind}_{int(rate)}_{time.monotonic_ns()}'
-    rec = procs.start([BAG_CMD, 'record', TOPIC, '-o', str(out)], env=ros_env())
-    pub = procs.start([sys.executable, __file__, '--publish', kind, str(rate), str(seconds)],
+    rec = procs.start([BAG_CMD, 'record', TOPIC, '-o', str(out), *RECORD_ARGS], env=ros_env())
+    pub = procs.start([sys.executable, __file__, '--publish', kind, str(rate), str(seconds),
+                       str(PUB_DEPTH)],
                       env=ros_env(), stderr=subprocess.DEVNULL)
     try:
         line, _ = pub.communicate(timeout=seconds + 60)
@@ -168,11 +172,13 @@ def main() -> int:
     ap.add_argument('--seconds', type=float, default=3.0, help='length of each run')
     ap.add_argument('--steps', type=int, default=3, help='bisection steps after doubling')
     ap.add_argument('--player-messages', type=int, default=30000)
-    ap.add_argument('--publish', nargs=3, metavar=('KIND', 'RATE', 'SECONDS'),
+    ap.add_argument('--publish', nargs=4, metavar=('KIND', 'RATE', 'SECONDS', 'DEPTH'),
                     help=argparse.SUPPRESS)
     opts = ap.parse_args()
     if opts.publish:
-        kind, rate, seconds = opts.publish
+        kind, rate, seconds, depth = opts.publish
+        global PUB_DEPTH
+        PUB_DEPTH = int(depth)
         return publisher_main(kind, float(rate), float(seconds))
     work = Path(tempfile.mkdtemp(prefix='bench_bag_'))
     rows = []

@@ -306,8 +306,10 @@ def build_parser(prog: str = 'bldc_bag record') -> OneLineParser:
     ap.add_argument('--qos-durability', choices=('match', 'volatile', 'transient_local'),
                     default='match', help='subscription durability (default: match the '
                     'publishers: transient_local if all are)')
-    ap.add_argument('--qos-depth', type=positive_int, default=1000,
-                    help='subscription KEEP_LAST depth (default 1000)')
+    ap.add_argument('--qos-depth', type=positive_int, default=10000,
+                    help='subscription KEEP_LAST depth (default 10000: 0.5 s at 20k msg/s, '
+                    'so a stall of the recorder loses nothing; memory is only used while '
+                    'messages wait)')
     ap.add_argument('--start-paused', action='store_true',
                     help='subscribe but write nothing until SIGUSR1 or the ~/resume service')
     ap.add_argument('--use-sim-time', action='store_true',
