@@ -10,7 +10,10 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-from typing import NoReturn
+from collections.abc import Callable
+from typing import NoReturn, TypeVar
+
+Number = TypeVar('Number', int, float)
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -63,6 +66,19 @@ def nonnegative_int(text: str) -> int:
     if value < 0:
         raise argparse.ArgumentTypeError(f'must be >= 0, got {text!r}')
     return value
+
+
+def at_most(parse: Callable[[str], Number], high: Number) -> Callable[[str], Number]:
+    """`parse` (one of the helpers above) that also refuses values above `high`."""
+
+    def parse_at_most(text: str) -> Number:
+        value = parse(text)
+        if value > high:
+            raise argparse.ArgumentTypeError(f'must be <= {high:g}, got {text!r}')
+        return value
+
+    parse_at_most.__name__ = parse.__name__
+    return parse_at_most
 
 
 def remap(text: str) -> tuple[str, str]:

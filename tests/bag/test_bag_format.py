@@ -194,12 +194,30 @@ def test_bad_flags_and_existing_output_are_refused(tmp_path):
                  ['play', str(good), '--remap', 'nope'],
                  ['record', '-a', '--max-size', '-5'], ['record', '-a', '--max-duration', 'inf'],
                  ['record', '-a', '-o', str(good)], ['record', '-o', str(tmp_path / 'x')],
-                 ['record', '-e', '(', '-o', str(tmp_path / 'y')], ['frobnicate']):
+                 ['record', '-e', '(', '-o', str(tmp_path / 'y')], ['frobnicate'], [],
+                 # extremes: past the end, overflowing, or a /clock that would starve play
+                 ['play', str(good), '--start-offset', '1e300'],
+                 ['play', str(good), '--start-offset', '5'],
+                 ['play', str(good), '--clock', '1e300'],
+                 ['play', str(good), '--qos-depth', '99999999999999999999'],
+                 ['record', '-a', '--max-duration', '1e300', '-o', str(tmp_path / 'z')],
+                 ['record', '-a', '--qos-depth', '99999999999999999999', '-o',
+                  str(tmp_path / 'z')]):
         result = run_bag(*args)
         assert result.returncode == 2, (args, result.stderr)
         assert len(result.stderr.strip().splitlines()) == 1, (args, result.stderr)
     assert {p.name: p.stat().st_mtime_ns for p in good.iterdir()} == before
     assert not (tmp_path / 'x').exists() and not (tmp_path / 'y').exists()
+    assert not (tmp_path / 'z').exists()
+
+
+def test_reindex_leaves_a_sound_bag_alone(tmp_path):
+    good = tmp_path / 'good'
+    write_bag(good, n=5)
+    before = {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in good.iterdir()}
+    result = run_bag('reindex', str(good))
+    assert result.returncode == 0 and 'nothing to repair' in result.stdout, result
+    assert {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in good.iterdir()} == before
 
 
 def test_export_telemetry_one_row_per_sample(tmp_path):

@@ -406,6 +406,9 @@ def reindex_bag(path: str | os.PathLike) -> list[str]:
     bag = open_bag(path)
     if bag.path.is_file():
         raise BagError(f'{path}: reindex works on a bag directory, not a bare .mcap file')
+    if bag.metadata is not None and all(s.complete and not s.problem for s in bag.scans()):
+        return [f'{path}: every file is complete and metadata.yaml is there: nothing to '
+                'repair (bldc_bag check validates it)']
     done = []
     old_custom = dict((bag.metadata or {}).get('custom_data') or {})
     for file_path, scan in zip(bag.file_paths, bag.scans(), strict=True):

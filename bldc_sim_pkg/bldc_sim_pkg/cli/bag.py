@@ -203,9 +203,13 @@ def cmd_export(argv: list[str]) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
-    if not argv or argv[0] in ('-h', '--help'):
+    if argv and argv[0] in ('-h', '--help'):
         print(__doc__.strip())
-        return 0 if argv else 2
+        return 0
+    if not argv:
+        print(f'bldc_bag: error: name a command ({", ".join(COMMANDS)}); '
+              'bldc_bag --help says more', file=sys.stderr)
+        return 2
     command, rest = argv[0], argv[1:]
     if command not in COMMANDS:
         return _fail(command, f'unknown command (choose from {", ".join(COMMANDS)})')

@@ -21,6 +21,7 @@ from std_srvs.srv import Trigger
 
 from ..argtypes import (
     OneLineParser,
+    at_most,
     nonnegative_float,
     positive_float,
     positive_int,
@@ -29,7 +30,9 @@ from ..argtypes import (
 )
 from ..bag import BagError, open_bag
 from ..bag.reader import Bag
-from .recorder_node import message_class
+from .recorder_node import MAX_DEPTH, message_class
+
+MAX_CLOCK_HZ = 10_000.0     # /clock faster than this would leave no time for the messages
 
 
 class PlayerNode(Node):
@@ -148,16 +151,18 @@ def build_parser(prog: str = 'bldc_bag play') -> OneLineParser:
     ap.add_argument('--topics', nargs='+', help='play only these topics')
     ap.add_argument('--remap', type=remap, action='append', default=[], metavar='OLD:=NEW',
                     help='publish topic OLD on NEW (repeatable)')
-    ap.add_argument('--clock', type=positive_float, nargs='?', const=100.0, default=0.0,
-                    metavar='HZ', help='publish /clock from the bag time at HZ (default 100)')
+    ap.add_argument('--clock', type=at_most(positive_float, MAX_CLOCK_HZ), nargs='?',
+                    const=100.0, default=0.0, metavar='HZ',
+                    help='publish /clock from the bag time at HZ (default 100, at most '
+                    f'{MAX_CLOCK_HZ:g})')
     ap.add_argument('--start-paused', action='store_true',
                     help='wait for SIGUSR1 or the ~/resume service before playing')
     ap.add_argument('--delay', type=nonnegative_float, default=0.0, metavar='S',
                     help='wait S seconds after creating the publishers')
     ap.add_argument('--wait-for-subscribers', action='store_true',
                     help='start only once every topic has a subscriber')
-    ap.add_argument('--qos-depth', type=positive_int, default=1000,
-                    help='publisher KEEP_LAST depth (default 1000)')
+    ap.add_argument('--qos-depth', type=at_most(positive_int, MAX_DEPTH), default=1000,
+                    help=f'publisher KEEP_LAST depth (default 1000, at most {MAX_DEPTH})')
     return ap
 
 
@@ -168,6 +173,10 @@ def main(args: list[str] | None = None) -> int:
     try:
         bag = open_bag(opts.bag)
         bag.require_complete()
+        duration = bag.info().duration / 1e9
+        if opts.start_offset > duration:
+            raise BagError(f'--start-offset {opts.start_offset:g} s is past the end of '
+                           f'{opts.bag} (it lasts {duration:.6f} s)')
     except BagError as exc:
         print(f'bldc_bag play: error: {exc}', file=sys.stderr)
         return 2

@@ -33,6 +33,7 @@ from std_srvs.srv import Trigger
 
 from ..argtypes import (
     OneLineParser,
+    at_most,
     nonnegative_float,
     positive_float,
     positive_int,
@@ -46,6 +47,8 @@ HIDDEN = ('/rosout', '/parameter_events')
 POLL = 0.05            # s: longest wait between turns of the services and stop checks
 CONTROL_TURNS = 3      # executor turns (service requests, parameters) per POLL
 DRAIN_LIMIT = 10_000   # messages taken from one subscription before looking at the others
+MAX_DEPTH = 1_000_000  # subscription/publisher KEEP_LAST depth accepted on the command line
+MAX_DURATION = 1e9     # s: --max-duration in integer nanoseconds stays far inside int64
 
 
 def message_class(msgtype: str) -> Any:
@@ -290,8 +293,8 @@ def build_parser(prog: str = 'bldc_bag record') -> OneLineParser:
     ap.add_argument('-e', '--regex', help='record the topics matching this regular expression')
     ap.add_argument('-o', '--output', help='bag directory to create (default: '
                     'rosbag2_YYYY_MM_DD-HH_MM_SS); an existing one is refused')
-    ap.add_argument('--max-duration', type=positive_float, default=0.0, metavar='S',
-                    help='start a new .mcap file every S seconds of log time')
+    ap.add_argument('--max-duration', type=at_most(positive_float, MAX_DURATION), default=0.0,
+                    metavar='S', help='start a new .mcap file every S seconds of log time')
     ap.add_argument('--max-size', type=positive_int, default=0, metavar='BYTES',
                     help='start a new .mcap file when the current one reaches BYTES')
     ap.add_argument('--compression', choices=('none', 'zstd'), default='none',
@@ -306,7 +309,7 @@ def build_parser(prog: str = 'bldc_bag record') -> OneLineParser:
     ap.add_argument('--qos-durability', choices=('match', 'volatile', 'transient_local'),
                     default='match', help='subscription durability (default: match the '
                     'publishers: transient_local if all are)')
-    ap.add_argument('--qos-depth', type=positive_int, default=10000,
+    ap.add_argument('--qos-depth', type=at_most(positive_int, MAX_DEPTH), default=10000,
                     help='subscription KEEP_LAST depth (default 10000: 0.5 s at 20k msg/s, '
                     'so a stall of the recorder loses nothing; memory is only used while '
                     'messages wait)')
