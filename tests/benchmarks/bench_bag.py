@@ -172,14 +172,20 @@ def main() -> int:
     ap.add_argument('--seconds', type=float, default=3.0, help='length of each run')
     ap.add_argument('--steps', type=int, default=3, help='bisection steps after doubling')
     ap.add_argument('--player-messages', type=int, default=30000)
+    ap.add_argument('--verbose', action='store_true', help='counts of every run')
+    ap.add_argument('--pub-depth', type=int, default=1000,
+                    help='publisher KEEP_LAST depth (default 1000): a resend is only possible '
+                    'while the sample is still in it')
     ap.add_argument('--publish', nargs=4, metavar=('KIND', 'RATE', 'SECONDS', 'DEPTH'),
                     help=argparse.SUPPRESS)
     opts = ap.parse_args()
+    global VERBOSE, PUB_DEPTH
     if opts.publish:
         kind, rate, seconds, depth = opts.publish
-        global PUB_DEPTH
         PUB_DEPTH = int(depth)
         return publisher_main(kind, float(rate), float(seconds))
+    VERBOSE = opts.verbose
+    PUB_DEPTH = opts.pub_depth
     work = Path(tempfile.mkdtemp(prefix='bench_bag_'))
     rows = []
     try:
@@ -197,6 +203,7 @@ def main() -> int:
     finally:
         shutil.rmtree(work, ignore_errors=True)
     print()
+    print(f'publisher depth {PUB_DEPTH}, {opts.seconds:g} s per run')
     print('| what | msg/s | MB/s |')
     print('|---|---|---|')
     for what, rate, mbs in rows:

@@ -2,11 +2,15 @@
 of topics and writes them to a rosbag2 MCAP bag (bldc_sim_pkg.bag).
 
 Topics: explicit names, a regex (`--regex`) or all (`--all`); types come from the graph, which
-is polled so topics that appear later are picked up. log_time = receive time on this node's
-clock (sim time with use_sim_time), publish_time = the publisher's source timestamp.
+is polled so topics that appear later are picked up. log_time = the system time when the
+message is taken (with use_sim_time: the latest /clock taken before it, 0 before the first),
+publish_time = the publisher's source timestamp. Messages are taken from one reused rcl wait
+set (`RecorderNode.run`), not by an executor.
 SIGINT and SIGTERM finish the bag (summary, metadata.yaml); SIGUSR1 or the `~/resume`
 std_srvs/Trigger service starts a recording begun with `--start-paused` (`~/pause` pauses).
 Loss: the rmw publication sequence number of each message; a gap is counted as lost.
+The numbers are per publisher and the message info does not say which publisher sent a
+message, so the count is exact only for topics with one publisher.
 """
 
 from __future__ import annotations
