@@ -167,14 +167,16 @@ def test_sigkill_leaves_a_readable_bag_that_reindex_repairs(ros, procs, tmp_path
 
 def replay(procs, bag: Path, out: Path, *args: str) -> None:
     rec = start_recorder(procs, out, '-e', '^/test/')
-    player = procs.start([BAG_CMD, 'play', str(bag), '--wait-for-subscribers', *args],
-                         env=ros_env())
+    # A publisher that sees its reader may still be seen by it a moment later (discovery is
+    # two-sided): give both sides time at the start, and the last messages time at the end.
+    player = procs.start([BAG_CMD, 'play', str(bag), '--wait-for-subscribers', '--delay', '0.5',
+                          *args], env=ros_env())
     try:
         output, _ = player.communicate(timeout=30)
     finally:
         Processes.stop(player)
     assert player.returncode == 0, output
-    time.sleep(0.3)
+    time.sleep(1.0)
     stop_recorder(rec)
 
 
