@@ -140,11 +140,13 @@ class CommutatorNode(Node):
         self.gates_pub.publish(gates)
         self.last_seq, self.last_stamp, self.answers = seq, stamp, self.answers + 1
         self.last_answer = gates
-        faults = self.commutator.tracker.faults
-        if len(faults) > self._faults_seen:
-            for fault in faults[self._faults_seen:]:
+        tracker = self.commutator.tracker
+        total = sum(tracker.fault_counts.values())    # the history keeps the latest 64 only
+        if total > self._faults_seen:
+            new = min(total - self._faults_seen, len(tracker.faults))
+            for fault in list(tracker.faults)[len(tracker.faults) - new:]:
                 self.get_logger().warning(f'Hall fault: {fault}')
-            self._faults_seen = len(faults)
+            self._faults_seen = total
             self.publish_diagnostics()
         return gates
 

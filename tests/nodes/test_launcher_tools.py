@@ -99,7 +99,8 @@ def test_topic_list_echo_and_hz_against_a_running_plant():
                                      '-r', '__ns:=/tt'])
         Output(plant).wait_for('realtime run', timeout=60)
         runs = {}
-        for name, argv in (('list', ['list', '--wait', '1.5']),
+        for name, argv in (('list', ['list', '--wait', '20', '--expect', '/tt/hall',
+                                     '--expect', 'telemetry', '--ros-args', '-r', '__ns:=/tt']),
                            ('echo', ['echo', '/tt/joint_states', '--count', '2']),
                            ('hz', ['hz', 'clock', '--duration', '2.5', '--ros-args', '-r',
                                    '__ns:=/'])):

@@ -22,6 +22,8 @@ from pathlib import Path
 
 import yaml
 
+from ..argtypes import OneLineParser, nonnegative_float, user_error
+
 GRACE_S = 5.0
 NODE_NAMES = {'plant': 'bldc_plant', 'commutator': 'bldc_commutator'}
 MODULES = {'plant': 'bldc_sim_pkg.nodes.plant_node',
@@ -30,12 +32,7 @@ MODULES = {'plant': 'bldc_sim_pkg.nodes.plant_node',
 
 
 class UsageError(Exception):
-    """A user mistake: reported in one line, exit code 2."""
-
-
-class OneLineParser(argparse.ArgumentParser):
-    def error(self, message):
-        raise UsageError(f'{message} (see {self.prog} --help)')
+    """A user mistake found after parsing: reported in one line, exit code 2."""
 
 
 def default_config() -> Path:
@@ -99,6 +96,7 @@ class Child:
         print(f'[launch] started {name} (pid {self.proc.pid})', flush=True)
 
     def _relay(self) -> None:
+        assert self.proc.stdout is not None
         for line in self.proc.stdout:
             sys.stdout.write(f'[{self.name}] {line}')
             sys.stdout.flush()
@@ -119,30 +117,28 @@ class Child:
         return code
 
 
-def parse_args(argv):
+def parse_args(argv: list[str]) -> argparse.Namespace:
     ap = OneLineParser(prog='bldc_launch', description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument('config', nargs='?', type=Path, default=None,
                     help='YAML config (default: the packaged config/launch_default.yaml)')
     ap.add_argument('--composed', action='store_true',
                     help='both nodes in one process on the EventsExecutor')
-    ap.add_argument('--duration', type=float, default=None,
+    ap.add_argument('--duration', type=nonnegative_float, default=None,
                     help='sim time to run [s], overriding plant.duration (0: until Ctrl-C)')
     ap.add_argument('--namespace', default=None, help='overrides the config namespace')
     ap.add_argument('--record', metavar='DIR', default=None,
                     help='also record the run with bldc_bag record into DIR')
-    ap.add_argument('--grace', type=float, default=GRACE_S,
+    ap.add_argument('--grace', type=nonnegative_float, default=GRACE_S,
                     help=f'seconds between SIGINT, SIGTERM and SIGKILL (default {GRACE_S:g})')
     return ap.parse_args(argv)
 
 
-def main(argv=None) -> int:
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(sys.argv[1:] if argv is None else argv)      # exits 2 on a bad flag
     try:
-        args = parse_args(sys.argv[1:] if argv is None else argv)
         config = read_config(args.config or default_config())
         if args.duration is not None:
-            if not args.duration >= 0:
-                raise UsageError(f'--duration must be >= 0 s, got {args.duration}')
             config['plant']['duration'] = float(args.duration)
         if args.namespace is not None:
             config['namespace'] = ('/' + args.namespace.strip('/')) if args.namespace.strip(
@@ -153,8 +149,7 @@ def main(argv=None) -> int:
             # The plant starts once the recorder reads its telemetry, so no sample is lost.
             config['plant'].setdefault('telemetry_readers', 1)
     except UsageError as exc:
-        print(f'bldc_launch: {exc}', file=sys.stderr)
-        return 2
+        return user_error('bldc_launch', exc)
     with tempfile.TemporaryDirectory(prefix='bldc_launch_') as tmp:
         ros_args = ['--ros-args', '--params-file', params_file(config, tmp)]
         if config['namespace']:

@@ -1,11 +1,15 @@
 """bldc_topic: list the topics with their types, echo a topic, measure its rate.
 
-    bldc_topic list [--wait S]
+    bldc_topic list [--wait S] [--expect TOPIC ...] [--settle S]
     bldc_topic echo TOPIC [--count N] [--wait S] [--max-items K]
     bldc_topic hz TOPIC [--window N] [--duration S] [--wait S]
 
 Options after the command; `--ros-args ...` (e.g. -r __ns:=/left_wheel) go last. Subscriptions
 are best effort, so they match reliable and best-effort publishers alike.
+
+`list` prints once discovery has settled, never after --wait seconds: with --expect, as soon as
+every expected topic is seen; without, once another node's topic has shown up and the graph
+then stayed unchanged for --settle seconds.
 """
 
 from __future__ import annotations
@@ -15,48 +19,57 @@ import importlib
 import math
 import sys
 import time
+from collections.abc import Sequence
+from typing import Any
+
+from ..argtypes import (
+    OneLineParser,
+    nonnegative_float,
+    nonnegative_int,
+    positive_int,
+    split_ros_args,
+    user_error,
+)
+
+# Topics every node has, our own included: seeing only these means discovery has not found
+# another node yet.
+OWN_TOPICS = frozenset({'/rosout', '/parameter_events'})
 
 
 class UsageError(Exception):
-    """A user mistake: one line, exit code 2."""
+    """A user mistake found after parsing: one line, exit code 2."""
 
 
-class OneLineParser(argparse.ArgumentParser):
-    def error(self, message):
-        raise UsageError(f'{message} (see {self.prog} --help)')
-
-
-def parse_args(argv):
+def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     ap = OneLineParser(prog='bldc_topic', description=__doc__,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest='command', required=True, parser_class=OneLineParser)
     p = sub.add_parser('list', help='topics and their types')
-    p.add_argument('--wait', type=float, default=1.0, help='discovery time [s] (default 1)')
+    p.add_argument('--wait', type=nonnegative_float, default=5.0,
+                   help='longest discovery time [s] (default 5)')
+    p.add_argument('--expect', action='append', default=[], metavar='TOPIC',
+                   help='print as soon as this topic is seen (repeatable; relative names '
+                        'resolve in the node namespace)')
+    p.add_argument('--settle', type=nonnegative_float, default=0.5,
+                   help='without --expect: print once the graph stayed unchanged this long '
+                        '[s] (default 0.5)')
     p = sub.add_parser('echo', help='print the messages of a topic')
     p.add_argument('topic')
-    p.add_argument('--count', type=int, default=0, help='stop after N messages (0: never)')
-    p.add_argument('--wait', type=float, default=5.0,
+    p.add_argument('--count', type=nonnegative_int, default=0,
+                   help='stop after N messages (0: never)')
+    p.add_argument('--wait', type=nonnegative_float, default=5.0,
                    help='time to find a publisher [s] (default 5)')
-    p.add_argument('--max-items', type=int, default=16,
+    p.add_argument('--max-items', type=nonnegative_int, default=16,
                    help='array elements shown per field (default 16; 0: all)')
     p = sub.add_parser('hz', help='message rate of a topic')
     p.add_argument('topic')
-    p.add_argument('--window', type=int, default=1000,
+    p.add_argument('--window', type=positive_int, default=1000,
                    help='intervals averaged (default 1000)')
-    p.add_argument('--duration', type=float, default=0.0,
+    p.add_argument('--duration', type=nonnegative_float, default=0.0,
                    help='stop after S seconds (0: never)')
-    p.add_argument('--wait', type=float, default=5.0,
+    p.add_argument('--wait', type=nonnegative_float, default=5.0,
                    help='time to find a publisher [s] (default 5)')
-    args = ap.parse_args(argv)
-    if getattr(args, 'window', 1) < 1:
-        raise UsageError(f'--window must be >= 1, got {args.window}')
-    for name in ('wait', 'duration'):
-        value = getattr(args, name, 0.0)
-        if not (math.isfinite(value) and value >= 0):
-            raise UsageError(f'--{name} must be >= 0 s, got {value}')
-    if getattr(args, 'count', 0) < 0:
-        raise UsageError(f'--count must be >= 0, got {args.count}')
-    return args
+    return ap.parse_args(argv)
 
 
 def message_class(type_name: str):
@@ -90,7 +103,7 @@ def to_text(msg, max_items: int, indent: str = '') -> str:
 
 
 class Tool:
-    def __init__(self, ros_args):
+    def __init__(self, ros_args: list[str]):
         import rclpy
         from rclpy.node import Node
         self.rclpy = rclpy
@@ -127,18 +140,37 @@ class Tool:
         self.rclpy.try_shutdown()
 
 
-def cmd_list(tool: Tool, args) -> int:
-    tool.spin_for(args.wait)
-    for name, types in sorted(tool.topics().items()):
+def settled_topics(tool: Tool, wait: float, expect: Sequence[str],
+                   settle: float) -> dict[str, list[str]]:
+    """The graph's topics once discovery settled (see the module docstring), within `wait`."""
+    wanted = {tool.node.resolve_topic_name(name) for name in expect}
+    end = time.monotonic() + wait
+    topics = tool.topics()
+    changed = time.monotonic()
+    while time.monotonic() < end:
+        if wanted and wanted <= set(topics):
+            break
+        if not wanted and set(topics) - OWN_TOPICS and time.monotonic() - changed >= settle:
+            break
+        tool.spin_for(min(0.05, max(end - time.monotonic(), 0.0)))
+        now = tool.topics()
+        if now != topics:
+            topics, changed = now, time.monotonic()
+    return topics
+
+
+def cmd_list(tool: Tool, args: argparse.Namespace) -> int:
+    topics = settled_topics(tool, args.wait, args.expect, args.settle)
+    for name, types in sorted(topics.items()):
         print(f'{name} [{", ".join(types)}]')
     return 0
 
 
-def cmd_echo(tool: Tool, args) -> int:
+def cmd_echo(tool: Tool, args: argparse.Namespace) -> int:
     name, type_name = tool.resolve(args.topic, args.wait)
     seen = [0]
 
-    def show(msg):
+    def show(msg: Any) -> None:
         print(to_text(msg, args.max_items) + '\n---', flush=True)
         seen[0] += 1
     tool.subscribe(name, type_name, show)
@@ -147,7 +179,7 @@ def cmd_echo(tool: Tool, args) -> int:
     return 0
 
 
-def cmd_hz(tool: Tool, args) -> int:
+def cmd_hz(tool: Tool, args: argparse.Namespace) -> int:
     from collections import deque
     name, type_name = tool.resolve(args.topic, args.wait)
     stamps: deque[float] = deque(maxlen=args.window + 1)
@@ -173,20 +205,15 @@ def cmd_hz(tool: Tool, args) -> int:
     return 0
 
 
-def main(argv=None) -> int:
-    argv = sys.argv[1:] if argv is None else list(argv)
-    ros_args = []
-    if '--ros-args' in argv:
-        i = argv.index('--ros-args')
-        argv, ros_args = argv[:i], argv[i:]
+def main(argv: Sequence[str] | None = None) -> int:
+    ours, ros_args = split_ros_args(sys.argv[1:] if argv is None else list(argv))
+    args = parse_args(ours)                          # exits 2 on a bad flag
     tool = None
     try:
-        args = parse_args(argv)
         tool = Tool(ros_args)
         return {'list': cmd_list, 'echo': cmd_echo, 'hz': cmd_hz}[args.command](tool, args)
     except UsageError as exc:
-        print(f'bldc_topic: {exc}', file=sys.stderr)
-        return 2
+        return user_error('bldc_topic', exc)
     except KeyboardInterrupt:
         return 0
     except BrokenPipeError:

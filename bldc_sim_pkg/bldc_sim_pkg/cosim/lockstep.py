@@ -103,7 +103,7 @@ class LockstepPlant:
 def run_in_process(lockstep: LockstepPlant, commutator, t_end: float,
                    on_stop: Callable[[Stop], None] | None = None) -> int:
     """The lock-step loop with the commutator called directly; returns the number of stops."""
-    stop = lockstep.first_stop()
+    stop: Stop | None = lockstep.first_stop()
     stops = 0
     while stop is not None:
         if on_stop is not None:

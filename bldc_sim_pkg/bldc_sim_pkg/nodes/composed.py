@@ -12,6 +12,7 @@ import sys
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
 
 from bldc_commutator_pkg.commutator_node import CommutatorNode
 from bldc_commutator_pkg.specs import ParameterError
@@ -25,7 +26,7 @@ def main(args=None) -> int:
     except Exception as exc:       # a malformed --ros-args
         print(f'composed: {exc}', file=sys.stderr)
         return 2
-    nodes = []
+    nodes: list[Node] = []
     plant = None
     try:
         commutator = CommutatorNode(local=True)

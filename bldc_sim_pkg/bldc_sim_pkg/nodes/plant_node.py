@@ -31,6 +31,8 @@ from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.subscription import Subscription
+from rclpy.timer import Timer
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, String
@@ -127,9 +129,15 @@ class PlantNode(Node):
         self.plant = Plant(self.params, PlantOptions(
             hall_count=self.sensors, pwm=opts['pwm'], sample_rate_hz=opts['sample_rate_hz']))
         self.lockstep = opts['mode'] == 'lockstep'
-        self.core = (LockstepPlant(self.plant, opts['commutation_delay']) if self.lockstep
-                     else RealtimePlant(self.plant, max_step=opts['realtime_step'] *
-                                        opts['rate']))
+        # One of the two cores runs the plant: ls in lock-step, rt in real time.
+        self.ls: LockstepPlant | None = None
+        self.rt: RealtimePlant | None = None
+        self.core: LockstepPlant | RealtimePlant
+        if self.lockstep:
+            self.core = self.ls = LockstepPlant(self.plant, opts['commutation_delay'])
+        else:
+            self.core = self.rt = RealtimePlant(
+                self.plant, max_step=opts['realtime_step'] * opts['rate'])
         self.state = 'waiting'                 # waiting, running, finished, fault
         self.fault = ''
         self.done = False
@@ -154,7 +162,7 @@ class PlantNode(Node):
             'options': {**options, 'carrier_hz': self.plant.options.carrier_hz}})))
         # Raw: the hot path works on the serialised bytes (protocol.py), no message objects.
         # A composed lock-step plant gets its answers from local_answer, not from the topic.
-        self.gates_sub = None
+        self.gates_sub: Subscription | None = None
         if not (self.lockstep and local_answer is not None):
             self.gates_sub = self.create_subscription(Float64MultiArray, 'gates',
                                                       self._on_gates, RELIABLE, raw=True)
@@ -169,14 +177,18 @@ class PlantNode(Node):
         self._next_state = 0.0
         self._next_telemetry = opts['telemetry_period']
         self.plant_s = self.publish_s = self.wait_s = 0.0
-        self._run_wall0 = None
-        self._run_wall_end = None
+        self._run_wall0: float | None = None
+        self._run_wall_end: float | None = None
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._start_wait = time.monotonic()
         self._start_timer = self.create_timer(0.02, self._try_start, clock=self._steady)
         self._watchdog = self.create_timer(0.05, self._check_watchdog, clock=self._steady)
         self.create_timer(1.0, self.publish_diagnostics, clock=self._steady)
-        self._pace_timer = None
+        self._pace_timer: Timer | None = None
+        self._local_timer: Timer | None = None
+
+    def _gates_topic(self) -> str:
+        return self.gates_sub.topic_name if self.gates_sub is not None else 'gates'
 
     @property
     def t_end(self) -> float:
@@ -191,12 +203,12 @@ class PlantNode(Node):
         elif self.lockstep:
             ready = (ready and
                      self.hall_pub.get_subscription_count() >= self.opts['hall_readers']
-                     and self.count_publishers(self.gates_sub.topic_name) > 0)
+                     and self.count_publishers(self._gates_topic()) > 0)
         if not ready:
             limit = self.opts['wait_for_commutator']
             if self.lockstep and limit and time.monotonic() - self._start_wait > limit:
                 self._set_fault(f'no commutator on {self.hall_pub.topic_name} / '
-                                f'{self.gates_sub.topic_name} within {limit:g} s')
+                                f'{self._gates_topic()} within {limit:g} s')
                 self._start_timer.cancel()
             return
         self._start_timer.cancel()
@@ -271,17 +283,18 @@ class PlantNode(Node):
         if self.state != 'running':
             return
         try:
-            if not self.lockstep:
-                self.core.apply(duties, seq, wake)
+            if self.rt is not None:
+                self.rt.apply(duties, seq, wake)
                 return
-            if seq is None or not self.core.answer(seq, duties, wake):
+            assert self.ls is not None
+            if seq is None or not self.ls.answer(seq, duties, wake):
                 return                            # a repeated answer, or plain duties
         except ValueError as exc:                 # e.g. a shoot-through command
             self._set_fault(f'gate command refused: {exc}')
             return
         self.wait_s += now - self._published_at
         t0 = time.perf_counter()
-        stop = self.core.next_stop(self.t_end)
+        stop = self.ls.next_stop(self.t_end)
         self.plant_s += time.perf_counter() - t0
         if stop is None:
             self._finish()
@@ -292,12 +305,14 @@ class PlantNode(Node):
         """Composed lock-step: stops answered by the in-process commutator, for up to `budget`
         wall seconds per call (the executor serves timers and services in between)."""
         end = time.perf_counter() + budget
+        local_answer = self.local_answer
+        assert local_answer is not None
         while self.state == 'running' and time.perf_counter() < end:
-            raw = self.local_answer(self._hall)
+            raw = local_answer(self._hall)
             if raw is None:
                 return
             self._on_gates(raw)
-        if self.state != 'running':
+        if self.state != 'running' and self._local_timer is not None:
             self._local_timer.cancel()
 
     def _check_watchdog(self) -> None:
@@ -305,10 +320,10 @@ class PlantNode(Node):
             return
         now = time.perf_counter()
         timeout = self.opts['watchdog_timeout']
-        if self.lockstep and self.core.awaiting is not None:
+        if self.ls is not None and self.ls.awaiting is not None:
             waited = now - self._published_at
             if waited > timeout:
-                self._set_fault(f'watchdog: no answer to stop {self.core.awaiting} '
+                self._set_fault(f'watchdog: no answer to stop {self.ls.awaiting} '
                                 f'(t = {self.plant.t:.9f} s) within {timeout:g} s')
             elif waited > self.opts['resend_period'] * (1 + self._resent_for_stop()):
                 self.resends += 1
@@ -322,8 +337,9 @@ class PlantNode(Node):
     _resend_seq = -1
 
     def _resent_for_stop(self) -> int:
-        if self._resend_seq != self.core.awaiting:
-            self._resend_seq, self._resends_this_stop = self.core.awaiting, 0
+        awaiting = self.ls.awaiting if self.ls is not None else None
+        if awaiting is not None and self._resend_seq != awaiting:
+            self._resend_seq, self._resends_this_stop = awaiting, 0
         return self._resends_this_stop
 
     def _set_fault(self, text: str) -> None:
@@ -357,16 +373,17 @@ class PlantNode(Node):
 
     # -- real-time -----------------------------------------------------------------------
     def _pace(self) -> None:
-        if self.state != 'running':
+        if self.state != 'running' or self.rt is None or self._run_wall0 is None:
             return
         t0 = time.perf_counter()
         target = min(self.t_end, (t0 - self._run_wall0) * self.opts['rate'])
-        stops = self.core.advance_to(target)
+        stops = self.rt.advance_to(target)
         self.plant_s += time.perf_counter() - t0
         for stop in stops:
             self._publish_stop(stop)
         if self.plant.t >= self.t_end:
-            self._pace_timer.cancel()
+            if self._pace_timer is not None:
+                self._pace_timer.cancel()
             self._finish()
 
     # -- inputs and parameters ---------------------------------------------------------
@@ -421,13 +438,13 @@ class PlantNode(Node):
                  'wait_per_stop [us]': f'{tm["wait_us"]:.4g}',
                  'resends': str(self.resends), 'bad_gates': str(self.bad_gates),
                  'bridge_on': str(self.core.bridge_on).lower()}
-        if not self.lockstep:
-            lat = self.core.latency.summary()
+        if self.rt is not None:
+            lat = self.rt.latency.summary()
             pairs.update({'latency_count': str(lat['count']),
                           'latency_median [us]': f'{1e6 * lat["median"]:.4g}',
                           'latency_p99 [us]': f'{1e6 * lat["p99"]:.4g}',
                           'latency_max [us]': f'{1e6 * lat["max"]:.4g}',
-                          'late_answers': str(self.core.late)})
+                          'late_answers': str(self.rt.late)})
         status.values = [KeyValue(key=k, value=v) for k, v in pairs.items()]
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = self._clock_msg.clock
