@@ -35,6 +35,7 @@ from __future__ import annotations
 import math
 import numbers
 import operator
+from collections import deque
 from collections.abc import Mapping
 from types import MappingProxyType
 from typing import NamedTuple
@@ -441,6 +442,58 @@ class Commutator:
         duties, release = self.interlock.apply(t, wanted, template)
         wake = min(self._next_tick, release, tracker_wake)
         return CommutatorOutput(duties, wake, sector, faults)
+
+    # -- prediction: what update() would answer, without changing the state ----------------
+    def snapshot(self) -> object:
+        """The mutable state (this object's and its tracker's, estimator's, speed loop's,
+        interlock's and current loop's) for `restore`: the attribute dicts, with the live
+        objects given fresh copies of their containers so that updates after the snapshot
+        leave it untouched. A few microseconds (copy.deepcopy costs over 100 us)."""
+        layout = self._snapshot_layout
+        if layout is None or layout[0][0] is not self.loop or layout[1][0] is not self.tracker:
+            layout = self._snapshot_layout = self._layout()
+        saved = []
+        for part, containers in layout:
+            state = part.__dict__
+            saved.append((part, state.copy()))
+            for name in containers:
+                state[name] = state[name].copy()
+        return saved
+
+    _snapshot_layout: list[tuple[object, tuple[str, ...]]] | None = None
+    _CONSTANT = frozenset({'_templates', '_pickers', 'codes', '_legs', '_snapshot_layout'})
+
+    def _layout(self) -> list[tuple[object, tuple[str, ...]]]:
+        """The parts a snapshot saves and, of each, the containers updated in place."""
+        parts: list[object] = [self.loop, self.tracker, self, self.estimator, self.interlock]
+        if self._regulated:
+            parts.append(self.current_loop)
+        return [(part, tuple(name for name, value in vars(part).items()
+                             if isinstance(value, (list, dict, set, deque))
+                             and name not in self._CONSTANT)) for part in parts]
+
+    def restore(self, snapshot: object) -> None:
+        """Back to the state `snapshot()` took; a snapshot is restored at most once."""
+        for part, state in snapshot:                     # type: ignore[attr-defined]
+            part.__dict__.clear()
+            part.__dict__.update(state)
+
+    def predict(self, t: float, hall_code: int) -> CommutatorOutput | None:
+        """What update(t, hall_code) would return now, with the state left as it was.
+
+        Exactly update's answer (the same code runs, from the same state), so a caller may act
+        on it at t instead of asking then, provided nothing else changes the commutator
+        (set_speed, set_duty, reset, parameters) before that update. None in the current and
+        torque modes, whose ticks need currents not measured yet. A bad time or code raises
+        as update does.
+        """
+        if self._regulated:
+            return None
+        saved = self.snapshot()
+        try:
+            return self.update(t, hall_code)
+        finally:
+            self.restore(saved)
 
     @staticmethod
     def _checked_time(t: object) -> float:

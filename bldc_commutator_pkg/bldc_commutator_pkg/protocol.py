@@ -15,7 +15,30 @@ sequence number (exact in a float64 up to 2**53). `header.stamp` = the stop time
 `gates` (std_msgs/Float64MultiArray): either the six duties Q1..Q6 (any publisher, applied when
 they arrive), or the lock-step answer GATE_FIELDS = Q1..Q6, seq, wake_ns, stamp_ns: the duties
 for the stop `seq` (whose stamp was stamp_ns), and the sim time [ns] at which the commutator
-wants to be asked again at the latest (NO_WAKE: only at the next Hall edge).
+wants to be asked again at the latest (NO_WAKE: only at the next Hall edge), followed by K >= 0
+predictions of PREDICTION_FIELDS = Q1..Q6, wake_ns each (9 + 7 K values; layout.dim[0] =
+(GATES_LABEL, 9, 9), and with K > 0 dim[1] = (PREDICTION_LABEL, K, 7)).
+
+Predictions (lock-step without a round trip per stop). Prediction 1 is what the commutator
+would answer at the answer's own wake time w0 for the same Hall code, i.e. if no Hall edge
+comes first: its duties and its wake time w1; prediction j is the answer at w(j-1) given the
+answers before it. They are computed by the commutator's exact update() from a snapshot of its
+state (Commutator.snapshot/restore), so they are what it will answer, bit for bit. The plant:
+
+- at a stop whose stamp is w(j-1) and whose code is the code of the answered stop (no Hall
+  edge came first), applies prediction j as the answer to that stop, publishes the hall
+  message as always, and goes on WITHOUT waiting (Stop.predicted);
+- anywhere else (a Hall edge, t_end, predictions used up, none sent) it drops the predictions,
+  publishes the stop and waits for its answer, as without predictions;
+- checks each answer to a predicted stop against what it applied (mispredictions, 0 always).
+
+The commutator (Answerer) answers every stop: a stop its outstanding predictions cover gets
+exactly that prediction, with no new ones; any other stop ends them and gets a fresh answer with
+up to `depth` predictions (none past NO_WAKE). A command (set-point, duty, enable, reset,
+parameters) is applied at once when no prediction is outstanding, otherwise at the next stop
+not covered (the plant waits there), so both sides always agree on what was applied; its
+latency is at most one Hall sector. The plain 9-value answer (K = 0) is the protocol without
+predictions; a real-time plant ignores predictions.
 """
 
 from __future__ import annotations
@@ -23,7 +46,8 @@ from __future__ import annotations
 import json
 import math
 import struct
-from collections.abc import Sequence
+from collections import deque
+from collections.abc import Callable, Sequence
 
 from .conventions import HALL_NAMES, SWITCHES
 
@@ -36,6 +60,12 @@ GATE_FIELDS = SWITCH_LABELS + ('seq', 'wake_ns', 'stamp_ns')
 PLAIN_GATES = 6
 ANSWER_LENGTH = len(GATE_FIELDS)
 GATES_LABEL = ','.join(GATE_FIELDS)
+PREDICTION_FIELDS = SWITCH_LABELS + ('wake_ns',)
+PREDICTION_LENGTH = len(PREDICTION_FIELDS)
+PREDICTION_LABEL = 'predictions:' + ','.join(PREDICTION_FIELDS)
+MAX_PREDICTIONS = 64
+# A prediction: the six duties and the wake time [ns] of the answer at the previous wake time.
+Prediction = tuple[tuple[float, ...], int]
 
 # Telemetry batch (std_msgs/Float64MultiArray, row-major): dim[0] = ('samples', rows),
 # dim[1] = (TELEMETRY_LABEL, columns). The plant's sample columns, in this order.
@@ -108,14 +138,22 @@ def answer_data(duties: Sequence[float], seq: int, wake: int, stamp: int) -> lis
 
 
 def parse_gates(data: Sequence[float]) -> tuple[list[float], int | None, int, int | None]:
-    """(duties, seq, wake_ns, stamp_ns) of a gates message; seq None for a plain 6-duty one."""
+    """(duties, seq, wake_ns, stamp_ns) of a gates message; seq None for a plain 6-duty one.
+    An answer's predictions, if any, are read by `parse_predictions`."""
     n = len(data)
     if n == PLAIN_GATES:
         return [float(d) for d in data], None, NO_WAKE, None
-    if n == ANSWER_LENGTH:
+    if n >= ANSWER_LENGTH and (n - ANSWER_LENGTH) % PREDICTION_LENGTH == 0:
         return ([float(d) for d in data[:6]], int(data[6]), int(data[7]), int(data[8]))
     raise ValueError(f'gates message must hold {PLAIN_GATES} duties Q1..Q6 or the '
-                     f'{ANSWER_LENGTH} fields {GATES_LABEL}; got {n} values')
+                     f'{ANSWER_LENGTH} fields {GATES_LABEL} and {PREDICTION_LENGTH} per '
+                     f'prediction; got {n} values')
+
+
+def parse_predictions(data: Sequence[float]) -> list[Prediction]:
+    """The predictions of a lock-step answer (after its 9 fields): (duties, wake_ns) each."""
+    return [(tuple(float(d) for d in data[i:i + 6]), int(data[i + 6]))
+            for i in range(ANSWER_LENGTH, len(data) - PREDICTION_LENGTH + 1, PREDICTION_LENGTH)]
 
 
 def answer(commutator, stamp: int, code: int) -> tuple[Sequence[float], int]:
@@ -126,6 +164,94 @@ def answer(commutator, stamp: int, code: int) -> tuple[Sequence[float], int]:
     """
     out = commutator.update(ns_to_s(stamp), code)
     return out.duties, wake_ns(out.wake_time)
+
+
+def predictions(commutator, code: int, wake: int, depth: int) -> list[Prediction]:
+    """The answers at wake, then at each next wake, for `code` (no Hall edge): at most `depth`,
+    none past NO_WAKE; the commutator's state is left as it was. Empty where the commutator
+    cannot predict (current and torque modes: their ticks need currents)."""
+    if depth <= 0 or wake == NO_WAKE or commutator.current_params.regulated:
+        return []
+    found: list[Prediction] = []
+    saved = commutator.snapshot()
+    try:
+        while len(found) < depth and wake != NO_WAKE:
+            out = commutator.update(ns_to_s(wake), code)
+            wake = wake_ns(out.wake_time)
+            found.append((tuple(out.duties), wake))
+    finally:
+        commutator.restore(saved)
+    return found
+
+
+OFF_DUTIES = (0.0,) * 6
+
+
+class Answerer:
+    """The commutator's side of the lock-step protocol with predictions (see the module
+    docstring): answers stops, sends predictions, honours those outstanding, and holds back
+    commands while any are.
+
+    commutator: a Commutator, or whatever replaced it (the attribute may be set); depth: the
+    most predictions per answer (0: the plain protocol).
+    """
+
+    def __init__(self, commutator, depth: int = 0):
+        if not (isinstance(depth, int) and 0 <= depth <= MAX_PREDICTIONS):
+            raise ValueError(f'prediction depth must be a whole number in [0, '
+                             f'{MAX_PREDICTIONS}], got {depth!r}')
+        self.commutator = commutator
+        self.depth = depth
+        self.gates_on = True               # False: every answer all off (enable service)
+        self.outstanding: deque[tuple[int, int, tuple[float, ...], int]] = deque()
+        self.deferred: list[Callable[[], None]] = []
+        self.covered = 0                   # stops answered from a prediction
+        self.mispredicted = 0              # of them, where update() disagreed (a bug: 0)
+
+    def answer(self, stamp: int, code: int) -> tuple[Sequence[float], int, list[Prediction]]:
+        """(duties, wake_ns, predictions) for the stop at `stamp` with Hall code `code`."""
+        pending = self.outstanding
+        if pending and pending[0][0] == stamp and pending[0][1] == code:
+            _, _, promised, promised_wake = pending.popleft()
+            got, got_wake = answer(self.commutator, stamp, code)
+            self.covered += 1
+            if got_wake != promised_wake or (tuple(got) != promised and self.gates_on):
+                self.mispredicted += 1
+            if not pending:
+                self.run_deferred()
+            return promised, promised_wake, []
+        pending.clear()
+        self.run_deferred()
+        duties, wake = answer(self.commutator, stamp, code)
+        found = predictions(self.commutator, code, wake, self.depth)
+        if not self.gates_on:
+            duties = OFF_DUTIES
+            found = [(OFF_DUTIES, w) for _, w in found]
+        at = wake
+        for d, w in found:
+            pending.append((at, code, d, w))
+            at = w
+        return duties, wake, found
+
+    def defer(self, action: Callable[[], None]) -> bool:
+        """Run `action` (a change of the commutator's commands or state) now if no prediction
+        is outstanding, else at the next stop not covered; True if it ran now."""
+        if self.outstanding:
+            self.deferred.append(action)
+            return False
+        action()
+        return True
+
+    def run_deferred(self) -> None:
+        actions, self.deferred = self.deferred, []
+        for action in actions:
+            action()
+
+    def restart(self, commutator) -> None:
+        """A new commutator (the plant restarted): predictions dropped, held commands run."""
+        self.commutator = commutator
+        self.outstanding.clear()
+        self.run_deferred()
 
 
 # -- CDR: the two lock-step messages as bytes (no message objects on the hot path) ----------
@@ -241,21 +367,35 @@ class HallEncoder:
 
 
 class GatesEncoder:
-    """Serialised lock-step answers (Float64MultiArray with the GATE_FIELDS layout)."""
+    """Serialised lock-step answers (Float64MultiArray with the GATE_FIELDS layout, then the
+    predictions); one template per number of predictions."""
 
     def __init__(self):
+        self._templates: dict[int, tuple[bytes, int, str]] = {}
+
+    def _template(self, k: int) -> tuple[bytes, int, str]:
         w = _CdrWriter()
-        w.u32(1)
+        w.u32(2 if k else 1)
         w.string(GATES_LABEL)
         w.u32(ANSWER_LENGTH)
         w.u32(ANSWER_LENGTH)
+        if k:
+            w.string(PREDICTION_LABEL)
+            w.u32(k)
+            w.u32(PREDICTION_LENGTH)
         w.u32(0)
-        self._values_at = w.doubles([0.0] * ANSWER_LENGTH)
-        self._template = bytes(w.buf)
-        self._format = f'<{ANSWER_LENGTH}d'
+        n = ANSWER_LENGTH + k * PREDICTION_LENGTH
+        at = w.doubles([0.0] * n)
+        made = self._templates[k] = (bytes(w.buf), at, f'<{n}d')
+        return made
 
-    def encode(self, duties: Sequence[float], seq: int, wake: int, stamp: int) -> bytes:
-        buf = bytearray(self._template)
-        struct.pack_into(self._format, buf, self._values_at,
-                         *answer_data(duties, seq, wake, stamp))
+    def encode(self, duties: Sequence[float], seq: int, wake: int, stamp: int,
+               predicted: Sequence[Prediction] = ()) -> bytes:
+        k = len(predicted)
+        template, at, fmt = self._templates.get(k) or self._template(k)
+        values = answer_data(duties, seq, wake, stamp)
+        for d, w in predicted:
+            values += [*d, float(w)]
+        buf = bytearray(template)
+        struct.pack_into(fmt, buf, at, *values)
         return bytes(buf)

@@ -7,7 +7,10 @@
         ls.answer(stop.seq, duties, wake)
         stop = ls.next_stop(t_end)               # None once t_end is reached
 
-A stop is a Hall edge, the wake time of the last answer, or t_end. Stop times travel rounded
+A stop is a Hall edge, the wake time of the last answer, or t_end. With the answer's
+predictions (bldc_commutator_pkg.protocol), a stop at a predicted wake time with the same Hall
+code is answered by the prediction at once: next_stop returns it with predicted=True and no
+answer is awaited (the caller still sends it; its answer is only checked). Stop times travel rounded
 to the nearest ns, wake times rounded up (bldc_commutator_pkg.protocol), and the plant
 advances to exactly ns_to_s(wake_ns), so the result depends only on the numbers exchanged,
 never on when they arrive.
@@ -20,7 +23,7 @@ from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from bldc_commutator_pkg.protocol import NO_WAKE, answer, ns_to_s, stop_ns
+from bldc_commutator_pkg.protocol import NO_WAKE, Answerer, Prediction, ns_to_s, stop_ns
 
 from ..plant import Measurement, Plant
 
@@ -33,6 +36,7 @@ class Stop:
     stamp_ns: int            # stop time rounded to the nearest ns
     code: int                # Hall code at the stop
     measurement: Measurement
+    predicted: bool = False  # answered by a prediction: no answer to wait for
 
 
 class LockstepPlant:
@@ -48,11 +52,29 @@ class LockstepPlant:
         self.wake = math.inf                  # s, exactly ns_to_s(wake_ns) of the last answer
         self._pending: deque[tuple[float, Sequence[float]]] = deque()
         self.bridge_on = True
+        self._code = -1                       # Hall code of the last stop
+        # Predictions of the last awaited answer: (stamp_ns, code, duties, wake_ns) each.
+        self._predicted: deque[tuple[int, int, tuple[float, ...], int]] = deque()
+        self._applied: dict[int, tuple[tuple[float, ...], int]] = {}   # seq -> prediction
+        self.predicted_stops = 0
+        self.mispredictions = 0               # answers to predicted stops that differ (0)
 
     def _stop(self, m: Measurement) -> Stop:
         self.seq += 1
+        stamp, code = stop_ns(m.t), m.hall_code
+        self._code = code
+        predicted = self._predicted
+        if predicted and predicted[0][0] == stamp and predicted[0][1] == code:
+            _, _, duties, wake = predicted.popleft()
+            self._apply(duties, wake)
+            self._applied[self.seq] = (duties, wake)
+            if len(self._applied) > 4096:      # answers never checked (a lost message)
+                self._applied.pop(next(iter(self._applied)))
+            self.predicted_stops += 1
+            return Stop(self.seq, stamp, code, m, True)
+        predicted.clear()
         self.awaiting = self.seq
-        return Stop(self.seq, stop_ns(m.t), m.hall_code, m)
+        return Stop(self.seq, stamp, code, m)
 
     def first_stop(self) -> Stop:
         """The stop at the present time (t = 0 for a fresh plant)."""
@@ -79,37 +101,57 @@ class LockstepPlant:
                 return self._stop(m)
         return None
 
-    def answer(self, seq: int, duties: Sequence[float], wake: int) -> bool:
-        """Apply the answer to stop `seq` (wake in ns, NO_WAKE for none); False if not awaited."""
+    def answer(self, seq: int, duties: Sequence[float], wake: int,
+               predictions: Sequence[Prediction] = ()) -> bool:
+        """Apply the answer to stop `seq` (wake in ns, NO_WAKE for none) and keep its
+        predictions; False if not awaited (the answer to a predicted stop is only checked)."""
         if seq != self.awaiting:
+            promised = self._applied.pop(seq, None)
+            if promised is not None and promised != (tuple(duties), wake):
+                self.mispredictions += 1
             return False
         self.awaiting = None
+        self._predicted.clear()
+        at = wake
+        for d, w in predictions:
+            if at == NO_WAKE:
+                break
+            self._predicted.append((at, self._code, tuple(d), w))
+            at = w
+        self._apply(duties, wake)
+        return True
+
+    def _apply(self, duties: Sequence[float], wake: int) -> None:
         self.wake = math.inf if wake == NO_WAKE else ns_to_s(wake)
         if not self.bridge_on:
-            return True
+            return
         if self.delay > 0.0:
             self._pending.append((self.plant.t + self.delay, tuple(duties)))
         else:
             self.plant.set_duties(duties)
-        return True
 
     def bridge_off(self) -> None:
         """All six switches off for good (watchdog, fault): pending answers are dropped."""
         self.bridge_on = False
         self._pending.clear()
+        self._predicted.clear()
         self.plant.set_duties(OFF)
 
 
 def run_in_process(lockstep: LockstepPlant, commutator, t_end: float,
-                   on_stop: Callable[[Stop], None] | None = None) -> int:
-    """The lock-step loop with the commutator called directly; returns the number of stops."""
+                   on_stop: Callable[[Stop], None] | None = None,
+                   prediction_depth: int = 0) -> int:
+    """The lock-step loop with the commutator called directly; returns the number of stops.
+    prediction_depth > 0: the commutator sends predictions and the plant uses them, as over
+    DDS (the result is the same, number for number)."""
+    answerer = Answerer(commutator, prediction_depth)
     stop: Stop | None = lockstep.first_stop()
     stops = 0
     while stop is not None:
         if on_stop is not None:
             on_stop(stop)
-        duties, wake = answer(commutator, stop.stamp_ns, stop.code)
-        lockstep.answer(stop.seq, duties, wake)
+        duties, wake, predicted = answerer.answer(stop.stamp_ns, stop.code)
+        lockstep.answer(stop.seq, duties, wake, predicted)
         stops += 1
         stop = lockstep.next_stop(t_end)
     return stops
