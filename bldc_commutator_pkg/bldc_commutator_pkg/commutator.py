@@ -37,6 +37,7 @@ import numbers
 import operator
 from collections import deque
 from collections.abc import Mapping
+from dataclasses import fields
 from types import MappingProxyType
 from typing import NamedTuple
 
@@ -442,6 +443,56 @@ class Commutator:
         duties, release = self.interlock.apply(t, wanted, template)
         wake = min(self._next_tick, release, tracker_wake)
         return CommutatorOutput(duties, wake, sector, faults)
+
+    # -- run-time changes ---------------------------------------------------------------------
+    LIVE_PARAMS = ('pwm_scheme', 'dead_time', 'standstill_timeout', 'recovery_hold',
+                   'chatter_edges', 'retry_limit')
+    LIVE_SPEED_LOOP = ('kp', 'ki', 'duty_max', 'setpoint_rate_limit', 'reverse_braking')
+
+    def retune(self, params: CommutatorParams | None = None,
+               speed_loop: SpeedLoopParams | None = None) -> None:
+        """Take new parameters at run time, the state kept. Only LIVE_PARAMS and
+        LIVE_SPEED_LOOP may differ from those in force (ParameterError names any other), and
+        in the current and torque modes only the LIVE_PARAMS other than pwm_scheme, and
+        reverse_braking. From the next update on: a new pwm_scheme picks the next duties from
+        its tables, a new dead_time holds the next switch-ons back by it, the fault rules
+        (recovery_hold, chatter_edges, retry_limit, standstill_timeout) judge from then on (a
+        recovery already scheduled keeps its time), the speed loop's gains, limit and ramp
+        act at its next tick (its integral kept). Nothing changes if it raises."""
+        new = params if params is not None else self.params
+        loop = speed_loop if speed_loop is not None else self.loop_params
+        live = set(self.LIVE_PARAMS) - ({'pwm_scheme'} if self._regulated else set())
+        live_loop = {'reverse_braking'} if self._regulated else set(self.LIVE_SPEED_LOOP)
+        fixed = [f.name for f in fields(new)
+                 if f.name not in live and getattr(new, f.name) != getattr(self.params, f.name)]
+        fixed += [f.name for f in fields(loop) if f.name not in live_loop
+                  and getattr(loop, f.name) != getattr(self.loop_params, f.name)]
+        if fixed:
+            mode = f' in control_mode {self.current_params.control_mode!r}' \
+                if self._regulated else ''
+            raise ParameterError(f'parameter(s) {", ".join(fixed)} cannot change at run '
+                                 f'time{mode}')
+        duty = self.loop.open_loop_duty
+        if duty is not None and abs(duty) > loop.duty_max:
+            raise ParameterError(f'duty_max {loop.duty_max} is below the open-loop duty {duty}')
+        if new.pwm_scheme != self.params.pwm_scheme:
+            templates = {direction: tuple(pwm.template(state, new.pwm_scheme)
+                                          for state in tables.table(new.hall_count, direction))
+                         for direction in (1, -1)}
+            self._templates = templates
+            self._pickers = {template: operator.itemgetter(*template)
+                             for ts in templates.values() for template in ts}
+            self._duties_key = None
+        self.params, self.loop_params = new, loop
+        self.interlock.dead_time = new.dead_time
+        self.tracker.recovery_hold = new.recovery_hold
+        self.tracker.chatter_edges = new.chatter_edges
+        self.tracker.retry_limit = new.retry_limit
+        self.estimator.standstill_timeout = new.standstill_timeout
+        self.loop.params = loop
+        if not self._regulated:
+            self.loop.kp, self.loop.ki = loop.kp, loop.ki
+            self.loop.limit, self.loop.rate_limit = loop.duty_max, loop.setpoint_rate_limit
 
     # -- prediction: what update() would answer, without changing the state ----------------
     def snapshot(self) -> object:

@@ -33,8 +33,9 @@ from .conventions import HALL_NAMES
 from .params import SPECS, CommutatorParams, SpeedLoopParams
 from .protocol import (
     COMMUTATOR_DESCRIPTION,
+    MAX_PREDICTIONS,
+    Answerer,
     GatesEncoder,
-    answer,
     decode_joint_state,
     description,
     ns_to_s,
@@ -49,9 +50,13 @@ NODE_SPECS = {s.name: s for s in (
          'commands/motor/duty_cycle [-1, 1]', kind=bool, default=False, read_only=True),
     Spec('diagnostics_period', 's', 'wall-clock period of /diagnostics', default=1.0,
          low=0.01, high=60.0),
+    Spec('prediction_depth', '-', 'lock-step: predicted answers sent with each answer (what '
+         'it would answer at its wake times if no Hall edge comes first), so the plant waits '
+         'only at Hall edges; 0: none (one round trip per stop). Ignored when composed',
+         kind=int, default=8, low=0, high=MAX_PREDICTIONS, read_only=True),
 )}
-LIVE = ('pwm_scheme', 'dead_time', 'kp', 'ki', 'duty_max', 'setpoint_rate_limit',
-        'reverse_braking', 'speed_setpoint', 'diagnostics_period')
+LIVE = Commutator.LIVE_PARAMS + Commutator.LIVE_SPEED_LOOP + ('speed_setpoint',
+                                                             'diagnostics_period')
 COMMUTATOR_FIELDS = [f.name for f in fields(CommutatorParams)]
 LOOP_FIELDS = [f.name for f in fields(SpeedLoopParams)]
 QOS_LOCKSTEP = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
@@ -73,7 +78,8 @@ class CommutatorNode(Node):
         self.loop_params = SpeedLoopParams(**{k: values[k] for k in LOOP_FIELDS})
         self.values = values
         self.commutator = self._new_commutator()
-        self.enabled = True
+        # Composed, the plant hands over the stops it waits for only: no predictions.
+        self.answerer = Answerer(self.commutator, 0 if local else values['prediction_depth'])
         self.last_seq: int | None = None
         self.last_stamp = -1
         self.last_answer: bytes | None = None
@@ -131,12 +137,12 @@ class CommutatorNode(Node):
                 f'sim time went back ({ns_to_s(stamp):.9f} s < {ns_to_s(self.last_stamp):.9f}'
                 ' s): the plant restarted; commutator back to power-on state')
             self.commutator = self._new_commutator()
+            self.answerer.restart(self.commutator)
         t0 = time.perf_counter()
-        duties, wake = answer(self.commutator, stamp, code)
+        duties, wake, predicted = self.answerer.answer(stamp, code)
         self.update_s += time.perf_counter() - t0
-        if not self.enabled:
-            duties = (0.0,) * 6
-        gates = self._encoder.encode(duties, -1 if seq is None else seq, wake, stamp)
+        gates = self._encoder.encode(duties, -1 if seq is None else seq, wake, stamp,
+                                     predicted)
         self.gates_pub.publish(gates)
         self.last_seq, self.last_stamp, self.answers = seq, stamp, self.answers + 1
         self.last_answer = gates
@@ -158,27 +164,40 @@ class CommutatorNode(Node):
             self._described = text
             self.description_pub.publish(String(data=text))
 
-    # -- commands ----------------------------------------------------------------------
+    @property
+    def enabled(self) -> bool:
+        return self.answerer.gates_on
+
+    # -- commands: checked at once, applied when no prediction is outstanding --------------
+    def _set_speed(self, omega: float) -> None:
+        def apply() -> None:
+            self.commutator.set_speed(omega)
+            self.publish_description()
+        self.answerer.defer(apply)
+
     def _on_speed(self, msg: Float64) -> None:
         if not math.isfinite(msg.data):
             self.get_logger().warning(f'speed_command {msg.data!r} refused: must be finite')
             return
-        self.commutator.set_speed(msg.data)
-        self.publish_description()
+        self._set_speed(msg.data)
 
     def _set_duty(self, duty: float, topic: str) -> None:
-        try:
-            self.commutator.set_duty(duty)
-        except ValueError as exc:
-            self.get_logger().warning(f'{topic} {duty!r} refused: {exc}')
+        limit = self.loop_params.duty_max
+        if not (math.isfinite(duty) and abs(duty) <= limit):
+            self.get_logger().warning(f'{topic} {duty!r} refused: open-loop duty must be in '
+                                      f'[-{limit}, {limit}] (duty_max)')
+            return
+        self.answerer.defer(lambda: self.commutator.set_duty(duty))
 
     def _on_duty(self, msg: Float64) -> None:
         self._set_duty(msg.data, 'duty_command')
 
     def _on_erpm(self, msg: Float64) -> None:
-        if math.isfinite(msg.data):
-            self.commutator.set_speed(msg.data * 2.0 * math.pi / 60.0 / self.params.pole_pairs)
-            self.publish_description()
+        if not math.isfinite(msg.data):
+            self.get_logger().warning(f'commands/motor/speed {msg.data!r} refused: must be '
+                                      'finite')
+            return
+        self._set_speed(msg.data * 2.0 * math.pi / 60.0 / self.params.pole_pairs)
 
     def _on_vesc_duty(self, msg: Float64) -> None:
         if not -1.0 <= msg.data <= 1.0:
@@ -189,18 +208,31 @@ class CommutatorNode(Node):
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response):
         fault = self.commutator.status.active_fault
-        self.commutator.reset()
+        now = self.answerer.defer(self._reset)
         response.success = True
         response.message = f'reset; cleared: {fault}' if fault else 'reset; no active fault'
+        if not now:
+            response.message += ' (at the next stop not covered by a prediction)'
         self.get_logger().info(response.message)
         return response
 
+    def _reset(self) -> None:
+        self.commutator.reset()
+        self.publish_diagnostics()
+
     def _on_enable(self, request: SetBool.Request, response: SetBool.Response):
-        if request.data and not self.enabled:
-            self.commutator.reset()     # the interlock starts again from all switches off
-        self.enabled = bool(request.data)
+        on = bool(request.data)
+
+        def apply() -> None:
+            if on and not self.answerer.gates_on:
+                self.commutator.reset()     # the interlock starts again from all switches off
+            self.answerer.gates_on = on
+            self.publish_diagnostics()
+        now = self.answerer.defer(apply)
         response.success = True
-        response.message = 'gates enabled' if self.enabled else 'gates disabled (all off)'
+        response.message = 'gates enabled' if on else 'gates disabled (all off)'
+        if not now:
+            response.message += ' (at the next stop not covered by a prediction)'
         self.get_logger().info(response.message)
         return response
 
@@ -215,18 +247,23 @@ class CommutatorNode(Node):
             loop = {k: v for k, v in values.items() if k in LOOP_FIELDS}
             new_params = replace(self.params, **com) if com else self.params
             new_loop = replace(self.loop_params, **loop) if loop else self.loop_params
-            if 'duty_max' in loop and self.commutator.loop.open_loop_duty is not None \
-                    and abs(self.commutator.loop.open_loop_duty) > new_loop.duty_max:
+            # A trial on a copy checks it all; the commutator takes it when no prediction
+            # is outstanding.
+            Commutator(self.params, self.loop_params).retune(new_params, new_loop)
+            duty = self.commutator.loop.open_loop_duty
+            if duty is not None and abs(duty) > new_loop.duty_max:
                 raise ParameterError(f'duty_max {new_loop.duty_max} is below the open-loop '
-                                     f'duty {self.commutator.loop.open_loop_duty}')
+                                     f'duty {duty}')
         except (ParameterError, ValueError) as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         self.params, self.loop_params = new_params, new_loop
-        c = self.commutator
-        c.params, c.loop_params, c.loop.params = new_params, new_loop, new_loop
-        c.interlock.dead_time = new_params.dead_time
-        if 'speed_setpoint' in values:
-            c.set_speed(values['speed_setpoint'])
+
+        def apply() -> None:
+            self.commutator.retune(new_params, new_loop)
+            if 'speed_setpoint' in values:
+                self.commutator.set_speed(values['speed_setpoint'])
+            self.publish_description()
+        self.answerer.defer(apply)
         if 'diagnostics_period' in values:
             self._diag_timer.cancel()
             self._diag_timer = self.create_timer(values['diagnostics_period'],

@@ -1,11 +1,13 @@
 """Closed-loop real-time factors over ROS 2: lock-step in two processes and composed in one.
 
-Default motor, rated speed set-point, rated load, 6 Halls. Prints for each mode the real-time
-factor (sim seconds per wall second), round trips (stops) per wall second and where the time
-per stop goes: plant advance, publish (serialise and hand to DDS), waiting for the answer (DDS
-both ways plus the commutator), the commutator's update, and the serialisation alone.
+Default motor, rated speed set-point, rated load, 6 and 3 Halls. Prints for each mode the
+real-time factor (sim seconds per wall second), stops and round trips (stops the plant waited
+for; the others were answered by a prediction) per wall second and where the time per stop
+goes: plant advance, publish (serialise and hand to DDS), waiting for the answer (DDS both ways
+plus the commutator), the commutator's update (with its predictions), and the serialisation.
 
     .venv/bin/python tests/benchmarks/bench_nodes.py [--seconds S] [--repeats N]
+        [--hall-count 6 3] [--prediction-depth K]
 """
 
 from __future__ import annotations
@@ -38,17 +40,17 @@ from bldc_commutator_pkg import (  # noqa: E402
 from bldc_sim_pkg.cosim import LockstepPlant, run_in_process  # noqa: E402
 from bldc_sim_pkg.plant import Plant, PlantOptions, load_params  # noqa: E402
 
-FINISH = re.compile(r'finished: ([\d.]+) s sim in ([\d.]+) s wall \(RTF ([\d.]+)\), (\d+) stops;'
-                    r' per stop: plant (\d+) us, publish (\d+) us, waiting for the answer '
-                    r'(\d+) us')
+FINISH = re.compile(r'finished: ([\d.]+) s sim in ([\d.]+) s wall \(RTF ([\d.]+)\), (\d+) stops, '
+                    r'(\d+) round trips; per stop: plant (\d+) us, publish (\d+) us, waiting '
+                    r'for the answer (\d+) us')
 
 
-def in_process(seconds: float) -> dict[str, float]:
+def in_process(seconds: float, halls: int) -> dict[str, float]:
     params = load_params()
-    commutator = Commutator(CommutatorParams(hall_count=6, pole_pairs=params.pole_pairs),
+    commutator = Commutator(CommutatorParams(hall_count=halls, pole_pairs=params.pole_pairs),
                             SpeedLoopParams())
     commutator.set_speed(params.rated_speed)
-    lockstep = LockstepPlant(Plant(params, PlantOptions(hall_count=6)))
+    lockstep = LockstepPlant(Plant(params, PlantOptions(hall_count=halls)))
     run_in_process(lockstep, commutator, 0.01)                 # compile
     t0 = time.perf_counter()
     stops = run_in_process(lockstep, commutator, 0.01 + seconds)
@@ -68,25 +70,29 @@ def serialisation_us() -> dict[str, float]:
         ('gates decode', lambda: protocol.decode_float64_array(raw_gates)))}
 
 
-def ros_run(listener: Listener, seconds: float, composed: bool) -> dict[str, float]:
+def ros_run(listener: Listener, seconds: float, composed: bool, halls: int,
+            depth: int) -> dict[str, float]:
     from diagnostic_msgs.msg import DiagnosticArray
     diagnostics = listener.subscribe(DiagnosticArray, '/diagnostics')
     diagnostics.clear()
-    plant_args = ['--ros-args', '-p', f'duration:={seconds}', '-p', 'hall_count:=6',
-                  '-p', 'speed_setpoint:=167.55']
+    plant_args = ['--ros-args', '-p', f'duration:={seconds}', '-p', f'hall_count:={halls}']
+    commutator_args = ['-p', 'speed_setpoint:=167.55', '-p', f'prediction_depth:={depth}',
+                       '-p', 'diagnostics_period:=0.2']
     with Processes() as procs:
         if composed:
-            child = procs.start(COMPOSED + plant_args)
+            child = procs.start(COMPOSED + plant_args + commutator_args)
         else:
-            procs.start(COMMUTATOR + ['--ros-args', '-p', 'speed_setpoint:=167.55',
-                                      '-p', 'diagnostics_period:=0.2'])
-            child = procs.start(PLANT + plant_args[:5])
+            procs.start(COMMUTATOR + ['--ros-args', '-p', f'hall_count:={halls}',
+                                      *commutator_args])
+            child = procs.start(PLANT + plant_args)
         out = Output(child)
         if child.wait(timeout=600) != 0:
             raise RuntimeError(out.text())
         line = out.wait_for('finished')
         time.sleep(0.3)
-    sim, wall, rtf, stops, plant_us, publish_us, wait_us = FINISH.search(line).groups()
+    found = FINISH.search(line)
+    assert found is not None, line
+    sim, wall, rtf, stops, trips, plant_us, publish_us, wait_us = found.groups()
     update_us = float('nan')
     for msg in reversed(diagnostics):
         values = {kv.key: kv.value for kv in msg.status[0].values}
@@ -94,6 +100,7 @@ def ros_run(listener: Listener, seconds: float, composed: bool) -> dict[str, flo
             update_us = float(values['update_time [us]'])
             break
     return {'rtf': float(rtf), 'stops_per_s': int(stops) / float(wall),
+            'trips_per_s': int(trips) / float(wall),
             'plant_us': float(plant_us), 'publish_us': float(publish_us),
             'wait_us': float(wait_us), 'commutator_update_us': update_us}
 
@@ -102,29 +109,35 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument('--seconds', type=float, default=2.0, help='sim time per run (default 2)')
-    ap.add_argument('--repeats', type=int, default=2, help='runs per mode, best kept')
+    ap.add_argument('--repeats', type=int, default=3, help='runs per mode, best kept')
+    ap.add_argument('--hall-count', type=int, nargs='+', default=[6, 3], choices=(3, 6))
+    ap.add_argument('--prediction-depth', type=int, default=8,
+                    help='commutator prediction_depth (0: a round trip per stop)')
     args = ap.parse_args()
     use_isolated_ros_domain()
     import rclpy
     rclpy.init()
     listener = Listener('bench_listener')
     try:
-        ref = in_process(args.seconds)
-        print(f'in-process lock-step logic (no ROS): RTF {ref["rtf"]:.2f}, '
-              f'{ref["stops_per_s"]:.0f} stops/s')
         ser = serialisation_us()
         print('serialisation per message: ' +
               ', '.join(f'{k} {v:.1f} us' for k, v in ser.items()))
-        for composed, name in ((False, 'two processes, lock-step'),
-                               (True, 'composed (one process, EventsExecutor)')):
-            runs = [ros_run(listener, args.seconds, composed) for _ in range(args.repeats)]
-            best = max(runs, key=lambda r: r['rtf'])
-            each = ', '.join(f'{r["rtf"]:.2f}' for r in runs)
-            print(f'{name}: RTF {best["rtf"]:.2f} (runs: {each}), '
-                  f'{best["stops_per_s"]:.0f} round trips/s; per stop: plant '
-                  f'{best["plant_us"]:.0f} us, publish {best["publish_us"]:.0f} us, waiting '
-                  f'{best["wait_us"]:.0f} us (of which commutator update '
-                  f'{best["commutator_update_us"]:.0f} us)')
+        for halls in args.hall_count:
+            ref = in_process(args.seconds, halls)
+            print(f'{halls} Halls, in-process lock-step logic (no ROS): RTF {ref["rtf"]:.2f}, '
+                    f'{ref["stops_per_s"]:.0f} stops/s')
+            for composed, name in ((False, 'two processes, lock-step'),
+                                     (True, 'composed (one process, EventsExecutor)')):
+                runs = [ros_run(listener, args.seconds, composed, halls, args.prediction_depth)
+                        for _ in range(args.repeats)]
+                best = max(runs, key=lambda r: r['rtf'])
+                each = ', '.join(f'{r["rtf"]:.2f}' for r in runs)
+                print(f'{halls} Halls, {name}, prediction_depth {args.prediction_depth}: RTF '
+                      f'{best["rtf"]:.2f} (runs: {each}), {best["stops_per_s"]:.0f} stops/s, '
+                      f'{best["trips_per_s"]:.0f} round trips/s; per stop: plant '
+                      f'{best["plant_us"]:.0f} us, publish {best["publish_us"]:.0f} us, waiting '
+                      f'{best["wait_us"]:.0f} us (of which commutator update '
+                      f'{best["commutator_update_us"]:.0f} us)')
     finally:
         listener.close()
         rclpy.try_shutdown()

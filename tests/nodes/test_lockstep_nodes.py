@@ -213,8 +213,8 @@ def test_bad_run_time_parameter_is_refused_and_the_node_keeps_running(listener):
 
         bad = set_one('kp', 20.0)
         assert not bad.successful and 'kp' in bad.reason and '10' in bad.reason   # the range
-        later = set_one('chatter_edges', 5)
-        assert not later.successful and 'start-up only' in later.reason
+        live = set_one('chatter_edges', 5)           # a fault rule: live (Commutator.retune)
+        assert live.successful, live.reason
         fixed = set_one('hall_count', 3)
         assert not fixed.successful and 'read-only' in fixed.reason.lower()
         good = set_one('kp', 3e-3)

@@ -39,6 +39,7 @@ from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, String
 
 from bldc_commutator_pkg import ros_params
 from bldc_commutator_pkg.protocol import (
+    ANSWER_LENGTH,
     PLANT_DESCRIPTION,
     TELEMETRY_COLUMNS,
     TELEMETRY_LABEL,
@@ -46,6 +47,7 @@ from bldc_commutator_pkg.protocol import (
     decode_float64_array,
     description,
     parse_gates,
+    parse_predictions,
     stop_ns,
 )
 from bldc_commutator_pkg.specs import ParameterError, Spec
@@ -274,7 +276,8 @@ class PlantNode(Node):
     def _on_gates(self, raw: bytes) -> None:
         now = time.perf_counter()
         try:
-            duties, seq, wake, _ = parse_gates(decode_float64_array(raw))
+            data = decode_float64_array(raw)
+            duties, seq, wake, _ = parse_gates(data)
         except ValueError as exc:
             self.bad_gates += 1
             self.get_logger().warning(str(exc), throttle_duration_sec=5.0)
@@ -286,20 +289,24 @@ class PlantNode(Node):
             if self.rt is not None:
                 self.rt.apply(duties, seq, wake)
                 return
-            assert self.ls is not None
-            if seq is None or not self.ls.answer(seq, duties, wake):
-                return                            # a repeated answer, or plain duties
+            ls = self.ls
+            assert ls is not None
+            predicted = parse_predictions(data) if len(data) > ANSWER_LENGTH else ()
+            if seq is None or not ls.answer(seq, duties, wake, predicted):
+                return          # a repeated answer, one to a predicted stop, or plain duties
+            self.wait_s += now - self._published_at
+            while True:         # on through the stops the predictions answer
+                t0 = time.perf_counter()
+                stop = ls.next_stop(self.t_end)
+                self.plant_s += time.perf_counter() - t0
+                if stop is None:
+                    self._finish()
+                    return
+                self._publish_stop(stop)
+                if not stop.predicted:
+                    return
         except ValueError as exc:                 # e.g. a shoot-through command
             self._set_fault(f'gate command refused: {exc}')
-            return
-        self.wait_s += now - self._published_at
-        t0 = time.perf_counter()
-        stop = self.ls.next_stop(self.t_end)
-        self.plant_s += time.perf_counter() - t0
-        if stop is None:
-            self._finish()
-        else:
-            self._publish_stop(stop)
 
     def _local_burst(self, budget: float = 0.01) -> None:
         """Composed lock-step: stops answered by the in-process commutator, for up to `budget`
@@ -361,9 +368,13 @@ class PlantNode(Node):
         tm = self.timing()
         self.get_logger().info(
             f'finished: {self.plant.t:g} s sim in {tm["wall"]:.3f} s wall (RTF {tm["rtf"]:.3g}),'
-            f' {self.stops} stops; per stop: plant {tm["plant_us"]:.0f} us, publish '
+            f' {self.stops} stops, {self.stops - self._predicted()} round trips; per stop: '
+            f'plant {tm["plant_us"]:.0f} us, publish '
             f'{tm["publish_us"]:.0f} us, waiting for the answer {tm["wait_us"]:.0f} us')
         self.done = True
+
+    def _predicted(self) -> int:
+        return self.ls.predicted_stops if self.ls is not None else 0
 
     def flush(self, timeout: float = 2.0) -> None:
         """Wait (bounded) until the reliable readers acknowledged everything sent."""
@@ -437,6 +448,8 @@ class PlantNode(Node):
                  'publish_per_stop [us]': f'{tm["publish_us"]:.4g}',
                  'wait_per_stop [us]': f'{tm["wait_us"]:.4g}',
                  'resends': str(self.resends), 'bad_gates': str(self.bad_gates),
+                 'predicted_stops': str(self._predicted()),
+                 'mispredictions': str(self.ls.mispredictions if self.ls else 0),
                  'bridge_on': str(self.core.bridge_on).lower()}
         if self.rt is not None:
             lat = self.rt.latency.summary()

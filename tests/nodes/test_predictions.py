@@ -1,0 +1,146 @@
+"""Lock-step predictions (ROS-free): Commutator.predict is exactly the next update, leaves the
+state alone, and a run that uses predictions is the run that does not, number for number."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from bldc_commutator_pkg import Commutator, CommutatorParams, SpeedLoopParams
+from bldc_commutator_pkg.params import ParameterError
+from bldc_commutator_pkg.protocol import (
+    NO_WAKE,
+    TELEMETRY_COLUMNS,
+    Answerer,
+    GatesEncoder,
+    decode_float64_array,
+    ns_to_s,
+    parse_gates,
+    parse_predictions,
+    wake_ns,
+)
+from bldc_sim_pkg.cosim import LockstepPlant, run_in_process
+from bldc_sim_pkg.plant import Plant, PlantOptions, load_params
+
+DURATION = 0.1
+
+
+def _drive(halls: int):
+    params = load_params()
+    commutator = Commutator(CommutatorParams(hall_count=halls, pole_pairs=params.pole_pairs),
+                            SpeedLoopParams())
+    commutator.set_speed(params.rated_speed)
+    return commutator, LockstepPlant(Plant(params, PlantOptions(hall_count=halls)))
+
+
+def _table(lockstep: LockstepPlant) -> np.ndarray:
+    samples = lockstep.plant.samples()
+    return np.column_stack([samples[name] for name in TELEMETRY_COLUMNS])
+
+
+class Predicting:
+    """A commutator that, before each update, predicts that very update and, after it, the
+    next one at its wake time with the same code; it checks each against update()."""
+
+    def __init__(self, commutator: Commutator):
+        self.c = commutator
+        self.next: tuple[float, int, object] | None = None
+        self.checked = 0
+
+    def update(self, t: float, code: int):
+        now = self.c.predict(t, code)
+        expected = None
+        if self.next is not None and self.next[:2] == (t, code):
+            expected = self.next[2]
+        out = self.c.update(t, code)
+        assert now == out
+        if expected is not None:
+            assert expected == out
+            self.checked += 1
+        if math.isfinite(out.wake_time):
+            t_next = ns_to_s(wake_ns(out.wake_time))
+            self.next = (t_next, code, self.c.predict(t_next, code))
+        return out
+
+
+@pytest.mark.parametrize('halls', [6, 3])
+def test_predict_is_the_update_and_leaves_the_state_alone(halls):
+    plain, ls_plain = _drive(halls)
+    run_in_process(ls_plain, plain, DURATION)
+    commutator, ls = _drive(halls)
+    predicting = Predicting(commutator)
+    run_in_process(ls, predicting, DURATION)
+    assert predicting.checked > 100                       # the wake-time stops, each checked
+    assert np.array_equal(_table(ls), _table(ls_plain))    # predicting changed nothing
+    assert commutator.status == plain.status
+
+
+@pytest.mark.parametrize('halls', [6, 3])
+def test_a_run_with_predictions_is_the_run_without(halls):
+    c0, ls0 = _drive(halls)
+    stops0 = run_in_process(ls0, c0, DURATION)
+    c8, ls8 = _drive(halls)
+    stops8 = run_in_process(ls8, c8, DURATION, prediction_depth=8)
+    assert stops8 == stops0
+    assert ls8.predicted_stops > stops0 / 3 and ls8.mispredictions == 0
+    assert np.array_equal(_table(ls8), _table(ls0))
+
+
+def test_predictions_travel_in_the_answer_and_stop_at_no_wake():
+    c = Commutator(CommutatorParams(hall_count=3))
+    c.set_duty(0.5)
+    answerer = Answerer(c, depth=3)
+    duties, wake, found = answerer.answer(0, 0b110)
+    assert len(found) == 3 and wake != NO_WAKE
+    raw = GatesEncoder().encode(duties, 7, wake, 0, found)
+    data = decode_float64_array(raw)
+    assert parse_gates(data) == (list(duties), 7, wake, 0)
+    assert parse_predictions(data) == found
+    # The stops the predictions cover get exactly them, no new ones.
+    at = wake
+    for d, w in found:
+        assert answerer.answer(at, 0b110) == (d, w, [])
+        at = w
+    assert answerer.covered == 3 and answerer.mispredicted == 0
+
+
+def test_commands_wait_while_predictions_are_outstanding():
+    c = Commutator(CommutatorParams(hall_count=3))
+    c.set_duty(0.5)
+    answerer = Answerer(c, depth=2)
+    _, wake, found = answerer.answer(0, 0b110)
+    assert not answerer.defer(lambda: c.set_duty(0.25))
+    assert c.loop.open_loop_duty == 0.5                   # held back
+    assert answerer.answer(wake, 0b110)[0] == found[0][0]  # covered: the promised duties
+    answerer.answer(2 * wake, 0b010)                      # a Hall edge: not covered
+    assert c.loop.open_loop_duty == 0.25
+    assert answerer.outstanding                           # the edge's answer predicts anew
+
+
+def test_predict_returns_none_where_it_cannot_know():
+    from bldc_commutator_pkg.params import CurrentLoopParams
+    c = Commutator(CommutatorParams(hall_count=3),
+                   current_loop=CurrentLoopParams(control_mode='current'))
+    assert c.predict(0.0, 0b110) is None
+
+
+def test_retune_changes_the_live_parameters_only():
+    c = Commutator(CommutatorParams(hall_count=3))
+    c.set_speed(100.0)
+    c.update(0.0, 0b110)
+    c.retune(speed_loop=SpeedLoopParams(kp=2e-3, duty_max=0.5))
+    assert (c.loop.kp, c.loop.limit) == (2e-3, 0.5)
+    c.retune(CommutatorParams(hall_count=3, dead_time=2e-6, retry_limit=7,
+                              pwm_scheme='h_on_l_pwm'))
+    assert c.interlock.dead_time == 2e-6 and c.tracker.retry_limit == 7
+    before = c.params
+    with pytest.raises(ParameterError, match='control_rate_hz'):
+        c.retune(speed_loop=SpeedLoopParams(control_rate_hz=1000.0))
+    with pytest.raises(ParameterError, match='hall_count'):
+        c.retune(CommutatorParams(hall_count=6))
+    assert c.params is before
+    c.set_duty(0.4)
+    out = c.update(1e-3, 0b110)
+    assert max(out.duties) == 1.0 and 0.4 in out.duties    # h_on_l_pwm: high side fully on
