@@ -10,9 +10,8 @@
 A stop is a Hall edge, the wake time of the last answer, or t_end. With the answer's
 predictions (bldc_commutator_pkg.protocol), a stop at a predicted wake time with the same Hall
 code is answered by the prediction at once: next_stop returns it with predicted=True and no
-answer is awaited (the caller still sends it; its answer is only checked).
-Stop times travel rounded
-to the nearest ns, wake times rounded up (bldc_commutator_pkg.protocol), and the plant
+answer is awaited (the caller still sends it; its answer is only checked). Stop times travel
+rounded to the nearest ns, wake times rounded up (bldc_commutator_pkg.protocol), and the plant
 advances to exactly ns_to_s(wake_ns), so the result depends only on the numbers exchanged,
 never on when they arrive.
 """
