@@ -35,7 +35,9 @@ from __future__ import annotations
 import math
 import numbers
 import operator
+from collections import deque
 from collections.abc import Mapping
+from dataclasses import fields
 from types import MappingProxyType
 from typing import NamedTuple
 
@@ -441,6 +443,108 @@ class Commutator:
         duties, release = self.interlock.apply(t, wanted, template)
         wake = min(self._next_tick, release, tracker_wake)
         return CommutatorOutput(duties, wake, sector, faults)
+
+    # -- run-time changes ---------------------------------------------------------------------
+    LIVE_PARAMS = ('pwm_scheme', 'dead_time', 'standstill_timeout', 'recovery_hold',
+                   'chatter_edges', 'retry_limit')
+    LIVE_SPEED_LOOP = ('kp', 'ki', 'duty_max', 'setpoint_rate_limit', 'reverse_braking')
+
+    def retune(self, params: CommutatorParams | None = None,
+               speed_loop: SpeedLoopParams | None = None) -> None:
+        """Take new parameters at run time, the state kept. Only LIVE_PARAMS and
+        LIVE_SPEED_LOOP may differ from those in force (ParameterError names any other), and
+        in the current and torque modes only the LIVE_PARAMS other than pwm_scheme, and
+        reverse_braking. From the next update on: a new pwm_scheme picks the next duties from
+        its tables, a new dead_time holds the next switch-ons back by it, the fault rules
+        (recovery_hold, chatter_edges, retry_limit, standstill_timeout) judge from then on (a
+        recovery already scheduled keeps its time), the speed loop's gains, limit and ramp
+        act at its next tick (its integral kept). Nothing changes if it raises."""
+        new = params if params is not None else self.params
+        loop = speed_loop if speed_loop is not None else self.loop_params
+        live = set(self.LIVE_PARAMS) - ({'pwm_scheme'} if self._regulated else set())
+        live_loop = {'reverse_braking'} if self._regulated else set(self.LIVE_SPEED_LOOP)
+        fixed = [f.name for f in fields(new)
+                 if f.name not in live and getattr(new, f.name) != getattr(self.params, f.name)]
+        fixed += [f.name for f in fields(loop) if f.name not in live_loop
+                  and getattr(loop, f.name) != getattr(self.loop_params, f.name)]
+        if fixed:
+            mode = f' in control_mode {self.current_params.control_mode!r}' \
+                if self._regulated else ''
+            raise ParameterError(f'parameter(s) {", ".join(fixed)} cannot change at run '
+                                 f'time{mode}')
+        duty = self.loop.open_loop_duty
+        if duty is not None and abs(duty) > loop.duty_max:
+            raise ParameterError(f'duty_max {loop.duty_max} is below the open-loop duty {duty}')
+        if new.pwm_scheme != self.params.pwm_scheme:
+            templates = {direction: tuple(pwm.template(state, new.pwm_scheme)
+                                          for state in tables.table(new.hall_count, direction))
+                         for direction in (1, -1)}
+            self._templates = templates
+            self._pickers = {template: operator.itemgetter(*template)
+                             for ts in templates.values() for template in ts}
+            self._duties_key = None
+        self.params, self.loop_params = new, loop
+        self.interlock.dead_time = new.dead_time
+        self.tracker.recovery_hold = new.recovery_hold
+        self.tracker.chatter_edges = new.chatter_edges
+        self.tracker.retry_limit = new.retry_limit
+        self.estimator.standstill_timeout = new.standstill_timeout
+        self.loop.params = loop
+        if not self._regulated:
+            self.loop.kp, self.loop.ki = loop.kp, loop.ki
+            self.loop.limit, self.loop.rate_limit = loop.duty_max, loop.setpoint_rate_limit
+
+    # -- prediction: what update() would answer, without changing the state ----------------
+    def snapshot(self) -> object:
+        """The mutable state (this object's and its tracker's, estimator's, speed loop's,
+        interlock's and current loop's) for `restore`: the attribute dicts, with the live
+        objects given fresh copies of their containers so that updates after the snapshot
+        leave it untouched. A few microseconds (copy.deepcopy costs over 100 us)."""
+        layout = self._snapshot_layout
+        if layout is None or layout[0][0] is not self.loop or layout[1][0] is not self.tracker:
+            layout = self._snapshot_layout = self._layout()
+        saved = []
+        for part, containers in layout:
+            state = part.__dict__
+            saved.append((part, state.copy()))
+            for name in containers:
+                state[name] = state[name].copy()
+        return saved
+
+    _snapshot_layout: list[tuple[object, tuple[str, ...]]] | None = None
+    _CONSTANT = frozenset({'_templates', '_pickers', 'codes', '_legs', '_snapshot_layout'})
+
+    def _layout(self) -> list[tuple[object, tuple[str, ...]]]:
+        """The parts a snapshot saves and, of each, the containers updated in place."""
+        parts: list[object] = [self.loop, self.tracker, self, self.estimator, self.interlock]
+        if self._regulated:
+            parts.append(self.current_loop)
+        return [(part, tuple(name for name, value in vars(part).items()
+                             if isinstance(value, (list, dict, set, deque))
+                             and name not in self._CONSTANT)) for part in parts]
+
+    def restore(self, snapshot: object) -> None:
+        """Back to the state `snapshot()` took; a snapshot is restored at most once."""
+        for part, state in snapshot:                     # type: ignore[attr-defined]
+            part.__dict__.clear()
+            part.__dict__.update(state)
+
+    def predict(self, t: float, hall_code: int) -> CommutatorOutput | None:
+        """What update(t, hall_code) would return now, with the state left as it was.
+
+        Exactly update's answer (the same code runs, from the same state), so a caller may act
+        on it at t instead of asking then, provided nothing else changes the commutator
+        (set_speed, set_duty, reset, parameters) before that update. None in the current and
+        torque modes, whose ticks need currents not measured yet. A bad time or code raises
+        as update does.
+        """
+        if self._regulated:
+            return None
+        saved = self.snapshot()
+        try:
+            return self.update(t, hall_code)
+        finally:
+            self.restore(saved)
 
     @staticmethod
     def _checked_time(t: object) -> float:
