@@ -41,7 +41,9 @@ def _topic(topics: dict[str, Any], name: str, namespace: str | None, source: str
 def _description(bag: Any, topic: str | None, source: str) -> dict[str, Any]:
     """The last description on `topic` (a node republishes it when it changes)."""
     document: Any = {}
-    for message in bag.messages([topic]) if topic is not None else ():
+    if topic is None:
+        return {}
+    for message in bag.messages([topic]):
         try:
             document = yaml.safe_load(cdr.string(message.data, topic))
         except yaml.YAMLError as exc:
