@@ -13,6 +13,7 @@ import sys
 import time
 
 import rclpy
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
@@ -32,6 +33,7 @@ from ..bag import BagError, open_bag
 from ..bag.reader import Bag
 from .recorder_node import MAX_DEPTH, message_class
 
+ACK_TIMEOUT_S = 5.0        # s: how long the player waits for its readers to take the last messages
 MAX_CLOCK_HZ = 10_000.0     # /clock faster than this would leave no time for the messages
 
 
@@ -203,6 +205,10 @@ def main(args: list[str] | None = None) -> int:
         _wait(node, executor, time.monotonic() + opts.delay)
         count = play(node, executor, rate=opts.rate, loop=opts.loop,
                      start_offset=opts.start_offset, clock_hz=opts.clock)
+        # A reliable writer destroyed at once may take its last messages with it: wait until
+        # the readers have acknowledged them (bounded).
+        for publisher in node.publishers_by_topic.values():
+            publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
         print(f'published {count} messages', file=sys.stderr, flush=True)
     except BagError as exc:
         print(f'bldc_bag play: error: {exc}', file=sys.stderr)
