@@ -63,7 +63,7 @@ def test_energy_entries_are_python_floats():
     plant.advance(1e-3)
     e = plant.energy()
     assert set(e) == {'input', 'copper', 'switch', 'diode', 'mechanical', 'friction', 'load',
-                      'magnetic', 'kinetic'}
+                      'magnetic', 'kinetic', 'cogging'}
     assert all(type(v) is float for v in e.values())
 
 

@@ -75,6 +75,27 @@ class Model(NamedTuple):
     hall_count: int
     gate_table: bool            # at every Hall edge the duties come from Tables.gate_duties
     max_speed: float            # |omega_m| above this ends the run (STATUS_OVERSPEED)
+    # Coulomb friction with stiction (mechanics.py): on when either torque is positive
+    coulomb: bool
+    coulomb_torque: float       # Tc, kinetic
+    breakaway_torque: float     # Tb >= Tc, static
+    # Cogging (mechanics.py): T = sum_h a_h sin(h n (theta_m - offset)), h = 1..4
+    cogging: bool
+    cogging_order: float        # n = lcm(slots, 2p) periods per mechanical revolution
+    cogging_a1: float
+    cogging_a2: float
+    cogging_a3: float
+    cogging_a4: float
+    cogging_offset: float       # mechanical rad
+    # Winding temperature (thermal.py): R and ke scale with it; it evolves when thermal
+    temperature_dependent: bool  # a coefficient is non-zero
+    thermal: bool               # thermal_resistance > 0: the temperature is a state
+    temp_coeff_resistance: float
+    temp_coeff_ke: float
+    reference_temperature: float
+    ambient_temperature: float
+    inv_thermal_resistance: float
+    inv_thermal_capacitance: float
 
 
 class Tables(NamedTuple):
@@ -99,7 +120,8 @@ class State(NamedTuple):
 
     clock: np.ndarray            # (1,) t [s]
     y: np.ndarray                # (N_Y,) continuous state, Y_* below
-    modes: np.ndarray            # (3,) int64 conduction mode of each leg, MODE_*
+    modes: np.ndarray            # (4,) int64 conduction mode of each leg, MODE_*; [3] the
+                                 # rotor's mechanical mode, MECH_* (Coulomb friction)
     segment: np.ndarray          # (1,) int64 angle segment index, unbounded (turns count)
     next_sample: np.ndarray      # (1,) int64 index of the next output sample
     duty: np.ndarray             # (6,) switch duties, engine order: A+ B+ C+ A- B- C-
@@ -181,17 +203,21 @@ class Buffers(NamedTuple):
 # Continuous state y: phase currents, speed, electrical angle (unwrapped), energy integrals.
 Y_IA, Y_W, Y_TH = 0, 3, 4
 Y_E_IN, Y_E_CU, Y_E_SW, Y_E_DIODE, Y_E_MECH, Y_E_FRIC, Y_E_LOAD = 5, 6, 7, 8, 9, 10, 11
-N_Y = 12
+Y_TEMP = 12                                  # winding temperature [degC]
+N_Y = 13
 MODE_FLOAT, MODE_LOW, MODE_HIGH = 0, 1, -1   # LOW: v = v_low (i >= 0); HIGH: v = v_high (i <= 0)
+# The rotor's mechanical mode (modes[3]): free (no Coulomb friction), sliding forward or
+# backward (the friction opposes that direction), stuck at zero speed.
+MECH, MECH_FREE, MECH_FORWARD, MECH_BACKWARD, MECH_STUCK = 3, 0, 1, -1, 2
 COUNT_STEPS, COUNT_EVENTS, COUNT_ROOT_STEPS = 0, 1, 2
 FILL_SAMPLES, FILL_EDGES = 0, 1
 
 # Output sample columns: one name tuple, the indices derived from it.
 SAMPLE_COLUMNS = ('t', 'ia', 'ib', 'ic', 'va', 'vb', 'vc', 'vn', 'torque', 'omega_m',
-                  'theta_e', 'hall_code')
-S_T, S_IA, S_VA, S_VN, S_TE, S_W, S_TH, S_CODE = (
+                  'theta_e', 'hall_code', 'temperature')
+S_T, S_IA, S_VA, S_VN, S_TE, S_W, S_TH, S_CODE, S_TEMP = (
     SAMPLE_COLUMNS.index(name) for name in
-    ('t', 'ia', 'va', 'vn', 'torque', 'omega_m', 'theta_e', 'hall_code'))
+    ('t', 'ia', 'va', 'vn', 'torque', 'omega_m', 'theta_e', 'hall_code', 'temperature'))
 N_S = len(SAMPLE_COLUMNS)
 EDGE_COLUMNS = ('t', 'sensor', 'level', 'code', 'theta_e')
 H_T, H_SENSOR, H_LEVEL, H_CODE, H_TH = (EDGE_COLUMNS.index(name) for name in EDGE_COLUMNS)
@@ -208,10 +234,13 @@ EV_CURRENT_ZERO = (0, 1, 2)      # leg k's diode current reached zero
 EV_RAIL_LOW = (3, 4, 5)          # floating leg k's terminal reached the low rail
 EV_RAIL_HIGH = (6, 7, 8)         # ... the high rail
 EV_ANGLE_UP, EV_ANGLE_DOWN = 9, 10   # the angle reached the segment's end / start
-N_EV = 11
-KIND_CURRENT_ZERO, KIND_RAIL, KIND_ANGLE = 0, 1, 2
-EVENT_KIND = (KIND_CURRENT_ZERO,) * 3 + (KIND_RAIL,) * 6 + (KIND_ANGLE,) * 2
-EVENT_LEG = (0, 1, 2, 0, 1, 2, 0, 1, 2, -1, -1)
+EV_STICK = 11                    # sliding, the speed reached zero (Coulomb friction)
+EV_BREAKAWAY = 12                # stuck, abs(net torque) exceeded the breakaway torque
+N_EV = 13
+KIND_CURRENT_ZERO, KIND_RAIL, KIND_ANGLE, KIND_MECH = 0, 1, 2, 3
+EVENT_KIND = ((KIND_CURRENT_ZERO,) * 3 + (KIND_RAIL,) * 6 + (KIND_ANGLE,) * 2
+              + (KIND_MECH,) * 2)
+EVENT_LEG = (0, 1, 2, 0, 1, 2, 0, 1, 2, -1, -1, -1, -1)
 
 # error_model='numpy': no per-division zero checks (they doubled the step cost); parameter
 # validation already excludes every zero divisor.
@@ -304,6 +333,38 @@ def segment_span(segments, segment):
 
 
 @jit
+def emf_constant(model, y):
+    """ke at the winding temperature (magnet tempco; exactly model.ke when it is 0)."""
+    if model.temperature_dependent:
+        return model.ke * (1.0 + model.temp_coeff_ke * (y[Y_TEMP] - model.reference_temperature))
+    return model.ke
+
+
+@jit
+def winding_resistance(model, y):
+    """R at the winding temperature (copper alpha; exactly model.resistance when it is 0)."""
+    if model.temperature_dependent:
+        return model.resistance * (1.0 + model.temp_coeff_resistance
+                                   * (y[Y_TEMP] - model.reference_temperature))
+    return model.resistance
+
+
+@jit
+def cogging_torque(model, th):
+    """Cogging torque at electrical angle th: sum_h a_h sin(h x), x = n (theta_m - offset);
+    the harmonics by the sine recurrence (one sin, one cos)."""
+    x = model.cogging_order * (th / model.pole_pairs - model.cogging_offset)
+    s1 = math.sin(x)
+    c1 = math.cos(x)
+    s2 = 2.0 * s1 * c1
+    c2 = c1 * c1 - s1 * s1
+    s3 = s2 * c1 + c2 * s1
+    s4 = 2.0 * s2 * c2
+    return model.cogging_a1 * s1 + model.cogging_a2 * s2 + model.cogging_a3 * s3 \
+        + model.cogging_a4 * s4
+
+
+@jit
 def emf_shape(model, span, th, k):
     """Back-EMF shape of phase k at electrical angle th."""
     if model.sinusoidal:
@@ -317,7 +378,7 @@ def back_emf(model, span, y):
     th = y[Y_TH]
     f = (emf_shape(model, span, th, 0), emf_shape(model, span, th, 1),
          emf_shape(model, span, th, 2))
-    c = model.ke * y[Y_W]
+    c = emf_constant(model, y) * y[Y_W]
     return f, (c * f[0], c * f[1], c * f[2])
 
 
@@ -331,12 +392,13 @@ def neutral(model, modes, legs, y, emf):
     """Neutral-point voltage for the present conduction modes (see the module docs)."""
     n = 0
     acc = 0.0
+    r = winding_resistance(model, y)
     for k in range(3):
         mode = modes[k]
         if mode != MODE_FLOAT:
             leg = legs[k]
             acc += (applied_voltage(leg, mode) - emf[k]
-                    - (model.resistance + leg.r_added) * y[Y_IA + k])
+                    - (r + leg.r_added) * y[Y_IA + k])
             n += 1
     if n > 0:
         return acc / n
@@ -373,6 +435,8 @@ def deriv(model, span, legs, modes, load, t0, y, dy):
     w = y[Y_W]
     n_conducting = conducting_legs(modes)
     vn = neutral(model, modes, legs, y, e)
+    ke = emf_constant(model, y)
+    r = winding_resistance(model, y)
     torque = 0.0
     p_in = 0.0
     p_cu = 0.0
@@ -381,33 +445,49 @@ def deriv(model, span, legs, modes, load, t0, y, dy):
     for k in range(3):
         i = y[Y_IA + k]
         mode = modes[k]
-        torque += model.ke * f[k] * i
+        torque += ke * f[k] * i
         if mode == MODE_FLOAT or n_conducting < 2:
             dy[Y_IA + k] = 0.0
             continue
         leg = legs[k]
         v = applied_voltage(leg, mode)
-        dy[Y_IA + k] = (v - e[k] - (model.resistance + leg.r_added) * i - vn
-                        ) * model.inv_inductance
+        dy[Y_IA + k] = (v - e[k] - (r + leg.r_added) * i - vn) * model.inv_inductance
         # Bus current: through the high switch while it is on, through the high diode while
         # the leg is off and the current flows out of the phase.
         upper = leg.high_duty + (leg.off_fraction if mode == MODE_HIGH else 0.0)
         p_in += model.bus_voltage * upper * i
-        p_cu += model.resistance * i * i
+        p_cu += r * i * i
         p_sw += leg.r_added * i * i
         p_diode += model.diode_drop * leg.off_fraction * abs(i)
     tl = load_torque(model, load, t0, w)
+    drive = torque
+    if model.cogging:
+        drive += cogging_torque(model, y[Y_TH])
+    friction = model.friction * w * w
     if model.speed_imposed:
         dy[Y_W] = 0.0
+    elif model.coulomb:
+        mech = modes[MECH]
+        if mech == MECH_STUCK:
+            dy[Y_W] = 0.0
+        else:
+            dy[Y_W] = (drive - model.friction * w - model.coulomb_torque * mech - tl
+                       ) * model.inv_inertia
+        friction += model.coulomb_torque * abs(w)
     else:
-        dy[Y_W] = (torque - model.friction * w - tl) * model.inv_inertia
+        dy[Y_W] = (drive - model.friction * w - tl) * model.inv_inertia
     dy[Y_TH] = model.pole_pairs * w
+    if model.thermal:
+        dy[Y_TEMP] = (p_cu - (y[Y_TEMP] - model.ambient_temperature)
+                      * model.inv_thermal_resistance) * model.inv_thermal_capacitance
+    else:
+        dy[Y_TEMP] = 0.0
     dy[Y_E_IN] = p_in
     dy[Y_E_CU] = p_cu
     dy[Y_E_SW] = p_sw
     dy[Y_E_DIODE] = p_diode
     dy[Y_E_MECH] = torque * w
-    dy[Y_E_FRIC] = model.friction * w * w
+    dy[Y_E_FRIC] = friction
     dy[Y_E_LOAD] = tl * w
     return torque
 
@@ -451,8 +531,9 @@ def enforce_kirchhoff(modes, y):
 
 # -- events --------------------------------------------------------------------------------
 @jit
-def event_functions(model, span, legs, modes, y, g):
-    """Event functions at y: an event has happened where g > 0."""
+def event_functions(model, span, legs, modes, load, t0, y, g):
+    """Event functions at y: an event has happened where g > 0. t0: the step start (for the
+    load, as in deriv)."""
     f, e = back_emf(model, span, y)
     vn = neutral(model, modes, legs, y, e)
     for k in range(3):
@@ -469,6 +550,28 @@ def event_functions(model, span, legs, modes, y, g):
             g[EV_CURRENT_ZERO[k]] = -mode * y[Y_IA + k]
     g[EV_ANGLE_UP] = y[Y_TH] - span.end
     g[EV_ANGLE_DOWN] = span.start - y[Y_TH]
+    g[EV_STICK] = -1.0
+    g[EV_BREAKAWAY] = -1.0
+    if model.coulomb:
+        mech = modes[MECH]
+        if mech == MECH_STUCK:
+            g[EV_BREAKAWAY] = abs(standstill_torque(model, f, load, t0, y)) \
+                - model.breakaway_torque
+        elif mech != MECH_FREE:
+            g[EV_STICK] = -mech * y[Y_W]
+
+
+@jit
+def standstill_torque(model, f, load, t0, y):
+    """Net torque on the rotor at zero speed, friction aside: electromagnetic plus cogging
+    minus load (f: the back-EMF shapes at y)."""
+    ke = emf_constant(model, y)
+    torque = 0.0
+    for k in range(3):
+        torque += ke * f[k] * y[Y_IA + k]
+    if model.cogging:
+        torque += cogging_torque(model, y[Y_TH])
+    return torque - load_torque(model, load, t0, 0.0)
 
 
 @jit
@@ -502,7 +605,7 @@ def locate(model, span, legs, modes, load, stepper, counters, g_start, g_end, y_
             c = 0.5 * (a + b)
         counters[COUNT_ROOT_STEPS] += 1
         rk4(model, span, legs, modes, load, stepper, t, y, c, y_trial)
-        event_functions(model, span, legs, modes, y_trial, g_trial)
+        event_functions(model, span, legs, modes, load, t, y_trial, g_trial)
         gc = g_trial[q]
         if gc >= 0.0:                 # the root itself counts as crossed
             b, gb = c, gc
@@ -699,9 +802,12 @@ def enter_pwm_interval(model, span, modes, load, dy, duty, bridge, t, y):
 @jit
 def write_sample(model, span, legs, modes, t, y, row):
     f, e = back_emf(model, span, y)
+    ke = emf_constant(model, y)
     torque = 0.0
     for k in range(3):
-        torque += model.ke * f[k] * y[Y_IA + k]
+        torque += ke * f[k] * y[Y_IA + k]
+    if model.cogging:
+        torque += cogging_torque(model, y[Y_TH])
     vn = neutral(model, modes, legs, y, e)
     row[S_T] = t
     for k in range(3):
@@ -717,6 +823,7 @@ def write_sample(model, span, legs, modes, t, y, row):
     row[S_W] = y[Y_W]
     row[S_TH] = y[Y_TH]
     row[S_CODE] = span.code
+    row[S_TEMP] = y[Y_TEMP]
 
 
 @jit_inline
@@ -746,6 +853,8 @@ def emit_samples(model, span, legs, modes, load, stages, dy, samples, fill, next
         h11 = (s3 - s2) * h
         for c in range(Y_TH + 1):
             y_sample[c] = y0[c] + h01 * (y1[c] - y0[c]) + h10 * stages[0, c] + h11 * dy[c]
+        y_sample[Y_TEMP] = (y0[Y_TEMP] + h01 * (y1[Y_TEMP] - y0[Y_TEMP])
+                            + h10 * stages[0, Y_TEMP] + h11 * dy[Y_TEMP])
         write_sample(model, span, legs, modes, ts, y_sample, samples[n])
         n += 1
         idx += 1
@@ -809,7 +918,7 @@ def integrate_step(model, span, legs, modes, load, stepper, counters, g_start, g
     """
     rk4(model, span, legs, modes, load, stepper, t, y, h, y_end)
     counters[COUNT_STEPS] += 1
-    event_functions(model, span, legs, modes, y_end, g_end)
+    event_functions(model, span, legs, modes, load, t, y_end, g_end)
     event = -1
     h_event = h
     for q in range(N_EV):
@@ -850,9 +959,26 @@ def handle_event(model, tables, segments, span, legs, modes, load, dy, duty, bri
             apply_gate_table(tables.gate_duties, span.code, duty)
             legs = apply_duties(model, span, legs, modes, load, dy, duty, bridge, t, y)
             new_duties = True
+    elif kind == KIND_MECH:
+        mechanical_event(model, span, modes, load, t, y, event)
     # KIND_RAIL: a floating leg that reached a rail starts conducting here.
     resolve_modes(model, span, legs, modes, load, dy, t, y)
     return hall, new_duties, span, legs
+
+
+@jit
+def mechanical_event(model, span, modes, load, t, y, event):
+    """The speed reached zero while sliding (EV_STICK), or the net torque on the stuck rotor
+    reached the breakaway torque (EV_BREAKAWAY): the rotor sticks while abs(net torque) <=
+    the breakaway torque, else slides in the net torque's direction."""
+    if event == EV_STICK:
+        y[Y_W] = 0.0
+    f, _ = back_emf(model, span, y)
+    net = standstill_torque(model, f, load, t, y)
+    if event == EV_STICK and abs(net) <= model.breakaway_torque:
+        modes[MECH] = MECH_STUCK
+    else:
+        modes[MECH] = MECH_FORWARD if net > 0.0 else MECH_BACKWARD
 
 
 @jit
@@ -920,7 +1046,7 @@ def advance(model, tables, segments, state, work, out, t_stop):
         if fill[FILL_SAMPLES] + int(h / model.sample_interval) + 2 > samples.shape[0]:
             status = STATUS_SAMPLES_FULL
             break
-        event_functions(model, span, legs, modes, y, g_start)
+        event_functions(model, span, legs, modes, load, t, y, g_start)
         event = first_due_event(g_start)      # several events at one instant
         if event >= 0:
             zero_length_events += 1

@@ -36,6 +36,42 @@ def _physics(name: str, unit: str, description: str, **rule: Any) -> Spec:
     return Spec(name, unit, description, read_only=True, **rule)
 
 
+ABSOLUTE_ZERO_C = -273.15
+# Fidelity options (mechanics.py, thermal.py): each has a default, its ideal value, so a
+# parameter file written before them still loads and means what it meant.
+FIDELITY_SPECS: tuple[Spec, ...] = (
+    # Coulomb friction with stiction (mechanics.py)
+    _physics('coulomb_torque', 'N*m', 'Coulomb (kinetic) friction Tc, opposing the motion; '
+             '0: none', default=0.0, low=0.0),
+    _physics('breakaway_torque', 'N*m', 'stiction: at rest the rotor holds while abs(net '
+             'torque) <= this; at least coulomb_torque; 0: none', default=0.0, low=0.0),
+    # Cogging (mechanics.py)
+    _physics('slots', '-', 'stator slots: lcm(slots, 2p) cogging periods per revolution',
+             kind=int, default=12, low=1),
+    _physics('cogging_torque', 'N*m', 'cogging amplitude a1: Tcog = sum_h a_h sin(h n '
+             '(theta_m - theta0)), n = lcm(slots, 2p); 0: none', default=0.0, low=0.0),
+    _physics('cogging_harmonics', 'N*m', 'cogging harmonic amplitudes a2, a3, a4 (signed)',
+             default=(0.0, 0.0, 0.0), length=3),
+    _physics('cogging_angle_deg', 'deg (mech.)', 'cogging phase theta0 against theta_m',
+             default=0.0),
+    # Winding temperature (thermal.py)
+    _physics('temp_coeff_resistance', '1/K', 'R(T) = R (1 + alpha (T - T_ref)); copper 0.00393',
+             default=0.0, low=-0.01, high=0.01),
+    _physics('temp_coeff_ke', '1/K', 'ke(T) = ke (1 + beta (T - T_ref)); NdFeB ~ -0.0012',
+             default=0.0, low=-0.01, high=0.01),
+    _physics('reference_temperature', 'degC', 'T_ref: where resistance and ke hold',
+             default=25.0, low=ABSOLUTE_ZERO_C, low_open=True),
+    _physics('ambient_temperature', 'degC', 'T_amb', default=25.0, low=ABSOLUTE_ZERO_C,
+             low_open=True),
+    _physics('initial_temperature', 'degC', 'winding temperature at t = 0', default=25.0,
+             low=ABSOLUTE_ZERO_C, low_open=True),
+    _physics('thermal_resistance', 'K/W', 'winding to ambient R_th; 0: no thermal dynamics '
+             '(T stays at initial_temperature)', default=0.0, low=0.0),
+    _physics('thermal_capacitance', 'J/K', 'heat capacity C_th of the winding node',
+             default=500.0, low=0.0, low_open=True),
+)
+
+
 PARAM_SPECS: tuple[Spec, ...] = (
     # Motor
     _physics('resistance', 'ohm', 'phase resistance R', low=0.0, low_open=True),
@@ -72,6 +108,7 @@ PARAM_SPECS: tuple[Spec, ...] = (
     # Rating (used by demos and reports, not by the physics)
     _physics('rated_torque', 'N*m', 'rated load torque', low=0.0, low_open=True),
     _physics('rated_speed', 'rad/s', 'rated mechanical speed', low=0.0, low_open=True),
+    *FIDELITY_SPECS,
 )
 SPECS_BY_NAME = by_name(PARAM_SPECS)
 
@@ -102,9 +139,34 @@ class PlantParams:
     initial_angle_deg: float
     rated_torque: float
     rated_speed: float
+    coulomb_torque: float = 0.0
+    breakaway_torque: float = 0.0
+    slots: int = 12
+    cogging_torque: float = 0.0
+    cogging_harmonics: tuple[float, ...] = (0.0, 0.0, 0.0)
+    cogging_angle_deg: float = 0.0
+    temp_coeff_resistance: float = 0.0
+    temp_coeff_ke: float = 0.0
+    reference_temperature: float = 25.0
+    ambient_temperature: float = 25.0
+    initial_temperature: float = 25.0
+    thermal_resistance: float = 0.0
+    thermal_capacitance: float = 500.0
 
     def __post_init__(self) -> None:
         validate_dataclass(self, SPECS_BY_NAME, 'PlantParams')
+        if self.breakaway_torque < self.coulomb_torque:
+            raise ParameterError(
+                f'PlantParams: parameter \'breakaway_torque\' [N*m] must be at least '
+                f'\'coulomb_torque\' ({self.coulomb_torque!r}: static friction is not below '
+                f'kinetic), got {self.breakaway_torque!r}')
+        for name, coeff in (('temp_coeff_resistance', self.temp_coeff_resistance),
+                            ('temp_coeff_ke', self.temp_coeff_ke)):
+            for temperature in (self.initial_temperature, self.ambient_temperature):
+                if 1.0 + coeff * (temperature - self.reference_temperature) <= 0.0:
+                    raise ParameterError(
+                        f'PlantParams: parameter {name!r} [1/K] = {coeff!r} makes the scale '
+                        f'factor non-positive at {temperature:g} degC')
 
     def replace(self, *, source: str = 'PlantParams.replace', **overrides: Any) -> PlantParams:
         """A copy with some parameters changed; errors name `source`."""
@@ -179,6 +241,8 @@ def load_params(path: str | Path | None = None, *, overrides_from: str = 'keywor
                            require_all=False)
     values.update(check_mapping(SPECS_BY_NAME, overrides, source=overrides_from,
                                 require_all=False))
+    for spec in FIDELITY_SPECS:            # optional in a file: the ideal value
+        values.setdefault(spec.name, spec.default)
     check_mapping(SPECS_BY_NAME, values, source=source, require_all=True)
     return PlantParams(**values)
 

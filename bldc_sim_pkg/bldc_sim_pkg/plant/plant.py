@@ -30,6 +30,7 @@ from .bridge import checked_duties
 from .emf import PHASE_SHIFT, TWO_PI, shape_values, trapezoid_breakpoints
 from .hall_sensors import HALL_COUNTS, code_from_levels, levels, rising_angles
 from .loads import LOADS, LOADS_BY_NAME
+from .mechanics import cogging_amplitudes, cogging_order, cogging_potential
 from .params import PlantParams
 
 PWM_MODES = ('averaged', 'switching')
@@ -209,7 +210,41 @@ def engine_model(params: PlantParams, options: PlantOptions,
             AUTO_MAX_STEP, AUTO_STEP_PER_TIME_CONSTANT * params.inductance / params.resistance)),
         event_tolerance=float(options.event_tolerance),
         stop_at_hall_edges=bool(options.stop_at_hall_edges), hall_count=int(options.hall_count),
-        gate_table=options.gate_table is not None, max_speed=float(max_speed))
+        gate_table=options.gate_table is not None, max_speed=float(max_speed),
+        **fidelity_model(params, load.speed_imposed))
+
+
+def fidelity_model(params: PlantParams, speed_imposed: bool) -> dict[str, Any]:
+    """The Model fields of the fidelity options (mechanics.py, thermal.py)."""
+    a1, a2, a3, a4 = cogging_amplitudes(params)
+    return dict(
+        coulomb=(params.coulomb_torque > 0.0 or params.breakaway_torque > 0.0)
+        and not speed_imposed,
+        coulomb_torque=float(params.coulomb_torque),
+        breakaway_torque=float(params.breakaway_torque),
+        cogging=any(a != 0.0 for a in (a1, a2, a3, a4)),
+        cogging_order=float(cogging_order(params.slots, params.pole_pairs)),
+        cogging_a1=a1, cogging_a2=a2, cogging_a3=a3, cogging_a4=a4,
+        cogging_offset=math.radians(params.cogging_angle_deg),
+        temperature_dependent=(params.temp_coeff_resistance != 0.0
+                               or params.temp_coeff_ke != 0.0),
+        thermal=params.thermal_resistance > 0.0,
+        temp_coeff_resistance=float(params.temp_coeff_resistance),
+        temp_coeff_ke=float(params.temp_coeff_ke),
+        reference_temperature=float(params.reference_temperature),
+        ambient_temperature=float(params.ambient_temperature),
+        inv_thermal_resistance=(1.0 / params.thermal_resistance
+                                if params.thermal_resistance > 0.0 else 0.0),
+        inv_thermal_capacitance=1.0 / params.thermal_capacitance)
+
+
+def initial_mechanical_mode(model: eng.Model, speed: float) -> int:
+    """Coulomb friction: sliding in the direction of the initial speed, stuck at rest."""
+    if not model.coulomb:
+        return eng.MECH_FREE
+    if speed == 0.0:
+        return eng.MECH_STUCK
+    return eng.MECH_FORWARD if speed > 0.0 else eng.MECH_BACKWARD
 
 
 def engine_tables(params: PlantParams, options: PlantOptions,
@@ -234,8 +269,12 @@ class Plant:
         y = np.zeros(eng.N_Y)
         y[eng.Y_W] = speed
         y[eng.Y_TH] = theta
+        y[eng.Y_TEMP] = params.initial_temperature
+        modes = np.full(4, eng.MODE_FLOAT, dtype=np.int64)
+        modes[eng.MECH] = initial_mechanical_mode(self._model, speed)
+        self._cogging_start = cogging_potential(params, theta / params.pole_pairs)
         self._state = eng.State(
-            clock=np.zeros(1), y=y, modes=np.full(3, eng.MODE_FLOAT, dtype=np.int64),
+            clock=np.zeros(1), y=y, modes=modes,
             segment=np.array([segment_index_at(self.segments, theta)], dtype=np.int64),
             next_sample=np.zeros(1, dtype=np.int64),
             duty=np.zeros(6), load_torque=np.array([float(params.load_torque)]),
@@ -259,6 +298,16 @@ class Plant:
     @property
     def t(self) -> float:
         return float(self._state.clock[0])
+
+    @property
+    def temperature(self) -> float:
+        """Winding temperature now [degC] (thermal.py)."""
+        return float(self._state.y[eng.Y_TEMP])
+
+    @property
+    def stuck(self) -> bool:
+        """The rotor is held by stiction (mechanics.py)."""
+        return bool(self._state.modes[eng.MECH] == eng.MECH_STUCK)
 
     def set_duties(self, duties: Iterable[float]) -> None:
         """Command the six switches (Q1..Q6 duties in [0, 1]) from now on."""
@@ -393,10 +442,12 @@ class Plant:
         'copper' (phase resistances), 'switch' (on-resistances), 'diode' (forward drops),
         'mechanical' (electromagnetic torque times speed), 'friction' and 'load' (the load
         torque times speed). Stored now: 'magnetic' (L/2 sum i_k^2) and 'kinetic' (J/2 w^2).
+        'cogging': the cogging potential's change since t = 0 (mechanics.py; 0 without).
         They balance as
             input = copper + switch + diode + mechanical + magnetic
-            mechanical = friction + load + kinetic - kinetic(t = 0)
+            mechanical = friction + load + kinetic - kinetic(t = 0) + cogging
         (the currents start at zero, so the magnetic energy is its change since t = 0).
+        'friction' includes the Coulomb friction.
         """
         y = self._state.y.tolist()
         currents = y[eng.Y_IA:eng.Y_IA + 3]
@@ -406,6 +457,8 @@ class Plant:
             'friction': y[eng.Y_E_FRIC], 'load': y[eng.Y_E_LOAD],
             'magnetic': 0.5 * self.params.inductance * sum(i * i for i in currents),
             'kinetic': 0.5 * self.params.inertia * y[eng.Y_W] ** 2,
+            'cogging': (cogging_potential(self.params, y[eng.Y_TH] / self.params.pole_pairs)
+                        - self._cogging_start) if self._model.cogging else 0.0,
         }
 
 
