@@ -59,3 +59,22 @@ def test_currents_obey_kirchhoff():
     _, plant = run()
     s = plant.samples()
     assert np.max(np.abs(s['ia'] + s['ib'] + s['ic'])) < 1e-9
+
+
+FIDELITY = dict(coulomb_torque=0.02, breakaway_torque=0.03, cogging_torque=0.04,
+                cogging_harmonics=[0.01, 0.0, 0.005], thermal_resistance=1.0,
+                thermal_capacitance=0.05, temp_coeff_resistance=0.00393, temp_coeff_ke=-0.0012)
+
+
+@pytest.mark.parametrize('pwm', ['averaged', 'switching'])
+def test_balances_close_with_friction_cogging_and_a_heating_winding(pwm):
+    """The electrical balance with R(T) and ke(T); the mechanical one with the Coulomb
+    friction in 'friction' and the cogging potential's change in 'cogging'."""
+    params, plant = run(pwm, **FIDELITY)
+    e = plant.energy()
+    assert e['input'] == pytest.approx(e['copper'] + e['switch'] + e['diode'] + e['mechanical']
+                                       + e['magnetic'], rel=5e-3)
+    kinetic_start = 0.5 * params.inertia * params.initial_speed ** 2
+    assert e['mechanical'] == pytest.approx(
+        e['friction'] + e['load'] + e['kinetic'] - kinetic_start + e['cogging'], rel=5e-3)
+    assert e['cogging'] != 0.0 and plant.temperature > params.initial_temperature

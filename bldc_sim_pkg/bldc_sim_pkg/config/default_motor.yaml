@@ -39,3 +39,33 @@ initial_speed: 0.0         # rad/s
 initial_angle_deg: 0.0     # electrical degrees
 rated_torque: 2.0          # N*m
 rated_speed: 167.55        # rad/s (1600 rpm)
+#
+# Fidelity options, each at its ideal value (any of them may be left out of a motor file: it
+# then takes this ideal value). Realistic values for this motor, used for the figures in the
+# closing note, in brackets.
+# - Coulomb friction and stiction (mechanics.py): bearing and seal drag of a servo this size is
+#   0.5-2 % of rated torque; stiction 1.2-1.5 x Coulomb. Catalogue "friction torque" or a
+#   slow-speed current measurement gives Tc. [coulomb_torque 0.02, breakaway_torque 0.03]
+# - Cogging (mechanics.py): catalogue "cogging torque" (peak) is 0.5-3 % of rated for skewed
+#   or fractional-slot designs; measure it by turning the unpowered shaft slowly on a torque
+#   sensor. slots 12 with 4 pole pairs gives lcm(12, 8) = 24 periods per revolution.
+#   [cogging_torque 0.02, i.e. 1 % of rated; harmonics 0]
+# - Winding temperature (thermal.py): copper alpha 0.00393 /K; NdFeB magnet remanence tempco
+#   -0.0011 to -0.0012 /K (ferrite -0.002 /K), from the magnet grade's data sheet. R_th and
+#   C_th: the catalogue's thermal resistance winding-ambient (~1 K/W for 400 W) and thermal
+#   time constant (C_th = tau / R_th, tens of minutes). A motor at its rated point runs at
+#   ~100 degC winding. [temp_coeff_resistance 0.00393, temp_coeff_ke -0.0012,
+#   initial_temperature 100 with thermal_resistance 0]
+coulomb_torque: 0.0        # N*m
+breakaway_torque: 0.0      # N*m
+slots: 12
+cogging_torque: 0.0        # N*m
+cogging_harmonics: [0.0, 0.0, 0.0]   # N*m, orders 2, 3, 4
+cogging_angle_deg: 0.0     # mechanical degrees
+temp_coeff_resistance: 0.0 # 1/K
+temp_coeff_ke: 0.0         # 1/K
+reference_temperature: 25.0  # degC
+ambient_temperature: 25.0  # degC
+initial_temperature: 25.0  # degC
+thermal_resistance: 0.0    # K/W (0: the winding stays at initial_temperature)
+thermal_capacitance: 500.0 # J/K
