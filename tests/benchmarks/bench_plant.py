@@ -31,8 +31,11 @@ def gate_table(hall_count, duty):
             for code, sector in code_to_sector(HallLayout(), hall_count).items()}
 
 
+FIDELITY: dict = {}     # --fidelity: every plant option at a realistic value
+
+
 def run_once(hall_count, pwm, seconds, lock_step):
-    params = load_params()
+    params = load_params(**FIDELITY)
     params = params.replace(initial_speed=params.rated_speed)
     emf = params.ke * params.rated_speed
     current = params.rated_torque / (2 * params.ke)
@@ -57,7 +60,7 @@ def run_once(hall_count, pwm, seconds, lock_step):
 
 
 def run_closed_loop(hall_count, pwm, seconds):
-    params = load_params()
+    params = load_params(**FIDELITY)
     params = params.replace(initial_speed=params.rated_speed)
     commutator = Commutator(CommutatorParams(hall_count=hall_count,
                                              pole_pairs=params.pole_pairs), SpeedLoopParams())
@@ -77,7 +80,13 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--seconds', type=float, default=2.0, help='simulated time per case')
     parser.add_argument('--repeats', type=int, default=3, help='runs per case, best counts')
+    parser.add_argument('--fidelity', action='store_true',
+                        help='every fidelity option on, at the values of fidelity_effects.py')
     args = parser.parse_args(argv)
+    if args.fidelity:
+        from fidelity_effects import ALL_ON
+        FIDELITY.update(ALL_ON)
+        print('fidelity options on:', ALL_ON)
     for pwm in ('averaged', 'switching'):     # compile or load the numba cache first
         run_once(3, pwm, 0.01, True)
     print(f'plant alone at the rated point, {args.seconds:g} s simulated per case, 20 kHz '
