@@ -63,3 +63,25 @@ def test_every_load_mode_has_an_engine_code():
     from bldc_sim_pkg.plant.plant import LOAD_CODES
     assert set(LOAD_CODES) == set(LOAD_MODES)
     assert len(set(LOAD_CODES.values())) == len(LOAD_CODES)
+
+
+def test_a_motor_file_without_the_fidelity_parameters_loads_at_their_ideal_values(tmp_path):
+    from bldc_sim_pkg.plant.params import FIDELITY_SPECS, default_motor_path
+    names = {spec.name for spec in FIDELITY_SPECS}
+    lines = [line for line in default_motor_path().read_text().splitlines()
+             if line.split(':')[0] not in names]
+    path = tmp_path / 'old_motor.yaml'
+    path.write_text('\n'.join(lines))
+    assert load_params(path) == load_params()
+    for spec in FIDELITY_SPECS:
+        assert getattr(load_params(), spec.name) == spec.default, spec.name
+
+
+@pytest.mark.parametrize('name, value', [
+    ('coulomb_torque', -0.1), ('breakaway_torque', -1.0), ('slots', 0), ('slots', 2.5),
+    ('cogging_torque', -0.01), ('cogging_harmonics', [0.0, 0.0]), ('thermal_resistance', -1.0),
+    ('thermal_capacitance', 0.0), ('initial_temperature', -300.0), ('temp_coeff_ke', 0.5),
+])
+def test_bad_fidelity_parameter_is_refused_by_name(name, value):
+    with pytest.raises(ParameterError, match=repr(name)):
+        load_params(**{name: value})
