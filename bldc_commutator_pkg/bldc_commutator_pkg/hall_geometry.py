@@ -12,7 +12,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 from . import tables
-from .conventions import HALL_NAMES, NOMINAL_RISING_DEG
+from .conventions import HALL_NAMES, NOMINAL_RISING_DEG, hall_bit
 
 # The nominal geometry is the convention shared with the plant (conventions.py);
 # a HallLayout is the controller's own belief, nominal or calibrated.
@@ -44,15 +44,11 @@ class HallLayout:
 
     def code(self, theta_deg: float, hall_count: int) -> int:
         """Hall code at theta_deg: first sensor in the most significant bit."""
-        code = 0
-        for sensor in range(hall_count):
-            code = (code << 1) | self.level(sensor, theta_deg)
-        return code
+        return sum(hall_bit(sensor, hall_count) for sensor in range(hall_count)
+                   if self.level(sensor, theta_deg))
 
 
-def sensor_bit(sensor: int, hall_count: int) -> int:
-    """The bit of `sensor` (0 = HA) in a code of `hall_count` sensors."""
-    return 1 << (hall_count - 1 - sensor)
+sensor_bit = hall_bit      # the convention's, under the name this module's callers use
 
 
 def format_code(code: int, hall_count: int) -> str:

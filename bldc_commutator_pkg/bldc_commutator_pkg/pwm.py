@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 from . import switches
+from .conventions import PWM_SCHEMES
 
-SCHEMES = ('h_pwm_l_on', 'h_on_l_pwm', 'both_pwm')
+SCHEMES = PWM_SCHEMES      # the convention's names (conventions.py)
 
 
 OFF, CHOP, FULL = 0, 1, 2       # what a switch does in a template: off, chops at the duty, on

@@ -6,7 +6,7 @@ convention shared with the plant, read from conventions.py.
 
 from __future__ import annotations
 
-from .conventions import PHASES
+from .conventions import PHASES, switch_label
 from .conventions import SWITCHES as SWITCH_TABLE
 
 # name -> (phase, side). Paper: Q1 A+, Q4 A-, Q3 B+, Q6 B-, Q5 C+, Q2 C-.
@@ -39,8 +39,7 @@ def partner(name: str) -> str:
 
 def label(name: str) -> str:
     """'Q1 (A+)' style label for messages and docs."""
-    leg, side = SWITCHES[name]
-    return f'{name} ({leg}{"+" if side == "high" else "-"})'
+    return switch_label(index(name))
 
 
 # Leg partners as duty-vector index pairs: (A+, A-), (B+, B-), (C+, C-).

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from bldc_commutator_pkg import Commutator
+from bldc_commutator_pkg.conventions import hall_bit
 
 from .plant import Measurement, Plant, PlantOptions
 
@@ -50,7 +51,7 @@ class HallHarness:
                              f'got {self.stuck_sensor!r}')
 
     def _bit(self, sensor: int) -> int:
-        return 1 << (self.sensors - 1 - sensor)
+        return hall_bit(sensor, self.sensors)
 
     def apply(self, t: float, code: int) -> int:
         if self.wiring is not None:

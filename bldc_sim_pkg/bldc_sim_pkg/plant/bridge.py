@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Iterable
 from numbers import Real
 
-from bldc_commutator_pkg.conventions import PHASES, SWITCHES
+from bldc_commutator_pkg.conventions import PHASES, SWITCHES, switch_label
 
 
 def _switch_index(leg: str, side: str) -> int:
@@ -19,11 +19,6 @@ ENGINE_ORDER = tuple([_switch_index(p, 'high') for p in PHASES]
 
 class ShootThroughError(ValueError):
     """Both switches of one leg commanded on at once; the bridge refuses it."""
-
-
-def switch_label(index: int) -> str:
-    name, leg, side = SWITCHES[index]
-    return f'{name} ({leg}{"+" if side == "high" else "-"})'
 
 
 def _is_number(value: object) -> bool:

@@ -6,9 +6,7 @@ import math
 
 import numpy as np
 
-from bldc_commutator_pkg.conventions import NOMINAL_RISING_DEG
-
-HALL_COUNTS = (3, 6)
+from bldc_commutator_pkg.conventions import HALL_COUNTS, NOMINAL_RISING_DEG, hall_bit
 
 
 def rising_angles(hall_offsets_deg, hall_count: int) -> np.ndarray:
@@ -29,5 +27,5 @@ def code_from_levels(sensor_levels) -> np.ndarray:
     """Pack levels (..., n) into the Hall code, the first sensor in the most significant bit."""
     sensor_levels = np.asarray(sensor_levels, dtype=np.int64)
     n = sensor_levels.shape[-1]
-    weights = 1 << np.arange(n - 1, -1, -1)
+    weights = np.array([hall_bit(sensor, n) for sensor in range(n)], dtype=np.int64)
     return sensor_levels @ weights
