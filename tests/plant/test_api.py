@@ -116,3 +116,16 @@ def test_option_specs_cover_every_option_but_the_gate_table():
     fields = {f.name: f.default for f in dataclasses.fields(PlantOptions)}
     specs = {spec.name: spec.default for spec in OPTION_SPECS}
     assert specs == {name: d for name, d in fields.items() if name != 'gate_table'}
+
+
+def test_the_same_duty_tuple_again_is_applied_once_and_a_new_one_is_checked():
+    plant = Plant(load_params(), PlantOptions())
+    duties = (1.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+    plant.set_duties(duties)
+    plant.set_duties(duties)                      # the cached answer of a controller
+    plant.advance(1e-3)
+    assert plant.measurement().ia > 0.0
+    with pytest.raises(ValueError, match='must be in'):
+        plant.set_duties((1.0, 0.0, 0.0, 0.0, 0.0, 1.5))
+    with pytest.raises(ValueError, match='must be a number'):
+        plant.set_duties([1.0, 0.0, 0.0, 0.0, 0.0, '1'])

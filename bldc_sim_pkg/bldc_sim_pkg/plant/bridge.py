@@ -28,12 +28,7 @@ def _is_number(value: object) -> bool:
         isinstance(value, Real) and not isinstance(value, bool))
 
 
-def checked_duties(duties: Iterable[float], t: float) -> list[float]:
-    """Validate a Q1..Q6 duty vector and return it in engine order.
-
-    A leg's two duties may sum to at most 1: the switches then take turns within the PWM
-    period (complementary switching); more than 1 would mean both on at once.
-    """
+def _numbers(duties: Iterable[float], t: float) -> tuple[float, ...]:
     if isinstance(duties, (str, bytes)):
         raise ValueError(f'duties must be 6 numbers (Q1..Q6), got {duties!r}')
     try:
@@ -46,11 +41,23 @@ def checked_duties(duties: Iterable[float], t: float) -> list[float]:
         if not _is_number(d):
             raise ValueError(f'duty of {switch_label(i)} at t={t:.9f} s must be a number, '
                              f'got {d!r}')
-    values = tuple(map(float, raw))
-    if not all(0.0 <= d <= 1.0 for d in values):          # NaN fails too
-        i = next(i for i, d in enumerate(values) if not 0.0 <= d <= 1.0)
-        raise ValueError(f'duty of {switch_label(i)} at t={t:.9f} s must be in [0, 1], '
-                         f'got {values[i]!r}')
+    return tuple(map(float, raw))
+
+
+def checked_duties(duties: Iterable[float], t: float) -> list[float]:
+    """Validate a Q1..Q6 duty vector and return it in engine order.
+
+    A leg's two duties may sum to at most 1: the switches then take turns within the PWM
+    period (complementary switching); more than 1 would mean both on at once.
+    """
+    if type(duties) is tuple and len(duties) == 6 and all(type(d) is float for d in duties):
+        values: tuple[float, ...] = duties      # a controller's answer: the lock-step fast path
+    else:
+        values = _numbers(duties, t)
+    for i, d in enumerate(values):
+        if not 0.0 <= d <= 1.0:                          # NaN fails too
+            raise ValueError(f'duty of {switch_label(i)} at t={t:.9f} s must be in [0, 1], '
+                             f'got {d!r}')
     ordered = [values[i] for i in ENGINE_ORDER]
     for k in range(3):
         high, low = ordered[k], ordered[3 + k]

@@ -280,6 +280,9 @@ class Plant:
             duty=np.zeros(6), load_torque=np.array([float(params.load_torque)]),
             counters=np.zeros(3, dtype=np.int64))
         self.counters = self._state.counters     # RK4 steps, events, root-finding steps
+        # The last duties set, when they were a tuple (immutable, so the same object again
+        # needs no second check); never with a gate table, which rewrites the duties itself.
+        self._last_duties: object = None
         self._work = eng.new_work()
         self._out = eng.Buffers(np.zeros((INITIAL_SAMPLE_ROWS, eng.N_S)),
                                 np.zeros((INITIAL_EDGE_ROWS, eng.N_H)),
@@ -311,7 +314,13 @@ class Plant:
 
     def set_duties(self, duties: Iterable[float]) -> None:
         """Command the six switches (Q1..Q6 duties in [0, 1]) from now on."""
+        if duties is self._last_duties:
+            return          # the same tuple as last time (immutable, so already checked)
         self._state.duty[:] = checked_duties(duties, self.t)
+        if type(duties) is tuple and self.options.gate_table is None:
+            self._last_duties = duties
+        else:
+            self._last_duties = None
 
     def set_load_torque(self, torque: float) -> None:
         """Change the constant load torque [N*m, signed] from now on (load_mode 'constant')."""
