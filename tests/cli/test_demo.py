@@ -44,10 +44,11 @@ def test_degenerate_runs_report_instead_of_crashing(capsys, argv):
     assert 'p-p ripple 6-Hall vs 3-Hall' in out or 'no comparison' in out
 
 
-def test_a_rotor_that_never_turns_has_no_ripple_figures(capsys):
+def test_a_rotor_that_never_turns_has_no_ripple_figures(capsys, tmp_path):
     code, out, _ = run_demo(capsys, '--speed', '0', '--load', '0', '--duration', '0.05',
-                            '--settle', '0.02')
+                            '--settle', '0.02', '--out', str(tmp_path / 'r'))
     assert code == 0 and 'never reached steady state' in out and 'no comparison' in out
+    assert 'no comparison' in (tmp_path / 'r' / 'report.md').read_text()
 
 
 @pytest.mark.parametrize('argv, warning', [
@@ -75,3 +76,31 @@ def test_an_overhauling_load_stops_at_the_over_speed_guard(capsys):
     code, out, _ = run_demo(capsys, '--load', '1000')
     assert code == 0
     assert out.count('run stopped: over-speed') == 2 and 'no comparison' in out
+
+
+def test_the_control_mode_is_a_dimension_of_the_demo(capsys, tmp_path):
+    # The single-shunt feedback makes the 12-state table worse and loses torque; a
+    # torque-proportional feedback makes it better (commutator/test_current_loop.py has the
+    # physics; this is the command a user reproduces it with).
+    code, out, _ = run_demo(capsys, '--control', 'torque', '--feedback', 'dc_link', '--speed',
+                            '100', '--duration', '0.3', '--out', str(tmp_path / 'r'))
+    assert code == 0 and 'torque control, dc_link feedback' in out
+    assert 'commutations saturated the current loop' in out
+    assert 'saturated the current loop' in (tmp_path / 'r' / 'report.md').read_text()
+    change = float(out.split('p-p ripple 6-Hall vs 3-Hall: ')[1].split(' %')[0])
+    assert change > 50
+    code, out, _ = run_demo(capsys, '--control', 'torque', '--feedback', 'torque_estimate',
+                            '--speed', '100', '--duration', '0.3')
+    change = float(out.split('p-p ripple 6-Hall vs 3-Hall: ')[1].split(' %')[0])
+    assert code == 0 and change < -30
+
+
+@pytest.mark.parametrize('argv, message', [
+    (['--control', 'current'], 'runs in process only'),
+    (['--feedback', 'dc_link'], 'needs --control current or torque'),
+    (['--in-process', '--control', 'torque', '--feedback', 'shunt'], 'invalid choice'),
+])
+def test_control_flags_that_cannot_work_are_refused(argv, message):
+    done = subprocess.run([sys.executable, '-m', 'bldc_sim_pkg.cli.demo', *argv],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2 and message in done.stderr and 'Traceback' not in done.stderr

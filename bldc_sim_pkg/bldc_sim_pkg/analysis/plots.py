@@ -88,6 +88,9 @@ def spectrum(analyses: list[Analysis], path: Path) -> None:
 
 
 def write_all(analyses: list[Analysis], folder: Path) -> dict[str, Path]:
+    """The three comparison plots (none when no run has figures to plot)."""
+    if not any(a.figures is not None for a in analyses):
+        return {}
     images = {'torque against electrical angle': folder / 'torque_vs_angle.png',
               'phase currents across one commutation': folder / 'commutation_currents.png',
               'torque spectrum': folder / 'spectrum.png'}

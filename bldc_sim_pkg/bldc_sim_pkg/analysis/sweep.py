@@ -56,8 +56,11 @@ class Point:
                    MAX_DURATION_S)
 
 
-def run_point(point: Point, motor_file: str | None = None) -> dict[str, Any]:
-    """One closed loop; its figures and whether it did what was asked (a plain dict)."""
+def build_closed_loop(point: Point, motor_file: str | None = None, *, pwm: str = 'averaged',
+                      pwm_scheme: str = 'h_pwm_l_on', trace: bool = False) -> tuple[Any, Any]:
+    """The in-process closed loop of a point and its plant parameters: in voltage and current
+    mode a constant load and a speed set-point; in torque mode a fixed-speed plant at the
+    point's speed and a torque command equal to its load."""
     from bldc_commutator_pkg import (
         Commutator,
         CommutatorParams,
@@ -66,9 +69,7 @@ def run_point(point: Point, motor_file: str | None = None) -> dict[str, Any]:
     )
 
     from ..closed_loop import ClosedLoop
-    from ..plant import PlantError, load_params
-    from .compare import analyse
-    from .runs import from_samples
+    from ..plant import load_params
 
     if point.control == 'torque':
         params = load_params(motor_file, load_mode='fixed_speed', fixed_speed=point.speed,
@@ -81,15 +82,25 @@ def run_point(point: Point, motor_file: str | None = None) -> dict[str, Any]:
         current_loop = (CurrentLoopParams() if point.control == 'voltage' else
                         CurrentLoopParams(control_mode='current',
                                           current_feedback=point.feedback, ke=params.ke))
-    loop_params = SpeedLoopParams()
     commutator = Commutator(CommutatorParams(hall_count=point.hall_count,
-                                             pole_pairs=params.pole_pairs), loop_params,
+                                             pole_pairs=params.pole_pairs,
+                                             pwm_scheme=pwm_scheme), SpeedLoopParams(),
                             current_loop=current_loop)
     if point.control == 'torque':
         commutator.set_torque(point.load)
     else:
         commutator.set_speed(point.speed)
-    loop = ClosedLoop(params, commutator, trace=point.control == 'voltage')
+    return ClosedLoop(params, commutator, pwm=pwm, trace=trace), params
+
+
+def run_point(point: Point, motor_file: str | None = None) -> dict[str, Any]:
+    """One closed loop; its figures and whether it did what was asked (a plain dict)."""
+    from ..plant import PlantError
+    from .compare import analyse
+    from .runs import from_samples
+
+    loop, params = build_closed_loop(point, motor_file, trace=point.control == 'voltage')
+    commutator, loop_params = loop.commutator, loop.commutator.loop_params
     result: dict[str, Any] = {**asdict(point), 'valid': False, 'problem': ''}
     duration = point.duration(params.pole_pairs)
     before = (0, 0, 0, 0)

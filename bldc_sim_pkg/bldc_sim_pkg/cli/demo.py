@@ -21,9 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-from bldc_commutator_pkg import Commutator, CommutatorParams, SpeedLoopParams
 from bldc_commutator_pkg.conventions import PWM_SCHEMES
 
+from ..analysis import sweep
 from ..analysis.bag_source import run_from_bag
 from ..analysis.compare import (
     Analysis,
@@ -49,8 +49,9 @@ RUN_TIMEOUT_S = 600.0        # wall time one ROS run may take before it is stopp
 def parse_args(argv: list[str]) -> argparse.Namespace:
     ap = argparse.ArgumentParser(prog='bldc_demo', description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument('--duration', type=positive_float, default=0.6,
-                    help=f'simulated time per mode [s] (default 0.6, at most {MAX_DURATION:g})')
+    ap.add_argument('--duration', type=positive_float, default=None,
+                    help=f'simulated time per mode [s] (default 0.6; 3 with --control current, '
+                         f'whose cascade takes 2.2 s to start; at most {MAX_DURATION:g})')
     ap.add_argument('--speed', type=finite_float, default=None,
                     help='speed set-point [rad/s mechanical] (default: the motor\'s rated speed)')
     ap.add_argument('--load', type=finite_float, default=None,
@@ -68,7 +69,24 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
                     help='plant bridge model (default averaged: commutation ripple only)')
     ap.add_argument('--scheme', choices=PWM_SCHEMES, default='h_pwm_l_on',
                     help='PWM scheme (default h_pwm_l_on)')
+    ap.add_argument('--control', choices=sweep.CONTROLS, default='voltage',
+                    help='voltage (default): the speed loop sets the duty; current: a 20 kHz '
+                         'current loop under a cascade speed loop; torque: the current loop '
+                         'holds the load torque on a fixed-speed plant at --speed (both need '
+                         '--in-process: the commutator node runs voltage mode)')
+    ap.add_argument('--feedback', choices=sweep.FEEDBACKS, default=None,
+                    help='the current loop\'s feedback with --control current or torque '
+                         '(default dc_link, the single-shunt drive)')
     args = ap.parse_args(argv)
+    if args.control == 'voltage' and args.feedback is not None:
+        ap.error('argument --feedback: needs --control current or torque')
+    if args.control != 'voltage' and not args.in_process:
+        ap.error(f'argument --control: {args.control} runs in process only (the commutator '
+                 'node runs voltage mode): add --in-process')
+    if args.control != 'voltage' and args.feedback is None:
+        args.feedback = 'dc_link'
+    if args.duration is None:
+        args.duration = 3.0 if args.control == 'current' else 0.6
     if args.duration > MAX_DURATION:
         ap.error(f'argument --duration: at most {MAX_DURATION:g} s, got {args.duration:g}')
     if args.settle is not None and not args.settle < args.duration:
@@ -85,10 +103,10 @@ def window(args: argparse.Namespace) -> dict[str, float]:
 
 # -- in this process ------------------------------------------------------------------------
 def run_in_process(params, hall_count: int, label: str, args: argparse.Namespace) -> Analysis:
-    commutator = Commutator(CommutatorParams(hall_count=hall_count, pwm_scheme=args.scheme,
-                                             pole_pairs=params.pole_pairs), SpeedLoopParams())
-    commutator.set_speed(args.speed)
-    loop = ClosedLoop(params, commutator, pwm=args.pwm, trace=True)
+    point = sweep.Point(args.speed, params.load_torque, hall_count, args.control,
+                        args.feedback or '')
+    loop, params = sweep.build_closed_loop(point, pwm=args.pwm, pwm_scheme=args.scheme,
+                                           trace=True)
     started = time.monotonic()
     shown = False
     try:
@@ -106,8 +124,18 @@ def run_in_process(params, hall_count: int, label: str, args: argparse.Namespace
     finally:
         if shown:
             print(file=sys.stderr)
-    run = from_samples(label, loop.plant.samples(), params, hall_count,
-                       speed_setpoint=args.speed, carrier_hz=carrier(args))
+    samples = loop.plant.samples()
+    if args.control == 'current' and args.settle is None:
+        # The analysis sees the settled part only: the soft cascade lets an active load run
+        # the rotor backwards at start-up, where the commutation closed forms mean nothing.
+        keep = samples['t'] >= sweep.SETTLE_S_BY_CONTROL['current']
+        samples = {name: values[keep] for name, values in samples.items()}
+    status = loop.commutator.status
+    notes = ({'saturated': f'{status.saturated_commutations} of {status.commutations} '
+                           'commutations saturated the current loop'}
+             if args.control != 'voltage' else {})
+    run = from_samples(label, samples, params, hall_count, speed_setpoint=args.speed,
+                       carrier_hz=carrier(args), notes=notes)
     try:
         analysis = analyse(run, **window(args))
     except ValueError as exc:                 # e.g. a window with too few samples
@@ -130,6 +158,10 @@ def loop_warnings(loop: ClosedLoop, analysis: Analysis, args: argparse.Namespace
     """What the analysis cannot see in the torque: the duty and the faults."""
     assert loop.trace is not None
     warnings = []
+    status = loop.commutator.status
+    if args.control != 'voltage':           # the current loop's saturation is a finding
+        faults = sum(status.fault_counts.values())
+        return [f'{faults} Hall fault(s): {status.faults[-1]}'] if faults else []
     trace = loop.trace.arrays()
     duty = np.abs(trace['duty'][trace['t'] >= analysis.window.t_start])
     duty_limit = loop.commutator.loop_params.duty_max
@@ -138,7 +170,6 @@ def loop_warnings(loop: ClosedLoop, analysis: Analysis, args: argparse.Namespace
     elif duty.size and duty.min() <= 0.0 and args.speed != 0.0:
         warnings.append('duty at 0: the load drives the rotor (no braking without '
                         'reverse_braking)')
-    status = loop.commutator.status
     faults = sum(status.fault_counts.values())
     if faults:
         warnings.append(f'{faults} Hall fault(s): {status.faults[-1]}')
@@ -205,8 +236,10 @@ def report(args: argparse.Namespace) -> int:
     load = base.rated_torque if args.load is None else args.load
     params = load_params(overrides_from='--load', load_mode='constant', load_torque=load)
     where = 'in this process' if args.in_process else 'over ROS 2 (lock-step, two processes)'
-    print(f'bldc_demo: {args.pwm} bridge, {args.scheme}, set-point {args.speed:.2f} rad/s, '
-          f'load {load:.2f} N*m, {args.duration:g} s per mode, {where}')
+    control = ('voltage control' if args.control == 'voltage' else
+               f'{args.control} control, {args.feedback} feedback')
+    print(f'bldc_demo: {control}, {args.pwm} bridge, {args.scheme}, set-point {args.speed:.2f} '
+          f'rad/s, load {load:.2f} N*m, {args.duration:g} s per mode, {where}')
     out = args.out or Path('out') / f'demo-{datetime.now():%Y%m%d-%H%M%S}'
     if not args.in_process:
         out.mkdir(parents=True)
@@ -221,15 +254,20 @@ def report(args: argparse.Namespace) -> int:
     if any(a.figures is not None for a in analyses):
         print(text_table(comparison_rows(analyses)))
     for a in analyses:
+        if 'saturated' in a.run.notes:
+            print(f'  {a.run.label}: {a.run.notes["saturated"]}')
         for warning in a.warnings:
             print(f'  ! {a.run.label}: {warning}')
     print(headline(analyses))
-    if not args.in_process:
-        notes = [f'{where}; bags {out.name}/3hall_bag and {out.name}/6hall_bag',
-                 f'set-point {args.speed:.2f} rad/s, constant load {load:.2f} N*m, '
+    if not args.in_process or args.out is not None:
+        notes = [where if args.in_process else
+                 f'{where}; bags {out.name}/3hall_bag and {out.name}/6hall_bag',
+                 f'{control}; set-point {args.speed:.2f} rad/s, load {load:.2f} N*m, '
                  f'{args.pwm} bridge, {args.scheme}, {args.duration:g} s per mode']
-        path = write_report(analyses, out, title='3-Hall vs 6-Hall at the rated point',
-                            notes=notes)
+        notes += [f'{a.run.label}: {a.run.notes["saturated"]}' for a in analyses
+                  if 'saturated' in a.run.notes]
+        out.mkdir(parents=True, exist_ok=True)
+        path = write_report(analyses, out, title='3-Hall vs 6-Hall', notes=notes)
         print(f'report: {path}')
     return 0
 
