@@ -43,3 +43,26 @@ def mcap_ros2_messages(bag: Path) -> list[tuple[str, int, object]]:
                     log_time_order=True):
                 out.append((channel.topic, message.log_time, decoded))
     return out
+
+
+def same(decoded, msg) -> bool:
+    """A decoded message (rosbags or mcap_ros2) equals the rclpy message it came from."""
+    for name in msg.get_fields_and_field_types():
+        a, b = getattr(decoded, name), getattr(msg, name)
+        if hasattr(b, 'get_fields_and_field_types'):
+            if not same(a, b):
+                return False
+        elif isinstance(b, str | int | float | bool):
+            if a != b:
+                return False
+        else:
+            a, b = list(a), list(b)
+            if len(a) != len(b):
+                return False
+            for x, y in zip(a, b, strict=True):
+                if hasattr(y, 'get_fields_and_field_types'):
+                    if not same(x, y):
+                        return False
+                elif x != y:
+                    return False
+    return True

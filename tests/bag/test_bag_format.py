@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from bag_oracles import mcap_ros2_messages, rosbags_messages
+from bag_oracles import mcap_ros2_messages, rosbags_messages, same
 from mcap.writer import Writer
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import Imu, JointState
@@ -50,29 +50,6 @@ def write_bag(path: Path, n: int = 50, **options) -> list:
             writer.write(topic, serialize_message(msg), 1_000_000_000 + k * 1_000_000)
             published.append((topic, msg))
     return published
-
-
-def same(decoded, msg) -> bool:
-    """A decoded message (rosbags or mcap_ros2) equals the rclpy message it came from."""
-    for name in msg.get_fields_and_field_types():
-        a, b = getattr(decoded, name), getattr(msg, name)
-        if hasattr(b, 'get_fields_and_field_types'):
-            if not same(a, b):
-                return False
-        elif isinstance(b, str | int | float | bool):
-            if a != b:
-                return False
-        else:
-            a, b = list(a), list(b)
-            if len(a) != len(b):
-                return False
-            for x, y in zip(a, b, strict=True):
-                if hasattr(y, 'get_fields_and_field_types'):
-                    if not same(x, y):
-                        return False
-                elif x != y:
-                    return False
-    return True
 
 
 def test_schema_has_complete_nested_definitions():

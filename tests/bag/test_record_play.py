@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from bag_oracles import mcap_ros2_messages, rosbags_messages
+from bag_oracles import mcap_ros2_messages, rosbags_messages, same
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from ros_isolation import Processes, ros_env, use_isolated_ros_domain  # noqa: E402
@@ -75,23 +75,6 @@ def published_messages():
         out.append(('/test/telemetry', tm))
         out.append(('/test/text', String(data=f'text {i} ' + 'x' * rng.randrange(40))))
     return out
-
-
-def same(decoded, msg) -> bool:
-    for name in msg.get_fields_and_field_types():
-        a, b = getattr(decoded, name), getattr(msg, name)
-        if hasattr(b, 'get_fields_and_field_types'):
-            if not same(a, b):
-                return False
-        elif isinstance(b, str | int | float | bool):
-            if a != b:
-                return False
-        elif hasattr(b, '__len__') and len(b) and hasattr(b[0], 'get_fields_and_field_types'):
-            if len(a) != len(b) or not all(same(x, y) for x, y in zip(a, b, strict=True)):
-                return False
-        elif list(a) != list(b):
-            return False
-    return True
 
 
 @pytest.fixture(scope='module')
