@@ -63,7 +63,9 @@ def test_energy_entries_are_python_floats():
     plant.advance(1e-3)
     e = plant.energy()
     assert set(e) == {'input', 'copper', 'switch', 'diode', 'mechanical', 'friction', 'load',
-                      'magnetic', 'kinetic', 'cogging'}
+                      'magnetic', 'kinetic', 'cogging', 'source', 'source_resistance',
+                      'capacitor'}
+    assert e['source'] == e['input'] and e['capacitor'] == 0.0    # the ideal bus
     assert all(type(v) is float for v in e.values())
 
 

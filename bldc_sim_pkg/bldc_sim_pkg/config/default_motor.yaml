@@ -69,3 +69,15 @@ ambient_temperature: 25.0  # degC
 initial_temperature: 25.0  # degC
 thermal_resistance: 0.0    # K/W (0: the winding stays at initial_temperature)
 thermal_capacitance: 500.0 # J/K
+#
+# DC bus (bus.py): bus_voltage is then the source EMF. A 48 V Li-ion pack has 50-150 mOhm
+# internal resistance (data sheet "DC internal resistance", or the voltage drop at a load
+# step), a bench supply plus leads ~0.1-0.3 ohm; a 400 W drive carries 1-3 mF of bus
+# electrolytics (the drive's data sheet, or the capacitors' markings). Over-voltage trips sit
+# 20-30 % above nominal (the capacitors' rating less margin).
+# [bus_model source or diode_source, source_resistance 0.1, bus_capacitance 0.002,
+#  overvoltage_limit 60 for diode_source]
+bus_model: ideal
+source_resistance: 0.1     # ohm
+bus_capacitance: 0.002     # F
+overvoltage_limit: 0.0     # V (0: no trip)

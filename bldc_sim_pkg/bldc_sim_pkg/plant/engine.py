@@ -96,6 +96,14 @@ class Model(NamedTuple):
     ambient_temperature: float
     inv_thermal_resistance: float
     inv_thermal_capacitance: float
+    # DC bus (bus.py): the source EMF bus_voltage behind source_resistance feeds a capacitor
+    bus_dynamic: bool           # bus_model source or diode_source: the capacitor voltage is a state
+    bus_diode: bool             # diode_source: the source cannot sink (modes[BUS])
+    source_resistance: float
+    inv_source_resistance: float
+    inv_bus_capacitance: float
+    overvoltage: bool           # overvoltage_limit > 0: the bridge trips off above it
+    overvoltage_limit: float
 
 
 class Tables(NamedTuple):
@@ -120,8 +128,9 @@ class State(NamedTuple):
 
     clock: np.ndarray            # (1,) t [s]
     y: np.ndarray                # (N_Y,) continuous state, Y_* below
-    modes: np.ndarray            # (4,) int64 conduction mode of each leg, MODE_*; [3] the
-                                 # rotor's mechanical mode, MECH_* (Coulomb friction)
+    modes: np.ndarray            # (6,) int64 conduction mode of each leg, MODE_*; [3] the
+                                 # rotor's mechanical mode, MECH_* (Coulomb friction); [4] the
+                                 # source diode, BUS_*; [5] 1: the bridge tripped (TRIP)
     segment: np.ndarray          # (1,) int64 angle segment index, unbounded (turns count)
     next_sample: np.ndarray      # (1,) int64 index of the next output sample
     duty: np.ndarray             # (6,) switch duties, engine order: A+ B+ C+ A- B- C-
@@ -204,20 +213,27 @@ class Buffers(NamedTuple):
 Y_IA, Y_W, Y_TH = 0, 3, 4
 Y_E_IN, Y_E_CU, Y_E_SW, Y_E_DIODE, Y_E_MECH, Y_E_FRIC, Y_E_LOAD = 5, 6, 7, 8, 9, 10, 11
 Y_TEMP = 12                                  # winding temperature [degC]
-N_Y = 13
+Y_VBUS = 13                                  # bus (capacitor) voltage [V]
+Y_E_SOURCE, Y_E_RSOURCE = 14, 15             # source energy, its resistance's loss [J]
+N_Y = 16
 MODE_FLOAT, MODE_LOW, MODE_HIGH = 0, 1, -1   # LOW: v = v_low (i >= 0); HIGH: v = v_high (i <= 0)
 # The rotor's mechanical mode (modes[3]): free (no Coulomb friction), sliding forward or
 # backward (the friction opposes that direction), stuck at zero speed.
 MECH, MECH_FREE, MECH_FORWARD, MECH_BACKWARD, MECH_STUCK = 3, 0, 1, -1, 2
+# The source diode (modes[4], diode_source) and the over-voltage trip latch (modes[5]).
+BUS, BUS_BLOCKING, BUS_CONDUCTING = 4, 0, 1
+TRIP = 5
+N_MODES = 6
 COUNT_STEPS, COUNT_EVENTS, COUNT_ROOT_STEPS = 0, 1, 2
 FILL_SAMPLES, FILL_EDGES = 0, 1
 
 # Output sample columns: one name tuple, the indices derived from it.
 SAMPLE_COLUMNS = ('t', 'ia', 'ib', 'ic', 'va', 'vb', 'vc', 'vn', 'torque', 'omega_m',
-                  'theta_e', 'hall_code', 'temperature')
-S_T, S_IA, S_VA, S_VN, S_TE, S_W, S_TH, S_CODE, S_TEMP = (
+                  'theta_e', 'hall_code', 'temperature', 'bus_voltage', 'source_current')
+S_T, S_IA, S_VA, S_VN, S_TE, S_W, S_TH, S_CODE, S_TEMP, S_VBUS, S_ISRC = (
     SAMPLE_COLUMNS.index(name) for name in
-    ('t', 'ia', 'va', 'vn', 'torque', 'omega_m', 'theta_e', 'hall_code', 'temperature'))
+    ('t', 'ia', 'va', 'vn', 'torque', 'omega_m', 'theta_e', 'hall_code', 'temperature',
+     'bus_voltage', 'source_current'))
 N_S = len(SAMPLE_COLUMNS)
 EDGE_COLUMNS = ('t', 'sensor', 'level', 'code', 'theta_e')
 H_T, H_SENSOR, H_LEVEL, H_CODE, H_TH = (EDGE_COLUMNS.index(name) for name in EDGE_COLUMNS)
@@ -236,11 +252,13 @@ EV_RAIL_HIGH = (6, 7, 8)         # ... the high rail
 EV_ANGLE_UP, EV_ANGLE_DOWN = 9, 10   # the angle reached the segment's end / start
 EV_STICK = 11                    # sliding, the speed reached zero (Coulomb friction)
 EV_BREAKAWAY = 12                # stuck, abs(net torque) exceeded the breakaway torque
-N_EV = 13
-KIND_CURRENT_ZERO, KIND_RAIL, KIND_ANGLE, KIND_MECH = 0, 1, 2, 3
+EV_SOURCE_DIODE = 13             # the source diode's current reached zero / it became forward
+EV_OVERVOLTAGE = 14              # the bus voltage reached overvoltage_limit
+N_EV = 15
+KIND_CURRENT_ZERO, KIND_RAIL, KIND_ANGLE, KIND_MECH, KIND_BUS = 0, 1, 2, 3, 4
 EVENT_KIND = ((KIND_CURRENT_ZERO,) * 3 + (KIND_RAIL,) * 6 + (KIND_ANGLE,) * 2
-              + (KIND_MECH,) * 2)
-EVENT_LEG = (0, 1, 2, 0, 1, 2, 0, 1, 2, -1, -1, -1, -1)
+              + (KIND_MECH,) * 2 + (KIND_BUS,) * 2)
+EVENT_LEG = (0, 1, 2, 0, 1, 2, 0, 1, 2, -1, -1, -1, -1, -1, -1)
 
 # error_model='numpy': no per-division zero checks (they doubled the step cost); parameter
 # validation already excludes every zero divisor.
@@ -383,8 +401,49 @@ def back_emf(model, span, y):
 
 
 @jit
-def applied_voltage(leg, mode):
-    return leg.v_low if mode == MODE_LOW else leg.v_high
+def leg_low(model, leg, y):
+    """The leg's terminal voltage for current into the motor, at the bus voltage now."""
+    if model.bus_dynamic:
+        return leg.high_duty * y[Y_VBUS] - leg.off_fraction * model.diode_drop
+    return leg.v_low
+
+
+@jit
+def leg_high(model, leg, y):
+    """... for current out of the motor (as leg_circuit, with the capacitor voltage)."""
+    if model.bus_dynamic:
+        ud = y[Y_VBUS]
+        return leg.high_duty * ud + leg.off_fraction * (ud + model.diode_drop)
+    return leg.v_high
+
+
+@jit
+def applied_voltage(model, leg, mode, y):
+    return leg_low(model, leg, y) if mode == MODE_LOW else leg_high(model, leg, y)
+
+
+@jit
+def source_current(model, modes, y):
+    """Current out of the source into the bus node (bus_dynamic; diode_source: 0 while the
+    diode blocks)."""
+    if model.bus_diode and modes[BUS] == BUS_BLOCKING:
+        return 0.0
+    return (model.bus_voltage - y[Y_VBUS]) * model.inv_source_resistance
+
+
+@jit
+def bridge_current(legs, modes, y):
+    """The bridge's current from the bus node (duty-weighted in averaged PWM): through each
+    high switch while on, through the high diode while the leg is off and the current flows
+    out of the phase."""
+    i_bus = 0.0
+    for k in range(3):
+        mode = modes[k]
+        if mode != MODE_FLOAT:
+            leg = legs[k]
+            upper = leg.high_duty + (leg.off_fraction if mode == MODE_HIGH else 0.0)
+            i_bus += upper * y[Y_IA + k]
+    return i_bus
 
 
 @jit
@@ -397,7 +456,7 @@ def neutral(model, modes, legs, y, emf):
         mode = modes[k]
         if mode != MODE_FLOAT:
             leg = legs[k]
-            acc += (applied_voltage(leg, mode) - emf[k]
+            acc += (applied_voltage(model, leg, mode, y) - emf[k]
                     - (r + leg.r_added) * y[Y_IA + k])
             n += 1
     if n > 0:
@@ -407,8 +466,8 @@ def neutral(model, modes, legs, y, emf):
     lo = -1e300
     hi = 1e300
     for k in range(3):
-        lo = max(lo, legs[k].v_low - emf[k])
-        hi = min(hi, legs[k].v_high - emf[k])
+        lo = max(lo, leg_low(model, legs[k], y) - emf[k])
+        hi = min(hi, leg_high(model, legs[k], y) - emf[k])
     return 0.5 * (lo + hi)
 
 
@@ -442,6 +501,8 @@ def deriv(model, span, legs, modes, load, t0, y, dy):
     p_cu = 0.0
     p_sw = 0.0
     p_diode = 0.0
+    i_bus = 0.0
+    ud = y[Y_VBUS] if model.bus_dynamic else model.bus_voltage
     for k in range(3):
         i = y[Y_IA + k]
         mode = modes[k]
@@ -450,12 +511,13 @@ def deriv(model, span, legs, modes, load, t0, y, dy):
             dy[Y_IA + k] = 0.0
             continue
         leg = legs[k]
-        v = applied_voltage(leg, mode)
+        v = applied_voltage(model, leg, mode, y)
         dy[Y_IA + k] = (v - e[k] - (r + leg.r_added) * i - vn) * model.inv_inductance
         # Bus current: through the high switch while it is on, through the high diode while
         # the leg is off and the current flows out of the phase.
         upper = leg.high_duty + (leg.off_fraction if mode == MODE_HIGH else 0.0)
-        p_in += model.bus_voltage * upper * i
+        p_in += ud * upper * i
+        i_bus += upper * i
         p_cu += r * i * i
         p_sw += leg.r_added * i * i
         p_diode += model.diode_drop * leg.off_fraction * abs(i)
@@ -482,6 +544,15 @@ def deriv(model, span, legs, modes, load, t0, y, dy):
                       * model.inv_thermal_resistance) * model.inv_thermal_capacitance
     else:
         dy[Y_TEMP] = 0.0
+    if model.bus_dynamic:
+        i_s = source_current(model, modes, y)
+        dy[Y_VBUS] = (i_s - i_bus) * model.inv_bus_capacitance
+        dy[Y_E_SOURCE] = model.bus_voltage * i_s
+        dy[Y_E_RSOURCE] = model.source_resistance * i_s * i_s
+    else:
+        dy[Y_VBUS] = 0.0
+        dy[Y_E_SOURCE] = 0.0
+        dy[Y_E_RSOURCE] = 0.0
     dy[Y_E_IN] = p_in
     dy[Y_E_CU] = p_cu
     dy[Y_E_SW] = p_sw
@@ -544,8 +615,8 @@ def event_functions(model, span, legs, modes, load, t0, y, g):
         leg = legs[k]
         if mode == MODE_FLOAT:
             v_float = e[k] + vn
-            g[EV_RAIL_LOW[k]] = leg.v_low - v_float
-            g[EV_RAIL_HIGH[k]] = v_float - leg.v_high
+            g[EV_RAIL_LOW[k]] = leg_low(model, leg, y) - v_float
+            g[EV_RAIL_HIGH[k]] = v_float - leg_high(model, leg, y)
         elif not leg.pinned:
             g[EV_CURRENT_ZERO[k]] = -mode * y[Y_IA + k]
     g[EV_ANGLE_UP] = y[Y_TH] - span.end
@@ -559,6 +630,14 @@ def event_functions(model, span, legs, modes, load, t0, y, g):
                 - model.breakaway_torque
         elif mech != MECH_FREE:
             g[EV_STICK] = -mech * y[Y_W]
+    g[EV_SOURCE_DIODE] = -1.0
+    g[EV_OVERVOLTAGE] = -1.0
+    if model.bus_dynamic:
+        if model.bus_diode:
+            sag = model.bus_voltage - y[Y_VBUS]
+            g[EV_SOURCE_DIODE] = -sag if modes[BUS] == BUS_CONDUCTING else sag
+        if model.overvoltage and modes[TRIP] == 0:
+            g[EV_OVERVOLTAGE] = y[Y_VBUS] - model.overvoltage_limit
 
 
 @jit
@@ -644,10 +723,12 @@ def resolve_modes(model, span, legs, modes, load, dy, t, y):
         for k in range(3):
             if modes[k] == MODE_FLOAT:
                 v_float = e[k] + vn
-                if legs[k].v_low - v_float > worst_v:
-                    worst, worst_mode, worst_v = k, MODE_LOW, legs[k].v_low - v_float
-                if v_float - legs[k].v_high > worst_v:
-                    worst, worst_mode, worst_v = k, MODE_HIGH, v_float - legs[k].v_high
+                low_gap = leg_low(model, legs[k], y) - v_float
+                high_gap = v_float - leg_high(model, legs[k], y)
+                if low_gap > worst_v:
+                    worst, worst_mode, worst_v = k, MODE_LOW, low_gap
+                if high_gap > worst_v:
+                    worst, worst_mode, worst_v = k, MODE_HIGH, high_gap
         if worst >= 0:
             modes[worst] = worst_mode
             if n_c == 0:
@@ -658,8 +739,8 @@ def resolve_modes(model, span, legs, modes, load, dy, t, y):
                 for k in range(3):
                     if k != worst and modes[k] == MODE_FLOAT:
                         v_float = e[k] + vn
-                        gap = (v_float - legs[k].v_high if worst_mode == MODE_LOW
-                               else legs[k].v_low - v_float)
+                        gap = (v_float - leg_high(model, legs[k], y) if worst_mode == MODE_LOW
+                               else leg_low(model, legs[k], y) - v_float)
                         if gap > other_v:
                             other, other_v = k, gap
                 if other >= 0:
@@ -815,7 +896,8 @@ def write_sample(model, span, legs, modes, t, y, row):
         if mode == MODE_FLOAT:
             v_terminal = e[k] + vn
         else:
-            v_terminal = applied_voltage(legs[k], mode) - legs[k].r_added * y[Y_IA + k]
+            v_terminal = (applied_voltage(model, legs[k], mode, y)
+                          - legs[k].r_added * y[Y_IA + k])
         row[S_IA + k] = y[Y_IA + k]
         row[S_VA + k] = v_terminal
     row[S_VN] = vn
@@ -824,6 +906,12 @@ def write_sample(model, span, legs, modes, t, y, row):
     row[S_TH] = y[Y_TH]
     row[S_CODE] = span.code
     row[S_TEMP] = y[Y_TEMP]
+    if model.bus_dynamic:
+        row[S_VBUS] = y[Y_VBUS]
+        row[S_ISRC] = source_current(model, modes, y)
+    else:
+        row[S_VBUS] = model.bus_voltage
+        row[S_ISRC] = bridge_current(legs, modes, y)     # a stiff source supplies the bridge
 
 
 @jit_inline
@@ -855,6 +943,8 @@ def emit_samples(model, span, legs, modes, load, stages, dy, samples, fill, next
             y_sample[c] = y0[c] + h01 * (y1[c] - y0[c]) + h10 * stages[0, c] + h11 * dy[c]
         y_sample[Y_TEMP] = (y0[Y_TEMP] + h01 * (y1[Y_TEMP] - y0[Y_TEMP])
                             + h10 * stages[0, Y_TEMP] + h11 * dy[Y_TEMP])
+        y_sample[Y_VBUS] = (y0[Y_VBUS] + h01 * (y1[Y_VBUS] - y0[Y_VBUS])
+                            + h10 * stages[0, Y_VBUS] + h11 * dy[Y_VBUS])
         write_sample(model, span, legs, modes, ts, y_sample, samples[n])
         n += 1
         idx += 1
@@ -955,12 +1045,21 @@ def handle_event(model, tables, segments, span, legs, modes, load, dy, duty, bri
     elif kind == KIND_ANGLE:
         hall, span = cross_boundary(model, segments, span, y, segment, edges, fill, t,
                                     event == EV_ANGLE_UP)
-        if hall and model.gate_table:
+        if hall and model.gate_table and modes[TRIP] == 0:
             apply_gate_table(tables.gate_duties, span.code, duty)
             legs = apply_duties(model, span, legs, modes, load, dy, duty, bridge, t, y)
             new_duties = True
     elif kind == KIND_MECH:
         mechanical_event(model, span, modes, load, t, y, event)
+    elif event == EV_SOURCE_DIODE:
+        modes[BUS] = BUS_BLOCKING if modes[BUS] == BUS_CONDUCTING else BUS_CONDUCTING
+    elif event == EV_OVERVOLTAGE:
+        # The bridge trips off: every switch off (latched, Plant.clear_fault); the diodes
+        # still conduct.
+        modes[TRIP] = 1
+        duty[:] = 0.0
+        legs = apply_duties(model, span, legs, modes, load, dy, duty, bridge, t, y)
+        new_duties = True
     # KIND_RAIL: a floating leg that reached a rail starts conducting here.
     resolve_modes(model, span, legs, modes, load, dy, t, y)
     return hall, new_duties, span, legs
@@ -988,7 +1087,9 @@ def prepare(model, tables, segments, state, work, t):
     modes, load, dy, duty, bridge, y = (state.modes, load_setting(state), work.stepper.dy,
                                         state.duty, work.bridge, state.y)
     span = segment_span(segments, state.segment[0])
-    if model.gate_table:
+    if modes[TRIP] != 0:
+        duty[:] = 0.0                   # tripped: the bridge stays off whatever was commanded
+    elif model.gate_table:
         apply_gate_table(tables.gate_duties, span.code, duty)
     zero = Leg(0.0, 0.0, 0.0, 0.0, 0.0, False)
     legs = apply_duties(model, span, (zero, zero, zero), modes, load, dy, duty, bridge, t, y)

@@ -25,6 +25,7 @@ from bldc_commutator_pkg.specs import (
     validate_dataclass,
 )
 
+from .bus import BUS_MODELS
 from .loads import LOAD_MODES
 
 EMF_SHAPES = ('trapezoidal', 'sinusoidal')
@@ -69,6 +70,18 @@ FIDELITY_SPECS: tuple[Spec, ...] = (
              '(T stays at initial_temperature)', default=0.0, low=0.0),
     _physics('thermal_capacitance', 'J/K', 'heat capacity C_th of the winding node',
              default=500.0, low=0.0, low_open=True),
+    # DC bus (bus.py)
+    _physics('bus_model', '-', 'DC bus: ideal (stiff at bus_voltage), source (EMF bus_voltage '
+             'behind source_resistance, a bus capacitor; it sinks current) or diode_source '
+             '(the same behind a diode: it cannot sink, regeneration pumps the bus up)',
+             kind=str, default='ideal', choices=BUS_MODELS),
+    _physics('source_resistance', 'ohm', 'source internal resistance R_s (source modes)',
+             default=0.1, low=0.0, low_open=True),
+    _physics('bus_capacitance', 'F', 'bus capacitor C (source modes)', default=2e-3, low=0.0,
+             low_open=True),
+    _physics('overvoltage_limit', 'V', 'bus over-voltage trip (source modes): at it every '
+             'switch turns off, latched (Plant.fault, Plant.clear_fault); 0: none',
+             default=0.0, low=0.0),
 )
 
 
@@ -152,6 +165,10 @@ class PlantParams:
     initial_temperature: float = 25.0
     thermal_resistance: float = 0.0
     thermal_capacitance: float = 500.0
+    bus_model: str = 'ideal'
+    source_resistance: float = 0.1
+    bus_capacitance: float = 2e-3
+    overvoltage_limit: float = 0.0
 
     def __post_init__(self) -> None:
         validate_dataclass(self, SPECS_BY_NAME, 'PlantParams')
@@ -167,6 +184,11 @@ class PlantParams:
                     raise ParameterError(
                         f'PlantParams: parameter {name!r} [1/K] = {coeff!r} makes the scale '
                         f'factor non-positive at {temperature:g} degC')
+        if self.overvoltage_limit != 0.0 and self.overvoltage_limit <= self.bus_voltage:
+            raise ParameterError(
+                f'PlantParams: parameter \'overvoltage_limit\' [V] must be 0 (none) or above '
+                f'\'bus_voltage\' ({self.bus_voltage!r}: the bus starts there), got '
+                f'{self.overvoltage_limit!r}')
 
     def replace(self, *, source: str = 'PlantParams.replace', **overrides: Any) -> PlantParams:
         """A copy with some parameters changed; errors name `source`."""

@@ -27,6 +27,7 @@ from bldc_commutator_pkg.specs import (
 
 from . import engine as eng
 from .bridge import checked_duties
+from .bus import BUS_STEP_PER_TIME_CONSTANT
 from .emf import PHASE_SHIFT, TWO_PI, shape_values, trapezoid_breakpoints
 from .hall_sensors import HALL_COUNTS, code_from_levels, levels, rising_angles
 from .loads import LOADS, LOADS_BY_NAME
@@ -138,6 +139,7 @@ class Measurement(NamedTuple):
     theta_e: float           # rad, electrical, unwrapped
     theta_m: float           # rad, mechanical, unwrapped
     torque: float            # N*m, electromagnetic
+    fault: str = ''          # 'overvoltage' while the bridge is tripped off (bus.py), else ''
 
 
 SAMPLE_COLUMNS = eng.SAMPLE_COLUMNS
@@ -193,6 +195,11 @@ def engine_model(params: PlantParams, options: PlantOptions,
                  segments: eng.Segments) -> eng.Model:
     load = LOADS_BY_NAME[params.load_mode]
     max_speed = options.max_speed or OVERSPEED_PER_NO_LOAD_SPEED * no_load_speed(params)
+    max_step = float(options.max_step or min(
+        AUTO_MAX_STEP, AUTO_STEP_PER_TIME_CONSTANT * params.inductance / params.resistance))
+    if params.bus_model != 'ideal':      # R_s C is stiff for RK4 beyond 2.8 of it (bus.py)
+        max_step = min(max_step, BUS_STEP_PER_TIME_CONSTANT * params.source_resistance
+                       * params.bus_capacitance)
     return eng.Model(
         resistance=float(params.resistance), ke=float(params.ke),
         pole_pairs=float(params.pole_pairs), friction=float(params.friction),
@@ -206,8 +213,7 @@ def engine_model(params: PlantParams, options: PlantOptions,
         fan_coefficient=float(params.fan_coefficient),
         switching=options.pwm == 'switching', carrier_period=1.0 / options.carrier_hz,
         sample_interval=1.0 / options.sample_rate_hz,
-        max_step=float(options.max_step or min(
-            AUTO_MAX_STEP, AUTO_STEP_PER_TIME_CONSTANT * params.inductance / params.resistance)),
+        max_step=max_step,
         event_tolerance=float(options.event_tolerance),
         stop_at_hall_edges=bool(options.stop_at_hall_edges), hall_count=int(options.hall_count),
         gate_table=options.gate_table is not None, max_speed=float(max_speed),
@@ -215,7 +221,7 @@ def engine_model(params: PlantParams, options: PlantOptions,
 
 
 def fidelity_model(params: PlantParams, speed_imposed: bool) -> dict[str, Any]:
-    """The Model fields of the fidelity options (mechanics.py, thermal.py)."""
+    """The Model fields of the fidelity options (mechanics.py, thermal.py, bus.py)."""
     a1, a2, a3, a4 = cogging_amplitudes(params)
     return dict(
         coulomb=(params.coulomb_torque > 0.0 or params.breakaway_torque > 0.0)
@@ -235,7 +241,13 @@ def fidelity_model(params: PlantParams, speed_imposed: bool) -> dict[str, Any]:
         ambient_temperature=float(params.ambient_temperature),
         inv_thermal_resistance=(1.0 / params.thermal_resistance
                                 if params.thermal_resistance > 0.0 else 0.0),
-        inv_thermal_capacitance=1.0 / params.thermal_capacitance)
+        inv_thermal_capacitance=1.0 / params.thermal_capacitance,
+        bus_dynamic=params.bus_model != 'ideal', bus_diode=params.bus_model == 'diode_source',
+        source_resistance=float(params.source_resistance),
+        inv_source_resistance=1.0 / params.source_resistance,
+        inv_bus_capacitance=1.0 / params.bus_capacitance,
+        overvoltage=params.overvoltage_limit > 0.0 and params.bus_model != 'ideal',
+        overvoltage_limit=float(params.overvoltage_limit))
 
 
 def initial_mechanical_mode(model: eng.Model, speed: float) -> int:
@@ -270,8 +282,11 @@ class Plant:
         y[eng.Y_W] = speed
         y[eng.Y_TH] = theta
         y[eng.Y_TEMP] = params.initial_temperature
-        modes = np.full(4, eng.MODE_FLOAT, dtype=np.int64)
+        y[eng.Y_VBUS] = params.bus_voltage
+        modes = np.full(eng.N_MODES, eng.MODE_FLOAT, dtype=np.int64)
         modes[eng.MECH] = initial_mechanical_mode(self._model, speed)
+        modes[eng.BUS] = eng.BUS_CONDUCTING
+        modes[eng.TRIP] = 0
         self._cogging_start = cogging_potential(params, theta / params.pole_pairs)
         self._state = eng.State(
             clock=np.zeros(1), y=y, modes=modes,
@@ -309,8 +324,24 @@ class Plant:
         """The rotor is held by stiction (mechanics.py)."""
         return bool(self._state.modes[eng.MECH] == eng.MECH_STUCK)
 
+    @property
+    def bus_voltage(self) -> float:
+        """The bus (capacitor) voltage now [V] (bus.py; bus_voltage with the ideal bus)."""
+        return float(self._state.y[eng.Y_VBUS])
+
+    @property
+    def fault(self) -> str:
+        """'overvoltage' while the bridge is tripped off (bus.py), else ''."""
+        return 'overvoltage' if self._state.modes[eng.TRIP] else ''
+
+    def clear_fault(self) -> None:
+        """Re-enable a tripped bridge: the duties set from now on take effect again (at the
+        limit or above it, it trips again at once)."""
+        self._state.modes[eng.TRIP] = 0
+
     def set_duties(self, duties: Iterable[float]) -> None:
-        """Command the six switches (Q1..Q6 duties in [0, 1]) from now on."""
+        """Command the six switches (Q1..Q6 duties in [0, 1]) from now on; while the bridge
+        is tripped (Plant.fault) they are held off."""
         self._state.duty[:] = checked_duties(duties, self.t)
 
     def set_load_torque(self, torque: float) -> None:
@@ -387,7 +418,7 @@ class Plant:
         theta = row[eng.S_TH]
         return Measurement(row[eng.S_T], reason, int(row[eng.S_CODE]), row[eng.S_IA],
                            row[eng.S_IA + 1], row[eng.S_IA + 2], row[eng.S_W], theta,
-                           theta / self.params.pole_pairs, row[eng.S_TE])
+                           theta / self.params.pole_pairs, row[eng.S_TE], self.fault)
 
     def run_until(self, t_end: float) -> Measurement:
         """Advance through every Hall edge and control tick to t_end, duties unchanged."""
@@ -448,6 +479,11 @@ class Plant:
             mechanical = friction + load + kinetic - kinetic(t = 0) + cogging
         (the currents start at zero, so the magnetic energy is its change since t = 0).
         'friction' includes the Coulomb friction.
+        The DC bus (bus.py): 'source' (integral of the source EMF times its current),
+        'source_resistance' (its loss) and, stored now, 'capacitor' (C/2 (v^2 - v(0)^2), the
+        change since t = 0); 'input' is drawn from the capacitor node, so
+            source = source_resistance + capacitor + input
+        With the ideal bus: source = input, the other two 0.
         """
         y = self._state.y.tolist()
         currents = y[eng.Y_IA:eng.Y_IA + 3]
@@ -459,7 +495,16 @@ class Plant:
             'kinetic': 0.5 * self.params.inertia * y[eng.Y_W] ** 2,
             'cogging': (cogging_potential(self.params, y[eng.Y_TH] / self.params.pole_pairs)
                         - self._cogging_start) if self._model.cogging else 0.0,
+            **self._bus_energy(y),
         }
+
+    def _bus_energy(self, y: list[float]) -> dict[str, float]:
+        if not self._model.bus_dynamic:
+            return {'source': y[eng.Y_E_IN], 'source_resistance': 0.0, 'capacitor': 0.0}
+        v0 = self.params.bus_voltage
+        return {'source': y[eng.Y_E_SOURCE], 'source_resistance': y[eng.Y_E_RSOURCE],
+                'capacitor': 0.5 * self.params.bus_capacitance
+                * (y[eng.Y_VBUS] - v0) * (y[eng.Y_VBUS] + v0)}
 
 
 def _gate_duties_by_code(gate_table: Mapping[int, Sequence[float]] | None,
