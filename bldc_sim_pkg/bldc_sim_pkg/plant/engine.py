@@ -97,7 +97,8 @@ class Model(NamedTuple):
     inv_thermal_resistance: float
     inv_thermal_capacitance: float
     # DC bus (bus.py): the source EMF bus_voltage behind source_resistance feeds a capacitor
-    bus_dynamic: bool           # bus_model source or diode_source: the capacitor voltage is a state
+    bus_dynamic: bool           # bus_model source or diode_source: the capacitor voltage is a
+                                # state
     bus_diode: bool             # diode_source: the source cannot sink (modes[BUS])
     source_resistance: float
     inv_source_resistance: float
