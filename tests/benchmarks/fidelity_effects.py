@@ -22,11 +22,16 @@ REALISTIC = {
     'cogging 1 %': dict(cogging_torque=0.02),
     'hot winding 100 degC': dict(initial_temperature=100.0, temp_coeff_resistance=0.00393,
                                  temp_coeff_ke=-0.0012),
+    'bus: source 0.1 ohm, 2 mF': dict(bus_model='source', source_resistance=0.1,
+                                      bus_capacitance=2e-3),
+    'bus: diode source, 60 V trip': dict(bus_model='diode_source', source_resistance=0.1,
+                                         bus_capacitance=2e-3, overvoltage_limit=60.0),
 }
+BUS_MODES = ('bus: source 0.1 ohm, 2 mF', 'bus: diode source, 60 V trip')
 ALL_ON = {k: v for overrides in REALISTIC.values() for k, v in overrides.items()}
 
 
-def run(overrides, hall_count, duration, pwm='averaged'):
+def run(overrides, hall_count, duration, pwm='averaged', bus=False):
     params = load_params(**overrides)
     commutator = Commutator(CommutatorParams(hall_count=hall_count,
                                              pole_pairs=params.pole_pairs), SpeedLoopParams())
@@ -34,6 +39,9 @@ def run(overrides, hall_count, duration, pwm='averaged'):
     loop = ClosedLoop(params, commutator, pwm=pwm)
     loop.run_until(duration)
     samples = loop.plant.samples()
+    if bus:      # the bus voltage over the second half: mean and p-p
+        v = samples['bus_voltage'][samples['t'] >= duration / 2]
+        return float(v.mean()), float(v.max() - v.min())
     analysis = analyse(from_samples('x', samples, params, hall_count,
                                     speed_setpoint=params.rated_speed))
     return analysis.figures
@@ -51,6 +59,15 @@ def main(argv=None):
         change = 100.0 * (f6.ripple_pp_median - f3.ripple_pp_median) / f3.ripple_pp_median
         print(f'| {name} | {f3.mean_torque:.4f} | {f3.ripple_pp_median:.4f} | '
               f'{f6.mean_torque:.4f} | {f6.ripple_pp_median:.4f} | {change:+.1f} % |')
+    print()
+    print('Bus voltage at the rated point (second half of the run): mean and p-p ripple')
+    print('| bus | PWM | 3-Hall mean V | 3-Hall p-p V | 6-Hall mean V | 6-Hall p-p V |')
+    print('| --- | --- | --- | --- | --- | --- |')
+    for name in BUS_MODES:
+        for pwm in ('averaged', 'switching'):
+            (m3, r3), (m6, r6) = (run(REALISTIC[name], h, args.duration, pwm, bus=True)
+                                  for h in (3, 6))
+            print(f'| {name} | {pwm} | {m3:.3f} | {r3:.3f} | {m6:.3f} | {r6:.3f} |')
 
 
 if __name__ == '__main__':

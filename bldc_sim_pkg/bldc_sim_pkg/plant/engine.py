@@ -217,6 +217,7 @@ Y_TEMP = 12                                  # winding temperature [degC]
 Y_VBUS = 13                                  # bus (capacitor) voltage [V]
 Y_E_SOURCE, Y_E_RSOURCE = 14, 15             # source energy, its resistance's loss [J]
 N_Y = 16
+N_Y_STIFF = Y_VBUS                           # the states stepped with the ideal bus
 MODE_FLOAT, MODE_LOW, MODE_HIGH = 0, 1, -1   # LOW: v = v_low (i >= 0); HIGH: v = v_high (i <= 0)
 # The rotor's mechanical mode (modes[3]): free (no Coulomb friction), sliding forward or
 # backward (the friction opposes that direction), stuck at zero speed.
@@ -401,7 +402,7 @@ def back_emf(model, span, y):
     return f, (c * f[0], c * f[1], c * f[2])
 
 
-@jit
+@jit_inline
 def leg_low(model, leg, y):
     """The leg's terminal voltage for current into the motor, at the bus voltage now."""
     if model.bus_dynamic:
@@ -409,7 +410,7 @@ def leg_low(model, leg, y):
     return leg.v_low
 
 
-@jit
+@jit_inline
 def leg_high(model, leg, y):
     """... for current out of the motor (as leg_circuit, with the capacitor voltage)."""
     if model.bus_dynamic:
@@ -418,12 +419,12 @@ def leg_high(model, leg, y):
     return leg.v_high
 
 
-@jit
+@jit_inline
 def applied_voltage(model, leg, mode, y):
     return leg_low(model, leg, y) if mode == MODE_LOW else leg_high(model, leg, y)
 
 
-@jit
+@jit_inline
 def source_current(model, modes, y):
     """Current out of the source into the bus node (bus_dynamic; diode_source: 0 while the
     diode blocks)."""
@@ -571,17 +572,21 @@ def rk4(model, span, legs, modes, load, stepper, t, y, h, out):
     deriv is inlined here (inline='always'), with no reference counting left.
     """
     y_stage, dy, stages = stepper.y_stage, stepper.dy, stepper.stages
+    # With the stiff bus the bus states are constants: not stepped (N_Y_STIFF of them).
+    n_y = N_Y if model.bus_dynamic else N_Y_STIFF
     for n in range(N_Y):
         y_stage[n] = y[n]
     for stage in range(4):
         deriv(model, span, legs, modes, load, t, y_stage, dy)
         c = h if stage == 2 else 0.5 * h
-        for n in range(N_Y):
+        for n in range(n_y):
             stages[stage, n] = dy[n]
             y_stage[n] = y[n] + c * dy[n]
-    for n in range(N_Y):
+    for n in range(n_y):
         out[n] = y[n] + h / 6.0 * (stages[0, n] + 2.0 * stages[1, n] + 2.0 * stages[2, n]
                                + stages[3, n])
+    for n in range(n_y, N_Y):
+        out[n] = y[n]
     enforce_kirchhoff(modes, out)
 
 
