@@ -35,8 +35,9 @@ def deriv_calls(model, span, legs, state, work, n):
 
 @njit
 def event_function_calls(model, span, legs, state, work, n):
+    load = eng.load_setting(state)
     for _ in range(n):
-        eng.event_functions(model, span, legs, state.modes, state.y, work.g_end)
+        eng.event_functions(model, span, legs, state.modes, load, 0.0, state.y, work.g_end)
     return work.g_end[0]
 
 

@@ -257,6 +257,8 @@ EV_BREAKAWAY = 12                # stuck, abs(net torque) exceeded the breakaway
 EV_SOURCE_DIODE = 13             # the source diode's current reached zero / it became forward
 EV_OVERVOLTAGE = 14              # the bus voltage reached overvoltage_limit
 N_EV = 15
+N_EV_STIFF = EV_SOURCE_DIODE     # the events that can happen with the ideal bus (the bus
+                                 # events' functions stay -1 there: not searched)
 KIND_CURRENT_ZERO, KIND_RAIL, KIND_ANGLE, KIND_MECH, KIND_BUS = 0, 1, 2, 3, 4
 EVENT_KIND = ((KIND_CURRENT_ZERO,) * 3 + (KIND_RAIL,) * 6 + (KIND_ANGLE,) * 2
               + (KIND_MECH,) * 2 + (KIND_BUS,) * 2)
@@ -403,34 +405,42 @@ def back_emf(model, span, y):
 
 
 @jit_inline
-def leg_low(model, leg, y):
-    """The leg's terminal voltage for current into the motor, at the bus voltage now."""
+def leg_at(model, leg, ud):
+    """The leg at bus voltage ud (the same arithmetic as leg_circuit)."""
+    off = leg.off_fraction
+    high = leg.high_duty
+    return Leg(v_low=high * ud - off * model.diode_drop,
+               v_high=high * ud + off * (ud + model.diode_drop), r_added=leg.r_added,
+               off_fraction=off, high_duty=high, pinned=leg.pinned)
+
+
+@jit_inline
+def legs_now(model, legs, ud):
+    """The Legs at the bus voltage now, ud = y[Y_VBUS]: with a dynamic bus their rail voltages
+    follow the capacitor voltage; with the ideal bus they are the Legs as built (at
+    bus_voltage). Called once at the top of each function that reads the rail voltages, so
+    those functions keep reading leg.v_low and leg.v_high: the ideal path stays as small as
+    before the bus (a branch on the bus inside neutral kept LLVM from inlining it). It takes
+    the value, not y: an array passed to an inlined helper is reference counted."""
     if model.bus_dynamic:
-        return leg.high_duty * y[Y_VBUS] - leg.off_fraction * model.diode_drop
-    return leg.v_low
+        return (leg_at(model, legs[0], ud), leg_at(model, legs[1], ud),
+                leg_at(model, legs[2], ud))
+    return legs
+
+
+@jit
+def applied_voltage(leg, mode):
+    return leg.v_low if mode == MODE_LOW else leg.v_high
 
 
 @jit_inline
-def leg_high(model, leg, y):
-    """... for current out of the motor (as leg_circuit, with the capacitor voltage)."""
-    if model.bus_dynamic:
-        ud = y[Y_VBUS]
-        return leg.high_duty * ud + leg.off_fraction * (ud + model.diode_drop)
-    return leg.v_high
-
-
-@jit_inline
-def applied_voltage(model, leg, mode, y):
-    return leg_low(model, leg, y) if mode == MODE_LOW else leg_high(model, leg, y)
-
-
-@jit_inline
-def source_current(model, modes, y):
-    """Current out of the source into the bus node (bus_dynamic; diode_source: 0 while the
-    diode blocks)."""
-    if model.bus_diode and modes[BUS] == BUS_BLOCKING:
+def source_current(model, diode_mode, v_bus):
+    """Current out of the source into the bus node at bus voltage v_bus (bus_dynamic;
+    diode_source: 0 while the diode blocks, diode_mode = modes[BUS]). Values, not the arrays:
+    an array passed to an inlined helper is reference counted."""
+    if model.bus_diode and diode_mode == BUS_BLOCKING:
         return 0.0
-    return (model.bus_voltage - y[Y_VBUS]) * model.inv_source_resistance
+    return (model.bus_voltage - v_bus) * model.inv_source_resistance
 
 
 @jit
@@ -450,7 +460,8 @@ def bridge_current(legs, modes, y):
 
 @jit
 def neutral(model, modes, legs, y, emf):
-    """Neutral-point voltage for the present conduction modes (see the module docs)."""
+    """Neutral-point voltage for the present conduction modes (see the module docs); legs at
+    the bus voltage now (legs_now)."""
     n = 0
     acc = 0.0
     r = winding_resistance(model, y)
@@ -458,7 +469,7 @@ def neutral(model, modes, legs, y, emf):
         mode = modes[k]
         if mode != MODE_FLOAT:
             leg = legs[k]
-            acc += (applied_voltage(model, leg, mode, y) - emf[k]
+            acc += (applied_voltage(leg, mode) - emf[k]
                     - (r + leg.r_added) * y[Y_IA + k])
             n += 1
     if n > 0:
@@ -468,8 +479,8 @@ def neutral(model, modes, legs, y, emf):
     lo = -1e300
     hi = 1e300
     for k in range(3):
-        lo = max(lo, leg_low(model, legs[k], y) - emf[k])
-        hi = min(hi, leg_high(model, legs[k], y) - emf[k])
+        lo = max(lo, legs[k].v_low - emf[k])
+        hi = min(hi, legs[k].v_high - emf[k])
     return 0.5 * (lo + hi)
 
 
@@ -492,6 +503,7 @@ def load_setting(state):
 @jit_inline
 def deriv(model, span, legs, modes, load, t0, y, dy):
     """dy/dt at y; t0 is the start of the present step (for the load). Returns the torque."""
+    legs = legs_now(model, legs, y[Y_VBUS])
     f, e = back_emf(model, span, y)
     w = y[Y_W]
     n_conducting = conducting_legs(modes)
@@ -513,7 +525,7 @@ def deriv(model, span, legs, modes, load, t0, y, dy):
             dy[Y_IA + k] = 0.0
             continue
         leg = legs[k]
-        v = applied_voltage(model, leg, mode, y)
+        v = applied_voltage(leg, mode)
         dy[Y_IA + k] = (v - e[k] - (r + leg.r_added) * i - vn) * model.inv_inductance
         # Bus current: through the high switch while it is on, through the high diode while
         # the leg is off and the current flows out of the phase.
@@ -547,7 +559,7 @@ def deriv(model, span, legs, modes, load, t0, y, dy):
     else:
         dy[Y_TEMP] = 0.0
     if model.bus_dynamic:
-        i_s = source_current(model, modes, y)
+        i_s = source_current(model, modes[BUS], y[Y_VBUS])
         dy[Y_VBUS] = (i_s - i_bus) * model.inv_bus_capacitance
         dy[Y_E_SOURCE] = model.bus_voltage * i_s
         dy[Y_E_RSOURCE] = model.source_resistance * i_s * i_s
@@ -611,6 +623,7 @@ def enforce_kirchhoff(modes, y):
 def event_functions(model, span, legs, modes, load, t0, y, g):
     """Event functions at y: an event has happened where g > 0. t0: the step start (for the
     load, as in deriv)."""
+    legs = legs_now(model, legs, y[Y_VBUS])
     f, e = back_emf(model, span, y)
     vn = neutral(model, modes, legs, y, e)
     for k in range(3):
@@ -621,8 +634,8 @@ def event_functions(model, span, legs, modes, load, t0, y, g):
         leg = legs[k]
         if mode == MODE_FLOAT:
             v_float = e[k] + vn
-            g[EV_RAIL_LOW[k]] = leg_low(model, leg, y) - v_float
-            g[EV_RAIL_HIGH[k]] = v_float - leg_high(model, leg, y)
+            g[EV_RAIL_LOW[k]] = leg.v_low - v_float
+            g[EV_RAIL_HIGH[k]] = v_float - leg.v_high
         elif not leg.pinned:
             g[EV_CURRENT_ZERO[k]] = -mode * y[Y_IA + k]
     g[EV_ANGLE_UP] = y[Y_TH] - span.end
@@ -660,8 +673,8 @@ def standstill_torque(model, f, load, t0, y):
 
 
 @jit
-def first_due_event(g):
-    for q in range(N_EV):
+def first_due_event(g, n_ev):
+    for q in range(n_ev):
         if g[q] > 0.0:
             return q
     return -1
@@ -711,6 +724,7 @@ def resolve_modes(model, span, legs, modes, load, dy, t, y):
     """Choose each leg's conduction mode consistently with its current and terminal voltage.
 
     dy: scratch for the derivative."""
+    legs = legs_now(model, legs, y[Y_VBUS])          # y[Y_VBUS] does not change here
     for k in range(3):
         if legs[k].pinned:
             modes[k] = MODE_LOW if y[Y_IA + k] >= 0.0 else MODE_HIGH
@@ -729,8 +743,8 @@ def resolve_modes(model, span, legs, modes, load, dy, t, y):
         for k in range(3):
             if modes[k] == MODE_FLOAT:
                 v_float = e[k] + vn
-                low_gap = leg_low(model, legs[k], y) - v_float
-                high_gap = v_float - leg_high(model, legs[k], y)
+                low_gap = legs[k].v_low - v_float
+                high_gap = v_float - legs[k].v_high
                 if low_gap > worst_v:
                     worst, worst_mode, worst_v = k, MODE_LOW, low_gap
                 if high_gap > worst_v:
@@ -745,8 +759,8 @@ def resolve_modes(model, span, legs, modes, load, dy, t, y):
                 for k in range(3):
                     if k != worst and modes[k] == MODE_FLOAT:
                         v_float = e[k] + vn
-                        gap = (v_float - leg_high(model, legs[k], y) if worst_mode == MODE_LOW
-                               else leg_low(model, legs[k], y) - v_float)
+                        gap = (v_float - legs[k].v_high if worst_mode == MODE_LOW
+                               else legs[k].v_low - v_float)
                         if gap > other_v:
                             other, other_v = k, gap
                 if other >= 0:
@@ -888,6 +902,7 @@ def enter_pwm_interval(model, span, modes, load, dy, duty, bridge, t, y):
 # -- outputs -------------------------------------------------------------------------------
 @jit
 def write_sample(model, span, legs, modes, t, y, row):
+    legs = legs_now(model, legs, y[Y_VBUS])
     f, e = back_emf(model, span, y)
     ke = emf_constant(model, y)
     torque = 0.0
@@ -902,8 +917,7 @@ def write_sample(model, span, legs, modes, t, y, row):
         if mode == MODE_FLOAT:
             v_terminal = e[k] + vn
         else:
-            v_terminal = (applied_voltage(model, legs[k], mode, y)
-                          - legs[k].r_added * y[Y_IA + k])
+            v_terminal = applied_voltage(legs[k], mode) - legs[k].r_added * y[Y_IA + k]
         row[S_IA + k] = y[Y_IA + k]
         row[S_VA + k] = v_terminal
     row[S_VN] = vn
@@ -912,12 +926,18 @@ def write_sample(model, span, legs, modes, t, y, row):
     row[S_TH] = y[Y_TH]
     row[S_CODE] = span.code
     row[S_TEMP] = y[Y_TEMP]
+    # The arrays are read before the branch, which takes values only: a branch in which
+    # arrays are last used leaves their reference counting unpaired (3 increfs per sample).
+    i_bridge = bridge_current(legs, modes, y)
+    v_bus = y[Y_VBUS]
+    diode_mode = modes[BUS]
     if model.bus_dynamic:
-        row[S_VBUS] = y[Y_VBUS]
-        row[S_ISRC] = source_current(model, modes, y)
+        i_source = source_current(model, diode_mode, v_bus)
     else:
-        row[S_VBUS] = model.bus_voltage
-        row[S_ISRC] = bridge_current(legs, modes, y)     # a stiff source supplies the bridge
+        v_bus = model.bus_voltage
+        i_source = i_bridge                # a stiff source supplies the bridge
+    row[S_VBUS] = v_bus
+    row[S_ISRC] = i_source
 
 
 @jit_inline
@@ -1017,7 +1037,7 @@ def integrate_step(model, span, legs, modes, load, stepper, counters, g_start, g
     event_functions(model, span, legs, modes, load, t, y_end, g_end)
     event = -1
     h_event = h
-    for q in range(N_EV):
+    for q in range(N_EV if model.bus_dynamic else N_EV_STIFF):
         if g_end[q] > 0.0:
             hq = locate(model, span, legs, modes, load, stepper, counters, g_start, g_end, y_trial,
                         g_trial, t, y, h, q)
@@ -1126,6 +1146,7 @@ def advance(model, tables, segments, state, work, out, t_stop):
     samples, edges, fill, measurement = out
     load, dy = load_setting(state), stepper.dy
     load_event_times = tables.load_event_times
+    n_ev = N_EV if model.bus_dynamic else N_EV_STIFF
     t = clock[0]
     t_pwm, span, legs = prepare(model, tables, segments, state, work, t)
     zero_length_events = 0
@@ -1154,7 +1175,7 @@ def advance(model, tables, segments, state, work, out, t_stop):
             status = STATUS_SAMPLES_FULL
             break
         event_functions(model, span, legs, modes, load, t, y, g_start)
-        event = first_due_event(g_start)      # several events at one instant
+        event = first_due_event(g_start, n_ev)      # several events at one instant
         if event >= 0:
             zero_length_events += 1
             if zero_length_events > MAX_ZERO_LENGTH_EVENTS:
