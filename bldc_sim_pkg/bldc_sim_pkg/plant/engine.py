@@ -96,6 +96,15 @@ class Model(NamedTuple):
     ambient_temperature: float
     inv_thermal_resistance: float
     inv_thermal_capacitance: float
+    # DC bus (bus.py): the source EMF bus_voltage behind source_resistance feeds a capacitor
+    bus_dynamic: bool           # bus_model source or diode_source: the capacitor voltage is a
+                                # state
+    bus_diode: bool             # diode_source: the source cannot sink (modes[BUS])
+    source_resistance: float
+    inv_source_resistance: float
+    inv_bus_capacitance: float
+    overvoltage: bool           # overvoltage_limit > 0: the bridge trips off above it
+    overvoltage_limit: float
 
 
 class Tables(NamedTuple):
@@ -120,8 +129,9 @@ class State(NamedTuple):
 
     clock: np.ndarray            # (1,) t [s]
     y: np.ndarray                # (N_Y,) continuous state, Y_* below
-    modes: np.ndarray            # (4,) int64 conduction mode of each leg, MODE_*; [3] the
-                                 # rotor's mechanical mode, MECH_* (Coulomb friction)
+    modes: np.ndarray            # (6,) int64 conduction mode of each leg, MODE_*; [3] the
+                                 # rotor's mechanical mode, MECH_* (Coulomb friction); [4] the
+                                 # source diode, BUS_*; [5] 1: the bridge tripped (TRIP)
     segment: np.ndarray          # (1,) int64 angle segment index, unbounded (turns count)
     next_sample: np.ndarray      # (1,) int64 index of the next output sample
     duty: np.ndarray             # (6,) switch duties, engine order: A+ B+ C+ A- B- C-
@@ -204,20 +214,28 @@ class Buffers(NamedTuple):
 Y_IA, Y_W, Y_TH = 0, 3, 4
 Y_E_IN, Y_E_CU, Y_E_SW, Y_E_DIODE, Y_E_MECH, Y_E_FRIC, Y_E_LOAD = 5, 6, 7, 8, 9, 10, 11
 Y_TEMP = 12                                  # winding temperature [degC]
-N_Y = 13
+Y_VBUS = 13                                  # bus (capacitor) voltage [V]
+Y_E_SOURCE, Y_E_RSOURCE = 14, 15             # source energy, its resistance's loss [J]
+N_Y = 16
+N_Y_STIFF = Y_VBUS                           # the states stepped with the ideal bus
 MODE_FLOAT, MODE_LOW, MODE_HIGH = 0, 1, -1   # LOW: v = v_low (i >= 0); HIGH: v = v_high (i <= 0)
 # The rotor's mechanical mode (modes[3]): free (no Coulomb friction), sliding forward or
 # backward (the friction opposes that direction), stuck at zero speed.
 MECH, MECH_FREE, MECH_FORWARD, MECH_BACKWARD, MECH_STUCK = 3, 0, 1, -1, 2
+# The source diode (modes[4], diode_source) and the over-voltage trip latch (modes[5]).
+BUS, BUS_BLOCKING, BUS_CONDUCTING = 4, 0, 1
+TRIP = 5
+N_MODES = 6
 COUNT_STEPS, COUNT_EVENTS, COUNT_ROOT_STEPS = 0, 1, 2
 FILL_SAMPLES, FILL_EDGES = 0, 1
 
 # Output sample columns: one name tuple, the indices derived from it.
 SAMPLE_COLUMNS = ('t', 'ia', 'ib', 'ic', 'va', 'vb', 'vc', 'vn', 'torque', 'omega_m',
-                  'theta_e', 'hall_code', 'temperature')
-S_T, S_IA, S_VA, S_VN, S_TE, S_W, S_TH, S_CODE, S_TEMP = (
+                  'theta_e', 'hall_code', 'temperature', 'bus_voltage', 'source_current')
+S_T, S_IA, S_VA, S_VN, S_TE, S_W, S_TH, S_CODE, S_TEMP, S_VBUS, S_ISRC = (
     SAMPLE_COLUMNS.index(name) for name in
-    ('t', 'ia', 'va', 'vn', 'torque', 'omega_m', 'theta_e', 'hall_code', 'temperature'))
+    ('t', 'ia', 'va', 'vn', 'torque', 'omega_m', 'theta_e', 'hall_code', 'temperature',
+     'bus_voltage', 'source_current'))
 N_S = len(SAMPLE_COLUMNS)
 EDGE_COLUMNS = ('t', 'sensor', 'level', 'code', 'theta_e')
 H_T, H_SENSOR, H_LEVEL, H_CODE, H_TH = (EDGE_COLUMNS.index(name) for name in EDGE_COLUMNS)
@@ -236,11 +254,15 @@ EV_RAIL_HIGH = (6, 7, 8)         # ... the high rail
 EV_ANGLE_UP, EV_ANGLE_DOWN = 9, 10   # the angle reached the segment's end / start
 EV_STICK = 11                    # sliding, the speed reached zero (Coulomb friction)
 EV_BREAKAWAY = 12                # stuck, abs(net torque) exceeded the breakaway torque
-N_EV = 13
-KIND_CURRENT_ZERO, KIND_RAIL, KIND_ANGLE, KIND_MECH = 0, 1, 2, 3
+EV_SOURCE_DIODE = 13             # the source diode's current reached zero / it became forward
+EV_OVERVOLTAGE = 14              # the bus voltage reached overvoltage_limit
+N_EV = 15
+N_EV_STIFF = EV_SOURCE_DIODE     # the events that can happen with the ideal bus (the bus
+                                 # events' functions stay -1 there: not searched)
+KIND_CURRENT_ZERO, KIND_RAIL, KIND_ANGLE, KIND_MECH, KIND_BUS = 0, 1, 2, 3, 4
 EVENT_KIND = ((KIND_CURRENT_ZERO,) * 3 + (KIND_RAIL,) * 6 + (KIND_ANGLE,) * 2
-              + (KIND_MECH,) * 2)
-EVENT_LEG = (0, 1, 2, 0, 1, 2, 0, 1, 2, -1, -1, -1, -1)
+              + (KIND_MECH,) * 2 + (KIND_BUS,) * 2)
+EVENT_LEG = (0, 1, 2, 0, 1, 2, 0, 1, 2, -1, -1, -1, -1, -1, -1)
 
 # error_model='numpy': no per-division zero checks (they doubled the step cost); parameter
 # validation already excludes every zero divisor.
@@ -382,14 +404,64 @@ def back_emf(model, span, y):
     return f, (c * f[0], c * f[1], c * f[2])
 
 
+@jit_inline
+def leg_at(model, leg, ud):
+    """The leg at bus voltage ud (the same arithmetic as leg_circuit)."""
+    off = leg.off_fraction
+    high = leg.high_duty
+    return Leg(v_low=high * ud - off * model.diode_drop,
+               v_high=high * ud + off * (ud + model.diode_drop), r_added=leg.r_added,
+               off_fraction=off, high_duty=high, pinned=leg.pinned)
+
+
+@jit_inline
+def legs_now(model, legs, ud):
+    """The Legs at the bus voltage now, ud = y[Y_VBUS]: with a dynamic bus their rail voltages
+    follow the capacitor voltage; with the ideal bus they are the Legs as built (at
+    bus_voltage). Called once at the top of each function that reads the rail voltages, so
+    those functions keep reading leg.v_low and leg.v_high: the ideal path stays as small as
+    before the bus (a branch on the bus inside neutral kept LLVM from inlining it). It takes
+    the value, not y: an array passed to an inlined helper is reference counted."""
+    if model.bus_dynamic:
+        return (leg_at(model, legs[0], ud), leg_at(model, legs[1], ud),
+                leg_at(model, legs[2], ud))
+    return legs
+
+
 @jit
 def applied_voltage(leg, mode):
     return leg.v_low if mode == MODE_LOW else leg.v_high
 
 
+@jit_inline
+def source_current(model, diode_mode, v_bus):
+    """Current out of the source into the bus node at bus voltage v_bus (bus_dynamic;
+    diode_source: 0 while the diode blocks, diode_mode = modes[BUS]). Values, not the arrays:
+    an array passed to an inlined helper is reference counted."""
+    if model.bus_diode and diode_mode == BUS_BLOCKING:
+        return 0.0
+    return (model.bus_voltage - v_bus) * model.inv_source_resistance
+
+
+@jit
+def bridge_current(legs, modes, y):
+    """The bridge's current from the bus node (duty-weighted in averaged PWM): through each
+    high switch while on, through the high diode while the leg is off and the current flows
+    out of the phase."""
+    i_bus = 0.0
+    for k in range(3):
+        mode = modes[k]
+        if mode != MODE_FLOAT:
+            leg = legs[k]
+            upper = leg.high_duty + (leg.off_fraction if mode == MODE_HIGH else 0.0)
+            i_bus += upper * y[Y_IA + k]
+    return i_bus
+
+
 @jit
 def neutral(model, modes, legs, y, emf):
-    """Neutral-point voltage for the present conduction modes (see the module docs)."""
+    """Neutral-point voltage for the present conduction modes (see the module docs); legs at
+    the bus voltage now (legs_now)."""
     n = 0
     acc = 0.0
     r = winding_resistance(model, y)
@@ -431,6 +503,7 @@ def load_setting(state):
 @jit_inline
 def deriv(model, span, legs, modes, load, t0, y, dy):
     """dy/dt at y; t0 is the start of the present step (for the load). Returns the torque."""
+    legs = legs_now(model, legs, y[Y_VBUS])
     f, e = back_emf(model, span, y)
     w = y[Y_W]
     n_conducting = conducting_legs(modes)
@@ -442,6 +515,8 @@ def deriv(model, span, legs, modes, load, t0, y, dy):
     p_cu = 0.0
     p_sw = 0.0
     p_diode = 0.0
+    i_bus = 0.0
+    ud = y[Y_VBUS] if model.bus_dynamic else model.bus_voltage
     for k in range(3):
         i = y[Y_IA + k]
         mode = modes[k]
@@ -455,7 +530,8 @@ def deriv(model, span, legs, modes, load, t0, y, dy):
         # Bus current: through the high switch while it is on, through the high diode while
         # the leg is off and the current flows out of the phase.
         upper = leg.high_duty + (leg.off_fraction if mode == MODE_HIGH else 0.0)
-        p_in += model.bus_voltage * upper * i
+        p_in += ud * upper * i
+        i_bus += upper * i
         p_cu += r * i * i
         p_sw += leg.r_added * i * i
         p_diode += model.diode_drop * leg.off_fraction * abs(i)
@@ -482,6 +558,15 @@ def deriv(model, span, legs, modes, load, t0, y, dy):
                       * model.inv_thermal_resistance) * model.inv_thermal_capacitance
     else:
         dy[Y_TEMP] = 0.0
+    if model.bus_dynamic:
+        i_s = source_current(model, modes[BUS], y[Y_VBUS])
+        dy[Y_VBUS] = (i_s - i_bus) * model.inv_bus_capacitance
+        dy[Y_E_SOURCE] = model.bus_voltage * i_s
+        dy[Y_E_RSOURCE] = model.source_resistance * i_s * i_s
+    else:
+        dy[Y_VBUS] = 0.0
+        dy[Y_E_SOURCE] = 0.0
+        dy[Y_E_RSOURCE] = 0.0
     dy[Y_E_IN] = p_in
     dy[Y_E_CU] = p_cu
     dy[Y_E_SW] = p_sw
@@ -499,17 +584,21 @@ def rk4(model, span, legs, modes, load, stepper, t, y, h, out):
     deriv is inlined here (inline='always'), with no reference counting left.
     """
     y_stage, dy, stages = stepper.y_stage, stepper.dy, stepper.stages
+    # With the stiff bus the bus states are constants: not stepped (N_Y_STIFF of them).
+    n_y = N_Y if model.bus_dynamic else N_Y_STIFF
     for n in range(N_Y):
         y_stage[n] = y[n]
     for stage in range(4):
         deriv(model, span, legs, modes, load, t, y_stage, dy)
         c = h if stage == 2 else 0.5 * h
-        for n in range(N_Y):
+        for n in range(n_y):
             stages[stage, n] = dy[n]
             y_stage[n] = y[n] + c * dy[n]
-    for n in range(N_Y):
+    for n in range(n_y):
         out[n] = y[n] + h / 6.0 * (stages[0, n] + 2.0 * stages[1, n] + 2.0 * stages[2, n]
                                + stages[3, n])
+    for n in range(n_y, N_Y):
+        out[n] = y[n]
     enforce_kirchhoff(modes, out)
 
 
@@ -534,6 +623,7 @@ def enforce_kirchhoff(modes, y):
 def event_functions(model, span, legs, modes, load, t0, y, g):
     """Event functions at y: an event has happened where g > 0. t0: the step start (for the
     load, as in deriv)."""
+    legs = legs_now(model, legs, y[Y_VBUS])
     f, e = back_emf(model, span, y)
     vn = neutral(model, modes, legs, y, e)
     for k in range(3):
@@ -559,6 +649,14 @@ def event_functions(model, span, legs, modes, load, t0, y, g):
                 - model.breakaway_torque
         elif mech != MECH_FREE:
             g[EV_STICK] = -mech * y[Y_W]
+    g[EV_SOURCE_DIODE] = -1.0
+    g[EV_OVERVOLTAGE] = -1.0
+    if model.bus_dynamic:
+        if model.bus_diode:
+            sag = model.bus_voltage - y[Y_VBUS]
+            g[EV_SOURCE_DIODE] = -sag if modes[BUS] == BUS_CONDUCTING else sag
+        if model.overvoltage and modes[TRIP] == 0:
+            g[EV_OVERVOLTAGE] = y[Y_VBUS] - model.overvoltage_limit
 
 
 @jit
@@ -575,8 +673,8 @@ def standstill_torque(model, f, load, t0, y):
 
 
 @jit
-def first_due_event(g):
-    for q in range(N_EV):
+def first_due_event(g, n_ev):
+    for q in range(n_ev):
         if g[q] > 0.0:
             return q
     return -1
@@ -626,6 +724,7 @@ def resolve_modes(model, span, legs, modes, load, dy, t, y):
     """Choose each leg's conduction mode consistently with its current and terminal voltage.
 
     dy: scratch for the derivative."""
+    legs = legs_now(model, legs, y[Y_VBUS])          # y[Y_VBUS] does not change here
     for k in range(3):
         if legs[k].pinned:
             modes[k] = MODE_LOW if y[Y_IA + k] >= 0.0 else MODE_HIGH
@@ -644,10 +743,12 @@ def resolve_modes(model, span, legs, modes, load, dy, t, y):
         for k in range(3):
             if modes[k] == MODE_FLOAT:
                 v_float = e[k] + vn
-                if legs[k].v_low - v_float > worst_v:
-                    worst, worst_mode, worst_v = k, MODE_LOW, legs[k].v_low - v_float
-                if v_float - legs[k].v_high > worst_v:
-                    worst, worst_mode, worst_v = k, MODE_HIGH, v_float - legs[k].v_high
+                low_gap = legs[k].v_low - v_float
+                high_gap = v_float - legs[k].v_high
+                if low_gap > worst_v:
+                    worst, worst_mode, worst_v = k, MODE_LOW, low_gap
+                if high_gap > worst_v:
+                    worst, worst_mode, worst_v = k, MODE_HIGH, high_gap
         if worst >= 0:
             modes[worst] = worst_mode
             if n_c == 0:
@@ -801,6 +902,7 @@ def enter_pwm_interval(model, span, modes, load, dy, duty, bridge, t, y):
 # -- outputs -------------------------------------------------------------------------------
 @jit
 def write_sample(model, span, legs, modes, t, y, row):
+    legs = legs_now(model, legs, y[Y_VBUS])
     f, e = back_emf(model, span, y)
     ke = emf_constant(model, y)
     torque = 0.0
@@ -824,6 +926,18 @@ def write_sample(model, span, legs, modes, t, y, row):
     row[S_TH] = y[Y_TH]
     row[S_CODE] = span.code
     row[S_TEMP] = y[Y_TEMP]
+    # The arrays are read before the branch, which takes values only: a branch in which
+    # arrays are last used leaves their reference counting unpaired (3 increfs per sample).
+    i_bridge = bridge_current(legs, modes, y)
+    v_bus = y[Y_VBUS]
+    diode_mode = modes[BUS]
+    if model.bus_dynamic:
+        i_source = source_current(model, diode_mode, v_bus)
+    else:
+        v_bus = model.bus_voltage
+        i_source = i_bridge                # a stiff source supplies the bridge
+    row[S_VBUS] = v_bus
+    row[S_ISRC] = i_source
 
 
 @jit_inline
@@ -855,6 +969,8 @@ def emit_samples(model, span, legs, modes, load, stages, dy, samples, fill, next
             y_sample[c] = y0[c] + h01 * (y1[c] - y0[c]) + h10 * stages[0, c] + h11 * dy[c]
         y_sample[Y_TEMP] = (y0[Y_TEMP] + h01 * (y1[Y_TEMP] - y0[Y_TEMP])
                             + h10 * stages[0, Y_TEMP] + h11 * dy[Y_TEMP])
+        y_sample[Y_VBUS] = (y0[Y_VBUS] + h01 * (y1[Y_VBUS] - y0[Y_VBUS])
+                            + h10 * stages[0, Y_VBUS] + h11 * dy[Y_VBUS])
         write_sample(model, span, legs, modes, ts, y_sample, samples[n])
         n += 1
         idx += 1
@@ -921,7 +1037,7 @@ def integrate_step(model, span, legs, modes, load, stepper, counters, g_start, g
     event_functions(model, span, legs, modes, load, t, y_end, g_end)
     event = -1
     h_event = h
-    for q in range(N_EV):
+    for q in range(N_EV if model.bus_dynamic else N_EV_STIFF):
         if g_end[q] > 0.0:
             hq = locate(model, span, legs, modes, load, stepper, counters, g_start, g_end, y_trial,
                         g_trial, t, y, h, q)
@@ -955,12 +1071,21 @@ def handle_event(model, tables, segments, span, legs, modes, load, dy, duty, bri
     elif kind == KIND_ANGLE:
         hall, span = cross_boundary(model, segments, span, y, segment, edges, fill, t,
                                     event == EV_ANGLE_UP)
-        if hall and model.gate_table:
+        if hall and model.gate_table and modes[TRIP] == 0:
             apply_gate_table(tables.gate_duties, span.code, duty)
             legs = apply_duties(model, span, legs, modes, load, dy, duty, bridge, t, y)
             new_duties = True
     elif kind == KIND_MECH:
         mechanical_event(model, span, modes, load, t, y, event)
+    elif event == EV_SOURCE_DIODE:
+        modes[BUS] = BUS_BLOCKING if modes[BUS] == BUS_CONDUCTING else BUS_CONDUCTING
+    elif event == EV_OVERVOLTAGE:
+        # The bridge trips off: every switch off (latched, Plant.clear_fault); the diodes
+        # still conduct.
+        modes[TRIP] = 1
+        duty[:] = 0.0
+        legs = apply_duties(model, span, legs, modes, load, dy, duty, bridge, t, y)
+        new_duties = True
     # KIND_RAIL: a floating leg that reached a rail starts conducting here.
     resolve_modes(model, span, legs, modes, load, dy, t, y)
     return hall, new_duties, span, legs
@@ -988,7 +1113,9 @@ def prepare(model, tables, segments, state, work, t):
     modes, load, dy, duty, bridge, y = (state.modes, load_setting(state), work.stepper.dy,
                                         state.duty, work.bridge, state.y)
     span = segment_span(segments, state.segment[0])
-    if model.gate_table:
+    if modes[TRIP] != 0:
+        duty[:] = 0.0                   # tripped: the bridge stays off whatever was commanded
+    elif model.gate_table:
         apply_gate_table(tables.gate_duties, span.code, duty)
     zero = Leg(0.0, 0.0, 0.0, 0.0, 0.0, False)
     legs = apply_duties(model, span, (zero, zero, zero), modes, load, dy, duty, bridge, t, y)
@@ -1019,6 +1146,7 @@ def advance(model, tables, segments, state, work, out, t_stop):
     samples, edges, fill, measurement = out
     load, dy = load_setting(state), stepper.dy
     load_event_times = tables.load_event_times
+    n_ev = N_EV if model.bus_dynamic else N_EV_STIFF
     t = clock[0]
     t_pwm, span, legs = prepare(model, tables, segments, state, work, t)
     zero_length_events = 0
@@ -1047,7 +1175,7 @@ def advance(model, tables, segments, state, work, out, t_stop):
             status = STATUS_SAMPLES_FULL
             break
         event_functions(model, span, legs, modes, load, t, y, g_start)
-        event = first_due_event(g_start)      # several events at one instant
+        event = first_due_event(g_start, n_ev)      # several events at one instant
         if event >= 0:
             zero_length_events += 1
             if zero_length_events > MAX_ZERO_LENGTH_EVENTS:
