@@ -309,8 +309,18 @@ class CommutatorNode(Node):
 
 
 def make_executor():
+    """The executor every node of the project spins on (about 10x faster than the
+    single-threaded one here)."""
     from rclpy.experimental import EventsExecutor
     return EventsExecutor()
+
+
+def spin_until_done(executor, nodes) -> None:
+    """Spin until every node that can finish (has .done) has, or until shutdown; in short
+    steps, since EventsExecutor.spin() busy-waits and misses Ctrl-C."""
+    finishers = [n for n in nodes if hasattr(n, 'done')]
+    while rclpy.ok() and not (finishers and all(n.done for n in finishers)):
+        executor.spin_once(timeout_sec=0.1)
 
 
 def main(args=None) -> int:
@@ -324,8 +334,7 @@ def main(args=None) -> int:
         node = CommutatorNode()
         executor = make_executor()
         executor.add_node(node)
-        while rclpy.ok():          # EventsExecutor.spin() busy-waits and misses Ctrl-C
-            executor.spin_once(timeout_sec=0.1)
+        spin_until_done(executor, [node])
     except ParameterError as exc:
         print(f'commutator_node: {exc}', file=sys.stderr)
         return 2

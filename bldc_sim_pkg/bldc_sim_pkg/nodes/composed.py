@@ -14,10 +14,10 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
-from bldc_commutator_pkg.commutator_node import CommutatorNode
+from bldc_commutator_pkg.commutator_node import CommutatorNode, make_executor, spin_until_done
 from bldc_commutator_pkg.specs import ParameterError
 
-from .plant_node import PlantNode, make_executor, spin_until_done
+from .plant_node import PlantNode
 
 
 def main(args=None) -> int:

@@ -38,6 +38,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, String
 
 from bldc_commutator_pkg import ros_params
+from bldc_commutator_pkg.commutator_node import make_executor, spin_until_done
 from bldc_commutator_pkg.protocol import (
     ANSWER_LENGTH,
     PLANT_DESCRIPTION,
@@ -462,18 +463,6 @@ class PlantNode(Node):
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = self._clock_msg.clock
         self.diag_pub.publish(msg)
-
-
-def make_executor():
-    from rclpy.experimental import EventsExecutor
-    return EventsExecutor()
-
-
-def spin_until_done(executor, nodes) -> None:
-    """Spin until every node that can finish (has .done) has, or until shutdown."""
-    finishers = [n for n in nodes if hasattr(n, 'done')]
-    while rclpy.ok() and not (finishers and all(n.done for n in finishers)):
-        executor.spin_once(timeout_sec=0.1)
 
 
 def main(args=None) -> int:
