@@ -51,6 +51,8 @@ from .feedback import (
     FeedbackInput,
     TorqueEstimate,
     dc_link_current,
+    dc_link_sum,
+    peak_current,
     peak_phase_current,
 )
 from .hall_geometry import HallLayout
@@ -67,6 +69,8 @@ COMMUTATION_END_CURRENT = 0.01      # A: a phase turned off carries no current b
 
 
 ALL_OFF_TEMPLATE = (pwm.OFF,) * 6
+# CommutatorOutput built without NamedTuple's Python-level __new__ (every update makes one).
+_new_output = tuple.__new__
 
 
 class CommutatorOutput(NamedTuple):
@@ -133,14 +137,7 @@ class Commutator:
         self.loop = SpeedLoop(self.loop_params)
         self.interlock = Interlock(p.dead_time)
         self._period = 1.0 / self.loop_params.control_rate_hz
-        # Per direction, per sector: which switch is off, chops or is fully on, and the getter
-        # that picks the six duties from (0.0, duty, 1.0) by it.
-        self._templates = {
-            direction: tuple(pwm.template(state, p.pwm_scheme)
-                             for state in tables.table(p.hall_count, direction))
-            for direction in (1, -1)}
-        self._pickers = {template: operator.itemgetter(*template)
-                         for templates in self._templates.values() for template in templates}
+        self._set_up_tables(p.pwm_scheme)
         self._regulated = self.current_params.regulated
         if self._regulated:
             self._set_up_current_loop(feedback)
@@ -165,8 +162,22 @@ class Commutator:
         self._tick_due = -math.inf        # from when it counts as reached (TIME_TOLERANCE)
         self._duties_key: tuple[tuple[int, ...], float] | None = None
         self._duties: Duties = ALL_OFF
+        self._last_edge: tuple[float, float] | None = None   # (t, boundary deg unwrapped)
         if self._regulated:
             self._reset_current_loop()
+
+    def _set_up_tables(self, pwm_scheme: str) -> None:
+        """Per direction, per sector: which switch is off, chops or is fully on (the
+        template), and the getter that picks the six duties from (0.0, duty, 1.0) by it."""
+        hall_count = self.params.hall_count
+        self._templates = {
+            direction: tuple(pwm.template(state, pwm_scheme)
+                             for state in tables.table(hall_count, direction))
+            for direction in (1, -1)}
+        self._pickers = {direction: tuple(operator.itemgetter(*template)
+                                          for template in templates)
+                         for direction, templates in self._templates.items()}
+        self._duties_key = None
 
     # -- the current-regulated modes ---------------------------------------------------------
     def _set_up_current_loop(self, feedback: FeedbackFunction | None) -> None:
@@ -209,13 +220,13 @@ class Commutator:
                            == 'torque' else 0.0)
         self._feedback_value = 0.0
         self._applied: Duties = ALL_OFF
-        self._last_edge: tuple[float, float] | None = None   # (t, boundary deg unwrapped)
         self._tick_count = 0
         self._current_ticks = 0
         self._saturated_ticks = 0
         self._commutations = 0
         self._saturated_commutations = 0
         self._legs_before: frozenset[int] | None = None
+        self._booked: tuple[int, int] | None = None      # (sector, direction) booked last
         self._window_open = False
         self._window_saturated = False
         self._window_released: set[int] = set()
@@ -276,15 +287,10 @@ class Commutator:
             return
         reference = self._reference
         feedback = self.feedback
-        if feedback is dc_link_current:          # the built-ins inline (20 kHz in Python)
-            applied = self._applied
-            value = 0.0
-            for current, high, low in zip(currents, HIGH_SWITCH, LOW_SWITCH, strict=True):
-                if applied[high] > 0.0 or (applied[low] == 0.0 and current < 0.0):
-                    value += current
+        if feedback is dc_link_current:          # the built-ins without a FeedbackInput
+            value = dc_link_sum(currents, self._applied)
         elif feedback is peak_phase_current:
-            ia, ib, ic = currents
-            value = max(abs(ia), abs(ib), abs(ic))
+            value = peak_current(currents)
         elif feedback is self.torque_estimate:
             value = self.torque_estimate.torque(self._angle_estimate(t, sector), currents) \
                 * (1.0 if reference >= 0.0 else -1.0) / (2.0 * self.current_params.ke)
@@ -306,60 +312,31 @@ class Commutator:
             if released and all(abs(currents[k]) <= COMMUTATION_END_CURRENT for k in released):
                 self._window_open = False
 
-    def _update_regulated(self, t: float, hall_code: int,
-                          currents: tuple[float, float, float] | None) -> CommutatorOutput:
-        tracker = self.tracker
-        reference = self._reference
-        if (type(hall_code) is int and hall_code == tracker.raw_code
-                and t < tracker.deadline - TIME_TOLERANCE):
-            sector = tracker.sector if tracker.gates_enabled else None
-            tracker_wake = tracker.deadline
-            faults: tuple[Fault, ...] = ()
+    def _track(self, t: float, hall_code: int) -> tuple[int | None, float, tuple[Fault, ...]]:
+        """The Hall tracker's step when the code changed or one of its deadlines is due:
+        (sector or None, its wake time, the faults raised); real edges feed the speed
+        estimate."""
+        loop = self.loop
+        if self._regulated:
+            signed = self._reference
+            asks_speed = self._cascade
         else:
-            command = 1 if reference > 0.0 else (-1 if reference < 0.0 else 0)
-            if self.current_params.control_mode == 'current':
-                demand = abs(self.loop.reference) * self.params.pole_pairs
-            else:
-                demand = math.inf
-            seen = tracker.update(t, hall_code, command, self.estimator.average_omega_e(),
-                                  demand)
-            faults = tuple(seen.faults)
-            if any(f.kind.gates_off for f in faults):
-                self.estimator.reset()
-                self._last_edge = None
+            signed = loop.duty
+            asks_speed = loop.open_loop_duty is None
+        command = 1 if signed > 0.0 else (-1 if signed < 0.0 else 0)
+        demand = abs(loop.reference) * self.params.pole_pairs if asks_speed else math.inf
+        seen = self.tracker.update(t, hall_code, command, self.estimator.average_omega_e(),
+                                   demand)
+        faults = tuple(seen.faults)
+        if any(f.kind.gates_off for f in faults):
+            self.estimator.reset()          # edges across a fault do not measure the rotor
+            self._last_edge = None
+            if self._regulated:
                 self.current_loop.reset()
-            for t_edge, boundary in seen.edges:
-                self.estimator.edge(t_edge, boundary)
-                self._last_edge = (t_edge, boundary)
-            sector = seen.sector
-            tracker_wake = seen.wake_time
-        direction = 1 if self._reference >= 0.0 else -1
-        if sector is not None and self._reference != 0.0:
-            self._commutation_bookkeeping(sector, direction)
-        if t >= self._tick_due:
-            self._current_tick(t, sector, currents)
-            direction = 1 if self._reference >= 0.0 else -1
-            self._tick_index += 1
-            if self._tick_origin + self._tick_index * self._period - TIME_TOLERANCE <= t:
-                self._tick_origin = t
-                self._tick_index = 1
-            self._next_tick = self._tick_origin + self._tick_index * self._period
-            self._tick_due = self._next_tick - TIME_TOLERANCE
-        duty = self.current_loop.duty
-        template: tuple[int, ...]
-        if sector is None or duty == 0.0 or self._reference == 0.0:
-            wanted, template = ALL_OFF, ALL_OFF_TEMPLATE
-        else:
-            template = self._templates[direction][sector]
-            key = (template, direction * duty)
-            if key != self._duties_key:
-                self._duties = self._pickers[template]((0.0, duty, 1.0))
-                self._duties_key = key
-            wanted = self._duties
-        duties, release = self.interlock.apply(t, wanted, template)
-        self._applied = duties
-        wake = min(self._next_tick, release, tracker_wake)
-        return CommutatorOutput(duties, wake, sector, faults)
+        for t_edge, boundary in seen.edges:
+            self.estimator.edge(t_edge, boundary)
+            self._last_edge = (t_edge, boundary)
+        return seen.sector, seen.wake_time, faults
 
     def set_speed(self, omega_ref: float) -> None:
         """Speed mode: set-point [rad/s mechanical]; negative runs the reverse table. In
@@ -395,34 +372,27 @@ class Commutator:
             raise ValueError(f'update time t={t!r} s must be finite and not before the last '
                              f'update (t={self._t!r} s)')
         self._t = t
-        if self._regulated:
-            return self._update_regulated(t, hall_code, currents)
-        loop = self.loop
         tracker = self.tracker
-        duty = loop.duty
+        faults: tuple[Fault, ...]
         if (type(hall_code) is int and hall_code == tracker.raw_code
                 and t < tracker.deadline - TIME_TOLERANCE):
             # Quiet path: the code has not changed and nothing of the tracker's is due.
-            sector = tracker.sector if tracker.gates_enabled else None
+            sector = tracker.sector if tracker.fault is None else None
             tracker_wake = tracker.deadline
-            faults: tuple[Fault, ...] = ()
+            faults = ()
         else:
-            command = 1 if duty > 0.0 else (-1 if duty < 0.0 else 0)
-            if loop.open_loop_duty is None:
-                demand = abs(loop.reference) * self.params.pole_pairs
-            else:
-                demand = math.inf
-            seen = tracker.update(t, hall_code, command, self.estimator.average_omega_e(),
-                                  demand)
-            faults = tuple(seen.faults)
-            if any(f.kind.gates_off for f in faults):
-                self.estimator.reset()      # edges across a fault do not measure the rotor
-            for t_edge, boundary in seen.edges:
-                self.estimator.edge(t_edge, boundary)
-            sector = seen.sector
-            tracker_wake = seen.wake_time
+            sector, tracker_wake, faults = self._track(t, hall_code)
+        regulated = self._regulated
+        if regulated and sector is not None and self._reference != 0.0:
+            booked = (sector, 1 if self._reference >= 0.0 else -1)
+            if booked != self._booked:                  # the legs can only change with these
+                self._booked = booked
+                self._commutation_bookkeeping(*booked)
         if t >= self._tick_due:
-            duty = loop.step(t, self.estimator.omega_m(t))
+            if regulated:
+                self._current_tick(t, sector, currents)
+            else:
+                self.loop.step(t, self.estimator.omega_m(t))
             self._tick_index += 1
             if self._tick_origin + self._tick_index * self._period - TIME_TOLERANCE <= t:
                 # The first update, or a late one that missed a tick: start the grid here.
@@ -430,19 +400,28 @@ class Commutator:
                 self._tick_index = 1
             self._next_tick = self._tick_origin + self._tick_index * self._period
             self._tick_due = self._next_tick - TIME_TOLERANCE
+        if regulated:                   # the current loop's duty in the reference's direction
+            reference, duty = self._reference, self.current_loop.duty
+            if reference <= 0.0:
+                duty = -duty if reference < 0.0 else 0.0
+        else:
+            duty = self.loop.duty
         template: tuple[int, ...]
         if sector is None or duty == 0.0:
             wanted, template = ALL_OFF, ALL_OFF_TEMPLATE
         else:
-            template = self._templates[1 if duty > 0.0 else -1][sector]
+            direction = 1 if duty > 0.0 else -1
+            template = self._templates[direction][sector]
             key = (template, duty)
             if key != self._duties_key:        # a new sector or a new duty: pick the six
-                self._duties = self._pickers[template]((0.0, abs(duty), 1.0))
+                self._duties = self._pickers[direction][sector]((0.0, abs(duty), 1.0))
                 self._duties_key = key
             wanted = self._duties
         duties, release = self.interlock.apply(t, wanted, template)
-        wake = min(self._next_tick, release, tracker_wake)
-        return CommutatorOutput(duties, wake, sector, faults)
+        if regulated:
+            self._applied = duties
+        return _new_output(CommutatorOutput,
+                           (duties, min(self._next_tick, release, tracker_wake), sector, faults))
 
     # -- run-time changes ---------------------------------------------------------------------
     LIVE_PARAMS = ('pwm_scheme', 'dead_time', 'standstill_timeout', 'recovery_hold',
@@ -476,13 +455,7 @@ class Commutator:
         if duty is not None and abs(duty) > loop.duty_max:
             raise ParameterError(f'duty_max {loop.duty_max} is below the open-loop duty {duty}')
         if new.pwm_scheme != self.params.pwm_scheme:
-            templates = {direction: tuple(pwm.template(state, new.pwm_scheme)
-                                          for state in tables.table(new.hall_count, direction))
-                         for direction in (1, -1)}
-            self._templates = templates
-            self._pickers = {template: operator.itemgetter(*template)
-                             for ts in templates.values() for template in ts}
-            self._duties_key = None
+            self._set_up_tables(new.pwm_scheme)
         self.params, self.loop_params = new, loop
         self.interlock.dead_time = new.dead_time
         self.tracker.recovery_hold = new.recovery_hold

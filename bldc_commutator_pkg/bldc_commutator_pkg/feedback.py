@@ -28,7 +28,7 @@ from typing import NamedTuple
 from .emf_shape import phase_shapes
 
 __all__ = ['FeedbackFunction', 'FeedbackInput', 'TorqueEstimate', 'dc_link_current',
-           'peak_phase_current']
+           'dc_link_sum', 'peak_current', 'peak_phase_current']
 
 
 class FeedbackInput(NamedTuple):
@@ -50,20 +50,39 @@ HIGH_SWITCH = (0, 2, 4)
 LOW_SWITCH = (3, 5, 1)
 
 
+A_HIGH, B_HIGH, C_HIGH = HIGH_SWITCH
+A_LOW, B_LOW, C_LOW = LOW_SWITCH
+
+
+def dc_link_sum(currents: tuple[float, float, float], duties: tuple[float, ...]) -> float:
+    """The low-side shunt current during the on-time [A] for phase currents and the duties
+    applied (see the module docstring): the legs on the + rail, by a switch or the high diode.
+    Unrolled over the legs A, B, C: the commutator calls it at every current-loop tick."""
+    ia, ib, ic = currents
+    total = 0.0
+    if duties[A_HIGH] > 0.0 or (duties[A_LOW] == 0.0 and ia < 0.0):
+        total += ia
+    if duties[B_HIGH] > 0.0 or (duties[B_LOW] == 0.0 and ib < 0.0):
+        total += ib
+    if duties[C_HIGH] > 0.0 or (duties[C_LOW] == 0.0 and ic < 0.0):
+        total += ic
+    return total
+
+
 def dc_link_current(sample: FeedbackInput) -> float:
     """The low-side shunt current during the on-time [A] (see the module docstring)."""
-    duties = sample.duties
-    total = 0.0
-    for current, high, low in zip(sample.currents, HIGH_SWITCH, LOW_SWITCH, strict=True):
-        if duties[high] > 0.0 or (duties[low] == 0.0 and current < 0.0):
-            total += current               # on the + rail: switch, or the high diode
-    return total
+    return dc_link_sum(sample.currents, sample.duties)
+
+
+def peak_current(currents: tuple[float, float, float]) -> float:
+    """The largest magnitude of three phase currents [A]."""
+    ia, ib, ic = currents
+    return max(abs(ia), abs(ib), abs(ic))
 
 
 def peak_phase_current(sample: FeedbackInput) -> float:
     """The largest phase current magnitude [A]."""
-    ia, ib, ic = sample.currents
-    return max(abs(ia), abs(ib), abs(ic))
+    return peak_current(sample.currents)
 
 
 class TorqueEstimate:

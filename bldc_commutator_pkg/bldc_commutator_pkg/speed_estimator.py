@@ -23,6 +23,7 @@ class SpeedEstimator:
     def reset(self) -> None:
         self._history: deque[tuple[float, float]] = deque(maxlen=self.edges + 1)
         self._steps: deque[float] = deque(maxlen=self.edges)   # |angle steps| [deg] in it
+        self._average = 0.0         # average_omega_e(), recomputed at each edge
 
     def edge(self, t: float, boundary_deg: float) -> None:
         """Record a Hall edge at time t marking the boundary at boundary_deg (unwrapped)."""
@@ -38,6 +39,9 @@ class SpeedEstimator:
         if history:
             self._steps.append(abs(boundary_deg - history[-1][1]))
         history.append((t, boundary_deg))
+        (t_first, a_first), (t_last, a_last) = history[0], history[-1]
+        span = t_last - t_first
+        self._average = math.radians(a_last - a_first) / span if span > 0.0 else 0.0
 
     def direction(self) -> int:
         """+1 forward, -1 reverse, 0 unknown, from the last two edges."""
@@ -49,15 +53,9 @@ class SpeedEstimator:
         """Electrical speed [rad/s], signed, averaged over the recorded edges only: what the
         edges say, without the slowing-down bound of omega_e(). 0 with fewer than two edges
         or when they all share one time stamp (coincident edges carry no time to divide by:
-        two sensors mounted on one angle, or stamps rounded to the same nanosecond)."""
-        history = self._history
-        if len(history) < 2:
-            return 0.0
-        (t_first, a_first), (t_last, a_last) = history[0], history[-1]
-        span = t_last - t_first
-        if span <= 0.0:
-            return 0.0
-        return math.radians(a_last - a_first) / span
+        two sensors mounted on one angle, or stamps rounded to the same nanosecond). Kept
+        from the last edge: the current loop asks for it at every tick."""
+        return self._average
 
     def omega_e(self, t: float) -> float:
         """Electrical speed [rad/s], signed, at time t (>= the last edge)."""

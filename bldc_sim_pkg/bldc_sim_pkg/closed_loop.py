@@ -67,6 +67,11 @@ class HallHarness:
     def next_event(self, t: float) -> float:
         return self.stuck_at if self._frozen is None and self.stuck_at > t else math.inf
 
+    @property
+    def passes_through(self) -> bool:
+        """Straight wires and nothing to inject: the commutator reads the plant's code."""
+        return self.wiring is None and self.stuck_sensor is None and self.stuck_at == math.inf
+
 
 @dataclass
 class Trace:
@@ -140,10 +145,10 @@ class ClosedLoop:
             tr.duties.append(out.duties)
         return min(out.wake_time, self.harness.next_event(m.t))
 
-    def _target(self, t_end: float) -> float:
+    def _target(self, t_end: float, wake: float) -> float:
         """Where the plant runs to next: the wake time (quantised), always after now."""
         now = self.plant.t
-        target = min(t_end, self._wake)
+        target = min(t_end, wake)
         if self.quantise_time is not None:
             target = self.quantise_time(target)
         if target > now:
@@ -169,9 +174,39 @@ class ClosedLoop:
         m = self.plant.measurement()
         if self.harness.apply(m.t, m.hall_code) != self._seen_code:
             self._wake = self._step(m)
+        if self.trace is None and self.quantise_time is None and self.harness.passes_through:
+            return self._run_plain(t_end, m)
         while self.plant.t < t_end:
-            m = self.plant.advance(self._target(t_end))
+            m = self.plant.advance(self._target(t_end, self._wake))
             self._wake = self._step(m)
+        return m
+
+    def _run_plain(self, t_end: float, m: Measurement) -> Measurement:
+        """run_until's loop with nothing traced, quantised or injected: _step's work with the
+        steps that then do nothing left out (the current loop stops the plant 20,000 times a
+        simulated second)."""
+        plant = self.plant
+        advance, set_duties, update = plant.advance, plant.set_duties, self.commutator.update
+        wants_currents = self._wants_currents
+        wake = self._wake
+        updates = 0
+        t = m.t
+        try:
+            while t < t_end:
+                target = wake if wake < t_end else t_end
+                m = advance(target if target > t else self._target(t_end, wake))
+                t = m.t
+                if wants_currents:
+                    out = update(t, m.hall_code, (m.ia, m.ib, m.ic))
+                else:
+                    out = update(t, m.hall_code)
+                set_duties(out.duties)
+                wake = out.wake_time
+                updates += 1
+        finally:
+            self._wake = wake
+            self.updates += updates
+            self._seen_code = m.hall_code
         return m
 
 

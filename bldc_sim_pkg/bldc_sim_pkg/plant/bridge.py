@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+import operator
+from collections.abc import Iterable, Sequence
 from numbers import Real
 
 from bldc_commutator_pkg.conventions import PHASES, SWITCHES, switch_label
@@ -15,6 +16,7 @@ def _switch_index(leg: str, side: str) -> int:
 # Engine order: high switches of A, B, C, then low switches of A, B, C.
 ENGINE_ORDER = tuple([_switch_index(p, 'high') for p in PHASES]
                      + [_switch_index(p, 'low') for p in PHASES])
+_engine_order = operator.itemgetter(*ENGINE_ORDER)       # Q1..Q6 -> engine order
 
 
 class ShootThroughError(ValueError):
@@ -44,16 +46,24 @@ def _numbers(duties: Iterable[float], t: float) -> tuple[float, ...]:
     return tuple(map(float, raw))
 
 
-def checked_duties(duties: Iterable[float], t: float) -> list[float]:
+def checked_duties(duties: Iterable[float], t: float) -> Sequence[float]:
     """Validate a Q1..Q6 duty vector and return it in engine order.
 
     A leg's two duties may sum to at most 1: the switches then take turns within the PWM
     period (complementary switching); more than 1 would mean both on at once.
     """
-    if type(duties) is tuple and len(duties) == 6 and all(type(d) is float for d in duties):
-        values: tuple[float, ...] = duties      # a controller's answer: the lock-step fast path
-    else:
-        values = _numbers(duties, t)
+    if type(duties) is tuple and len(duties) == 6:
+        # A controller's answer, the lock-step fast path: six floats in [0, 1], no leg over 1
+        # (anything else takes the full path below, which names what is wrong or trims).
+        a_high, b_high, c_high, a_low, b_low, c_low = ordered = _engine_order(duties)
+        if (type(a_high) is float and type(b_high) is float and type(c_high) is float
+                and type(a_low) is float and type(b_low) is float and type(c_low) is float
+                and 0.0 <= a_high <= 1.0 and 0.0 <= b_high <= 1.0 and 0.0 <= c_high <= 1.0
+                and 0.0 <= a_low <= 1.0 and 0.0 <= b_low <= 1.0 and 0.0 <= c_low <= 1.0
+                and a_high + a_low <= 1.0 and b_high + b_low <= 1.0
+                and c_high + c_low <= 1.0):
+            return ordered
+    values = _numbers(duties, t)
     for i, d in enumerate(values):
         if not 0.0 <= d <= 1.0:                          # NaN fails too
             raise ValueError(f'duty of {switch_label(i)} at t={t:.9f} s must be in [0, 1], '

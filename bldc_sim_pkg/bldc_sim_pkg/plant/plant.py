@@ -26,6 +26,7 @@ from bldc_commutator_pkg.specs import (
 )
 
 from . import engine as eng
+from . import engine_call
 from .bridge import checked_duties
 from .bus import BUS_STEP_PER_TIME_CONSTANT
 from .emf import PHASE_SHIFT, TWO_PI, shape_values, trapezoid_breakpoints
@@ -143,6 +144,11 @@ class Measurement(NamedTuple):
 
 
 SAMPLE_COLUMNS = eng.SAMPLE_COLUMNS
+S_T, S_IA, S_W, S_TH, S_TE, S_CODE = eng.S_T, eng.S_IA, eng.S_W, eng.S_TH, eng.S_TE, eng.S_CODE
+S_IB, S_IC = S_IA + 1, S_IA + 2
+STATUS_T_STOP, STATUS_HALL_EDGE = eng.STATUS_T_STOP, eng.STATUS_HALL_EDGE
+# A Measurement built without NamedTuple's Python-level __new__ (every stop makes one).
+_new_measurement = tuple.__new__
 EDGE_COLUMNS = eng.EDGE_COLUMNS
 AngleSegments = eng.Segments
 
@@ -295,6 +301,7 @@ class Plant:
             duty=np.zeros(6), load_torque=np.array([float(params.load_torque)]),
             counters=np.zeros(3, dtype=np.int64))
         self.counters = self._state.counters     # RK4 steps, events, root-finding steps
+        self._pole_pairs = params.pole_pairs
         # The last duties set, when they were a tuple (immutable, so the same object again
         # needs no second check); never with a gate table, which rewrites the duties itself.
         self._last_duties: object = None
@@ -308,14 +315,19 @@ class Plant:
 
     def _bind_engine(self) -> None:
         """The compiled entry points for this plant's structures (again after a buffer grew)."""
-        args = (self._model, self._tables, self.segments, self._state, self._work, self._out)
-        self._advance = eng.compiled_entry(eng.advance, *args, 0.0)
-        self._measure = eng.compiled_entry(eng.measure, *args)
+        self._held, self._advance, self._measure = engine_call.bind(
+            self._model, self._tables, self.segments, self._state, self._work, self._out)
+        # Memoryviews of the arrays read or written at every stop: an item is a Python float
+        # or int, without numpy's scalar boxing (Any: typeshed's memoryview takes ints only).
+        self._clock: Any = self._state.clock.data
+        self._modes: Any = self._state.modes.data
+        self._duty: Any = self._state.duty.data
+        self._row: Any = self._out.measurement.data
 
     # -- control -------------------------------------------------------------------------
     @property
     def t(self) -> float:
-        return float(self._state.clock[0])
+        return self._clock[0]
 
     @property
     def temperature(self) -> float:
@@ -348,7 +360,10 @@ class Plant:
         is tripped (Plant.fault) they are held off."""
         if duties is self._last_duties:
             return          # the same tuple as last time (immutable, so already checked)
-        self._state.duty[:] = checked_duties(duties, self.t)
+        a_high, b_high, c_high, a_low, b_low, c_low = checked_duties(duties, self._clock[0])
+        view = self._duty         # item by item: cheaper than a numpy slice from a list
+        view[0], view[1], view[2] = a_high, b_high, c_high
+        view[3], view[4], view[5] = a_low, b_low, c_low
         if type(duties) is tuple and self.options.gate_table is None:
             self._last_duties = duties
         else:
@@ -372,10 +387,10 @@ class Plant:
 
         t_max may equal the present time (a zero-length advance), not precede it.
         """
-        t_now = self.t
-        if not math.isfinite(t_max):
-            raise ValueError(f't_max must be finite, got {t_max!r}')
-        if t_max < t_now:
+        t_now = self._clock[0]
+        if not t_now <= t_max < math.inf:          # NaN, +-inf and the past fail here
+            if not math.isfinite(t_max):
+                raise ValueError(f't_max must be finite, got {t_max!r}')
             raise ValueError(f't_max={t_max!r} s is before the plant time t={t_now!r} s: '
                              'time does not go back')
         t_stop = float(t_max)
@@ -385,9 +400,9 @@ class Plant:
                 self._next_tick_index += 1
             tick_time = self._next_tick_index * self._tick
             t_stop = min(t_stop, tick_time)
-        while True:
-            status = self._advance(self._model, self._tables, self.segments, self._state,
-                                   self._work, self._out, t_stop)
+        status = self._advance(self._held, t_stop)
+        while status != STATUS_T_STOP and status != STATUS_HALL_EDGE:
+            # A buffer to grow (then on from where it stopped), or the run cannot go on.
             if status == eng.STATUS_SAMPLES_FULL:
                 self._out = self._out._replace(samples=_grown(self._out.samples))
                 self._bind_engine()
@@ -397,18 +412,17 @@ class Plant:
             elif status == eng.STATUS_STUCK:
                 raise PlantError(f'conduction modes did not settle at t={self.t:.9f} s '
                                  f'(currents {self._state.y[:3]}, modes {self._state.modes})')
-            elif status == eng.STATUS_OVERSPEED:
-                raise self._overspeed_error()
             else:
-                break
-        if status == eng.STATUS_HALL_EDGE:
+                raise self._overspeed_error()
+            status = self._advance(self._held, t_stop)
+        if status == STATUS_HALL_EDGE:
             reason = 'hall_edge'
-        elif tick_time is not None and self.t >= tick_time:
+        elif tick_time is not None and self._clock[0] >= tick_time:
             reason = 'control_tick'
             self._next_tick_index += 1
         else:
             reason = 't_max'
-        return self._measurement_from(self._out.measurement.tolist(), reason)
+        return self._measurement_from(self._row.tolist(), reason)
 
     def _overspeed_error(self) -> OverspeedError:
         p = self.params
@@ -425,10 +439,11 @@ class Plant:
             'can hold and is driving the motor')
 
     def _measurement_from(self, row: list[float], reason: str) -> Measurement:
-        theta = row[eng.S_TH]
-        return Measurement(row[eng.S_T], reason, int(row[eng.S_CODE]), row[eng.S_IA],
-                           row[eng.S_IA + 1], row[eng.S_IA + 2], row[eng.S_W], theta,
-                           theta / self.params.pole_pairs, row[eng.S_TE], self.fault)
+        theta = row[S_TH]
+        return _new_measurement(Measurement, (
+            row[S_T], reason, int(row[S_CODE]), row[S_IA], row[S_IB], row[S_IC], row[S_W],
+            theta, theta / self._pole_pairs, row[S_TE],
+            'overvoltage' if self._modes[eng.TRIP] else ''))
 
     def run_until(self, t_end: float) -> Measurement:
         """Advance through every Hall edge and control tick to t_end, duties unchanged."""
@@ -444,9 +459,8 @@ class Plant:
         torque), after bringing the conduction modes in line with the duties, as a zero-length
         advance() would.
         """
-        self._measure(self._model, self._tables, self.segments, self._state, self._work,
-                      self._out)
-        return self._measurement_from(self._out.measurement.tolist(), reason)
+        self._measure(self._held)
+        return self._measurement_from(self._row.tolist(), reason)
 
     # -- outputs -------------------------------------------------------------------------
     def samples(self, clear: bool = False) -> dict[str, np.ndarray]:
