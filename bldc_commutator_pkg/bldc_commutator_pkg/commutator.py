@@ -196,6 +196,7 @@ class Commutator:
                               rate_limit=cp.speed_rate_limit_current)
         self.current_loop = CurrentLoop(cp.current_kp, cp.current_ki, self.loop_params.duty_max)
         self.torque_estimate = TorqueEstimate(cp.ke, cp.emf_shape, cp.flat_top_deg)
+        self._two_ke = 2.0 * cp.ke          # torque / (2 ke): the line current it stands for
         if feedback is not None and not callable(feedback):
             raise ParameterError(f'feedback must be a function of a FeedbackInput returning '
                                  f'amperes, got {feedback!r}')
@@ -292,8 +293,8 @@ class Commutator:
         elif feedback is peak_phase_current:
             value = peak_current(currents)
         elif feedback is self.torque_estimate:
-            value = self.torque_estimate.torque(self._angle_estimate(t, sector), currents) \
-                * (1.0 if reference >= 0.0 else -1.0) / (2.0 * self.current_params.ke)
+            value = feedback.torque(self._angle_estimate(t, sector), currents) \
+                * (1.0 if reference >= 0.0 else -1.0) / self._two_ke
         else:
             value = float(feedback(FeedbackInput(
                 t, currents, self._applied, 1 if reference >= 0.0 else -1,

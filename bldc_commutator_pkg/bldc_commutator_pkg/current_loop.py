@@ -67,10 +67,18 @@ class CurrentLoop:
         proportional = self.kp * error
         increment = self.ki * error * dt
         high = self.duty_max
-        unsaturated = proportional + self.integral + increment
+        integral = self.integral
+        unsaturated = proportional + integral + increment
         if 0.0 < unsaturated < high or (unsaturated >= high) == (error < 0.0):
-            self.integral = min(max(self.integral + increment, 0.0), high)
-        output = proportional + self.integral
+            integral = _clamped(integral + increment, high)
+            self.integral = integral
+        output = proportional + integral
         self.saturated = output >= high
-        self.duty = min(max(output, 0.0), high)
-        return self.duty
+        duty = self.duty = _clamped(output, high)
+        return duty
+
+
+def _clamped(value: float, high: float) -> float:
+    """min(max(value, 0.0), high), without the two builtin calls (20 kHz in Python)."""
+    value = 0.0 if value < 0.0 else value
+    return high if high < value else value

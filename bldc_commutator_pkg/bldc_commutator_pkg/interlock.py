@@ -48,6 +48,14 @@ class Interlock:
             self._out = wanted
             return wanted, math.inf
         self._pattern = pattern
+        if wanted is ALL_OFF:                      # nothing to hold back: all off now
+            last, off_since = self._out, self._off_since
+            for k in range(6):
+                if last[k] > 0.0:
+                    off_since[k] = t
+            self._out = ALL_OFF
+            self._settled = True
+            return ALL_OFF, math.inf
         if pattern is None or type(wanted) is not tuple:
             wanted = tuple([float(w) for w in wanted])
         if len(wanted) != 6:
