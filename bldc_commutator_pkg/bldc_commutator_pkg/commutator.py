@@ -321,13 +321,15 @@ class Commutator:
         if self._regulated:
             signed = self._reference
             asks_speed = self._cascade
+            effort = abs(signed)            # the current asked for: see the tracker's rule
         else:
             signed = loop.duty
             asks_speed = loop.open_loop_duty is None
+            effort = math.inf
         command = 1 if signed > 0.0 else (-1 if signed < 0.0 else 0)
         demand = abs(loop.reference) * self.params.pole_pairs if asks_speed else math.inf
         seen = self.tracker.update(t, hall_code, command, self.estimator.average_omega_e(),
-                                   demand)
+                                   demand, effort)
         faults = tuple(seen.faults)
         if any(f.kind.gates_off for f in faults):
             self.estimator.reset()          # edges across a fault do not measure the rotor

@@ -12,7 +12,10 @@ estimate) and any fault:
   rotor back from both sides, so it stays there however hard it is driven): gates off, latched
   until reset. `chatter_edges` reversals are needed, and over them the command must have asked
   for more than MISWIRING_DEMAND_SECTORS sectors of travel. A rotor held still (speed set-point
-  0) rocks across a boundary under a load as the speed loop balances it: no fault;
+  0) rocks across a boundary under a load as the speed loop balances it: no fault. In the
+  current-regulated modes the drive's effort (the current reference) must also have grown
+  MISWIRING_EFFORT_GROWTH-fold since the rocking began: a correctly wired rotor balanced by an
+  active load (a torque command holding it, a soft cascade winding up) moves on before that;
 - 6 Halls: an invalid code that one non-toggling sensor explains (the sensor missed its edge,
   the next one came) marks that sensor failed. The tracker then runs on the other five; where
   the missing bit leaves two sectors alike it synthesises the lost edge 30 deg (at the estimated
@@ -38,6 +41,12 @@ TIME_TOLERANCE = 1.5e-9           # s
 # Rocking at one boundary is miswiring evidence only once the command asked for more travel
 # than this many sectors meanwhile: a rotor that should have crossed more than one boundary.
 MISWIRING_DEMAND_SECTORS = 2.0
+# ... and, where the drive's effort is a current, once that current has grown this much since
+# the rocking began: a correctly wired drive's torque per ampere varies by less than 2:1 over a
+# revolution at low speed (1.3-2.0 on the default motor, every feedback, 3 and 6 Halls), so a
+# rotor balanced by an active load leaves the boundary before its current has tripled; a
+# miswired one is pushed back by its own torque however much current it gets.
+MISWIRING_EFFORT_GROWTH = 3.0
 FAULT_HISTORY = 64                # faults kept in HallTracker.faults (counts are kept for all)
 
 
@@ -92,6 +101,7 @@ class HallTracker:
         self._t_last_step = -math.inf
         self._alternations = 0
         self._rocking_demand = 0.0      # rad electrical the command asked for while rocking
+        self._rocking_effort = math.inf  # the drive's effort when the rocking began
         self._synth_at = math.inf
         self._synth_step = 0
         self._t_edge = -math.inf
@@ -105,14 +115,16 @@ class HallTracker:
     # -- main entry ---------------------------------------------------------------------------
 
     def update(self, t: float, raw_code: int, command: int, omega_e: float,
-               demand_omega_e: float = math.inf) -> TrackerUpdate:
+               demand_omega_e: float = math.inf, effort: float = math.inf) -> TrackerUpdate:
         """The sector at time t [s] for Hall code raw_code.
 
         command: sign of the torque being applied (+1, -1, 0); omega_e: the estimated
         electrical speed [rad/s] (times a synthesised edge); demand_omega_e: how fast [rad/s
         electrical] the command asks the rotor to turn, inf for an open-loop duty (any
         nonzero torque asks for motion), 0 when holding still: rocking at a boundary is
-        miswiring evidence only against a demand for travel.
+        miswiring evidence only against a demand for travel. effort: what the drive applies,
+        in proportion to its torque (the current reference [A] in the current-regulated
+        modes); inf (voltage mode): not known, the demand alone decides.
         """
         code = self._mode_code(t, raw_code)
         self.raw_code = raw_code
@@ -123,7 +135,7 @@ class HallTracker:
             out.sector = None
             return out
         if code != self.last_code:
-            self._on_change(t, code, command, omega_e, demand_omega_e, out)
+            self._on_change(t, code, command, omega_e, demand_omega_e, effort, out)
         elif t >= self._synth_at - TIME_TOLERANCE and self.sector is not None:
             self._synth_at = math.inf      # the lost edge is due: step into the pair's twin
             self._move(self._synth_step)
@@ -141,7 +153,7 @@ class HallTracker:
     # -- steps --------------------------------------------------------------------------------
 
     def _on_change(self, t: float, code: int, command: int, omega_e: float,
-                   demand_omega_e: float, out: TrackerUpdate) -> None:
+                   demand_omega_e: float, effort: float, out: TrackerUpdate) -> None:
         toggled = 0 if self.last_code is None else code ^ self.last_code
         self.last_code = code
         self._synth_at = math.inf
@@ -174,7 +186,7 @@ class HallTracker:
         self._clean_steps += 1
         if self._clean_steps >= self.sectors:
             self._fault_run = 0
-        self._check_chatter(t, code, move, command, demand_omega_e, out)
+        self._check_chatter(t, code, move, command, demand_omega_e, effort, out)
         self._schedule_synth(t, move, omega_e)
 
     def _edge(self, t: float, step: int, out: TrackerUpdate) -> None:
@@ -264,16 +276,19 @@ class HallTracker:
     # -- miswiring ----------------------------------------------------------------------------
 
     def _check_chatter(self, t: float, code: int, step: int, command: int,
-                       demand_omega_e: float, out: TrackerUpdate) -> None:
+                       demand_omega_e: float, effort: float, out: TrackerUpdate) -> None:
         """Swapped sensors make a boundary where the torque changes sign: the rotor is pushed
         back across it from both sides and stays there however hard it is driven. A correctly
         wired rotor may rock across a boundary too (holding still against a load), so the
         reversals count as miswiring only once the command asked meanwhile for more than
-        MISWIRING_DEMAND_SECTORS sectors of travel, i.e. the rotor should have left it."""
+        MISWIRING_DEMAND_SECTORS sectors of travel, i.e. the rotor should have left it, and
+        the effort grew MISWIRING_EFFORT_GROWTH-fold (where it is known: a current)."""
         if command == 0:
             self._alternations = 0
             self._rocking_demand = 0.0
         elif step == -self._last_step:
+            if self._alternations == 0:
+                self._rocking_effort = effort
             self._alternations += 1
             dt = t - self._t_last_step
             if dt > 0.0:                         # coincident edges add no time (and no inf*0)
@@ -284,15 +299,18 @@ class HallTracker:
         self._last_step = step
         self._t_last_step = t
         if (self._alternations >= self.chatter_edges
-                and self._rocking_demand > self._miswiring_travel):
+                and self._rocking_demand > self._miswiring_travel
+                and effort >= MISWIRING_EFFORT_GROWTH * self._rocking_effort):
             demanded = (f'{math.degrees(self._rocking_demand) / self.width:.1f} sectors'
                         if math.isfinite(self._rocking_demand) else 'an open-loop duty')
+            grew = (f' while the current asked for grew from {self._rocking_effort:.3g} A to '
+                    f'{effort:.3g} A' if math.isfinite(effort) else '')
             self._raise(out, FaultKind.WIRING, t, code, None,
                         f'rotor rocks across the boundary of sector {self.sector} '
                         f'({self._alternations} reversals) under a steady '
                         f'{"forward" if command > 0 else "reverse"} command that asked for '
-                        f'{demanded} of travel: the torque changes sign there, so the Hall '
-                        f'sensors are miswired (e.g. two swapped)')
+                        f'{demanded} of travel{grew}: the torque changes sign there, so the '
+                        f'Hall sensors are miswired (e.g. two swapped)')
 
     # -- 6-Hall redundancy --------------------------------------------------------------------
 

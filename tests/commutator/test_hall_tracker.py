@@ -151,3 +151,23 @@ def test_rocking_while_the_command_asks_for_no_travel_is_not_a_wiring_fault():
             assert faults[0].t == pytest.approx(7e-3)
             assert 'asked for 2.1 sectors of travel' in faults[0].message
             assert 'miswired' in faults[0].message
+
+
+def test_rocking_counts_in_the_current_modes_only_once_the_current_has_tripled():
+    # The same rocking under a demand for travel: with the current asked for held at 10 A (a
+    # torque command balanced by an active load) it never latches; with the current growing
+    # 1 A per step (a speed loop winding up against swapped sensors) the rocking begins at the
+    # first reversal (t = 2 ms, 3 A) and latches once the current has tripled (8 ms, 9 A),
+    # well after the four reversals and the travel asked for were reached (5 ms).
+    for growth, latched_at in ((0.0, None), (1.0, 8e-3)):
+        tr = tracker(3, chatter=4)
+        faults = []
+        for i, code in enumerate([0b101, 0b100] * 20):
+            effort = 10.0 if growth == 0.0 else 1.0 + growth * i
+            faults += tr.update(i * 1e-3, code, 1, 0.0, math.inf, effort).faults
+        if latched_at is None:
+            assert faults == []
+        else:
+            assert [f.kind for f in faults] == [FaultKind.WIRING]
+            assert faults[0].t == pytest.approx(latched_at)
+            assert 'grew from 3 A to 9 A' in faults[0].message
