@@ -249,6 +249,21 @@ class Commutator:
         self._torque_command = float(torque)
         self._reference = self._torque_reference()
 
+    def set_pretorque(self, torque: float) -> None:
+        """Cascade (control_mode 'current'): set the speed loop's integral to torque / (2 ke)
+        [A], within its output limits (without reverse_braking: on the set-point's side of
+        zero): a pre-torque for a load known to act now (a weighed hoist load, the holding
+        torque of the last run), given after set_speed. The soft cascade rejects an active
+        load at standstill slowly (README "Current-regulated drive"); with the load's torque
+        preloaded it holds the rotor from the first tick instead."""
+        if self.current_params.control_mode != 'current':
+            raise ValueError(f"set_pretorque needs CurrentLoopParams(control_mode='current'); "
+                             f"control_mode is {self.current_params.control_mode!r}")
+        if isinstance(torque, bool) or not isinstance(torque, numbers.Real) \
+                or not math.isfinite(torque):
+            raise ValueError(f'pre-torque must be a finite number of N*m, got {torque!r}')
+        self.loop.preload(torque / self._two_ke)
+
     def _angle_estimate(self, t: float, sector: int) -> float:
         """Electrical angle [rad]: the last real Hall edge's boundary, moved on at the speed
         estimate for the time since, by at most one sector (the next edge has not come)."""

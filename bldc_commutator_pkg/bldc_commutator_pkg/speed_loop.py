@@ -80,6 +80,12 @@ class SpeedLoop:
                              f'{self.params.duty_max}] (duty_max), got {duty!r}')
         self.open_loop_duty = float(duty)
 
+    def preload(self, value: float) -> None:
+        """Set the integral to value (its unit: duty, or A in the cascade), within the output
+        limits (without reverse_braking: on the set-point's side of zero)."""
+        low, high = self._limits()
+        self.integral = min(max(float(value), low), high)
+
     def step(self, t: float, omega_m: float) -> float:
         """One control tick at time t with measured speed omega_m [rad/s]; signed duty."""
         dt = 0.0 if self._t is None else t - self._t
@@ -106,5 +112,7 @@ class SpeedLoop:
         d = self.limit
         if self.params.reverse_braking:
             return -d, d
-        # Without braking the output stays on the set-point's side of zero (it may coast).
-        return (0.0, d) if self.reference >= 0.0 else (-d, 0.0)
+        # Without braking the output stays on the set-point's side of zero (it may coast):
+        # the ramped set-point's, or before the first tick (no ramp yet) the target's.
+        side = self.reference if self._t is not None else self.target
+        return (0.0, d) if side >= 0.0 else (-d, 0.0)
