@@ -41,7 +41,8 @@ class Interlock:
         pattern: optional, an object standing for which switches `wanted` turns on (the same
         object, the same switches; Commutator passes its per-sector template). When it is the
         last call's and that call was granted in full, the switches on stay on and the off
-        ones off, so `wanted` is granted as it is without the per-leg checks.
+        ones off, so `wanted` is granted as it is without the per-leg checks. ALL_OFF itself
+        (the object) needs none either: nothing turns on.
         """
         if self._settled and pattern is not None and pattern is self._pattern \
                 and type(wanted) is tuple:

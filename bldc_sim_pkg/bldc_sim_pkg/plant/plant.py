@@ -347,7 +347,7 @@ class Plant:
     @property
     def fault(self) -> str:
         """'overvoltage' while the bridge is tripped off (bus.py), else ''."""
-        return 'overvoltage' if self._state.modes[eng.TRIP] else ''
+        return 'overvoltage' if self._modes[eng.TRIP] else ''
 
     def clear_fault(self) -> None:
         """Re-enable a tripped bridge: the duties set from now on take effect again (at the
@@ -442,8 +442,7 @@ class Plant:
         theta = row[S_TH]
         return _new_measurement(Measurement, (
             row[S_T], reason, int(row[S_CODE]), row[S_IA], row[S_IB], row[S_IC], row[S_W],
-            theta, theta / self._pole_pairs, row[S_TE],
-            'overvoltage' if self._modes[eng.TRIP] else ''))
+            theta, theta / self._pole_pairs, row[S_TE], self.fault))
 
     def run_until(self, t_end: float) -> Measurement:
         """Advance through every Hall edge and control tick to t_end, duties unchanged."""
