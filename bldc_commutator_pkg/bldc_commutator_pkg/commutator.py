@@ -162,7 +162,9 @@ class Commutator:
         self._tick_due = -math.inf        # from when it counts as reached (TIME_TOLERANCE)
         self._duties_key: tuple[tuple[int, ...], float] | None = None
         self._duties: Duties = ALL_OFF
-        self._last_edge: tuple[float, float] | None = None   # (t, boundary deg unwrapped)
+        # The last real edge: (t, its boundary [rad el., unwrapped], the speed estimate's
+        # average then [rad/s el.]), what the angle estimate moves on from at every tick.
+        self._last_edge: tuple[float, float, float] | None = None
         if self._regulated:
             self._reset_current_loop()
 
@@ -272,9 +274,9 @@ class Commutator:
         if edge is None:             # no edge yet: the middle of the sector the code says
             return math.radians(tables.sector_start_deg(self.params.hall_count, sector)) \
                 + 0.5 * width
-        t_edge, boundary_deg = edge
-        travel = self.estimator.average_omega_e() * (t - t_edge)
-        return math.radians(boundary_deg) + min(max(travel, -width), width)
+        t_edge, boundary, omega_e = edge
+        travel = omega_e * (t - t_edge)
+        return boundary + min(max(travel, -width), width)
 
     def _commutation_bookkeeping(self, sector: int, direction: int) -> None:
         legs = self._legs[direction][sector]
@@ -353,7 +355,7 @@ class Commutator:
                 self.current_loop.reset()
         for t_edge, boundary in seen.edges:
             self.estimator.edge(t_edge, boundary)
-            self._last_edge = (t_edge, boundary)
+            self._last_edge = (t_edge, math.radians(boundary), self.estimator.average_omega_e())
         return seen.sector, seen.wake_time, faults
 
     def set_speed(self, omega_ref: float) -> None:
