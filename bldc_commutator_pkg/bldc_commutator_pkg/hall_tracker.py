@@ -42,9 +42,9 @@ TIME_TOLERANCE = 1.5e-9           # s
 # than this many sectors meanwhile: a rotor that should have crossed more than one boundary.
 MISWIRING_DEMAND_SECTORS = 2.0
 # ... and, where the drive's effort is a current, once that current has grown this much since
-# the rocking began: a correctly wired drive's torque per ampere varies by less than 2:1 over a
-# revolution at low speed (1.3-2.0 on the default motor, every feedback, 3 and 6 Halls), so a
-# rotor balanced by an active load leaves the boundary before its current has tripled; a
+# the rocking began: a correctly wired drive's torque per ampere varies by less than 2:1 over
+# a revolution at low speed (at most 1.97 on the default motor, every feedback, 3 and 6 Halls),
+# so a rotor balanced by an active load leaves the boundary before its current has tripled; a
 # miswired one is pushed back by its own torque however much current it gets.
 MISWIRING_EFFORT_GROWTH = 3.0
 FAULT_HISTORY = 64                # faults kept in HallTracker.faults (counts are kept for all)
