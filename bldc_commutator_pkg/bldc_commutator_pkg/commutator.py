@@ -19,7 +19,8 @@ Control modes (CurrentLoopParams.control_mode). 'voltage' (the default): the spe
 sets the duty at each control tick, as above. 'current': the ticks are the current loop's
 (current_rate_hz, 20 kHz by default); at each the current PI turns the error between the
 current reference and the feedback (feedback.py) into the duty, and every
-current_rate_hz / control_rate_hz ticks the cascade speed loop sets the current reference.
+current_rate_hz / control_rate_hz ticks the cascade speed loop sets the current reference
+(set_pretorque(T) starts its integral at a known load's T / (2 ke)).
 'torque': as 'current' with the reference set_torque(T) / (2 ke) and no speed loop. These need
 the phase currents at each current-loop tick: update(t, code, currents=(ia, ib, ic)).
 
