@@ -17,7 +17,7 @@ import hashlib
 from pathlib import Path
 from typing import Any
 
-from numba import njit, types
+from numba import config, njit, types
 from numba.experimental import structref
 
 from . import engine as eng
@@ -66,7 +66,11 @@ _hold, _advance, _measure = _wrappers(ENGINE_SOURCE_HASH)
 
 def bind(*structures: Any) -> tuple[EngineArgs, Any, Any]:
     """(held, advance(held, t_stop) -> status, measure(held)) for a plant's six structures
-    (FIELDS order): the compiled entry points, called without numba's dispatcher."""
+    (FIELDS order): the compiled entry points, called without numba's dispatcher. With
+    NUMBA_DISABLE_JIT=1 (debugging the engine in Python) the plain functions instead."""
+    if config.DISABLE_JIT:
+        return (structures, lambda held, t_stop: eng.advance(*held, t_stop),
+                lambda held: eng.measure(*held))
     held = eng.compiled_entry(_hold, *structures)(*structures)
     return (held, eng.compiled_entry(_advance, held, 0.0),
             eng.compiled_entry(_measure, held))
