@@ -105,6 +105,11 @@ class Model(NamedTuple):
     inv_bus_capacitance: float
     overvoltage: bool           # overvoltage_limit > 0: the bridge trips off above it
     overvoltage_limit: float
+    # Inductance saturation (saturation.py): L0 / L_d(i) = 1 + saturation_coefficient i^2
+    saturation_coefficient: float   # 1 / Isat^2; 0: off, every ratio exactly 1.0
+    saturation_step: float          # the step for the linear circuit's rate R / L0 [s]
+    saturation_time_scale: float    # L0 / (R Isat) [s/A]: a slew rate times it is the
+                                    # saturation's rate over R / L0
 
 
 class Tables(NamedTuple):
@@ -372,6 +377,13 @@ def winding_resistance(model, y):
 
 
 @jit
+def inductance_ratio(model, i):
+    """L0 / L_d(i) = 1 + (i/Isat)^2 (saturation.py): exactly 1.0 with saturation off, so the
+    linear plant's arithmetic (x * 1.0, a sum of 1.0s) is unchanged to the last bit."""
+    return 1.0 + model.saturation_coefficient * i * i
+
+
+@jit
 def cogging_torque(model, th):
     """Cogging torque at electrical angle th: sum_h a_h sin(h x), x = n (theta_m - offset);
     the harmonics by the sine recurrence (one sin, one cos)."""
@@ -461,19 +473,23 @@ def bridge_current(legs, modes, y):
 @jit
 def neutral(model, modes, legs, y, emf):
     """Neutral-point voltage for the present conduction modes (see the module docs); legs at
-    the bus voltage now (legs_now)."""
+    the bus voltage now (legs_now). Kirchhoff weights each conducting leg by 1 / L_d(i_k)
+    (saturation.py); with equal inductances it is the mean."""
     n = 0
     acc = 0.0
+    weights = 0.0
     r = winding_resistance(model, y)
     for k in range(3):
         mode = modes[k]
         if mode != MODE_FLOAT:
             leg = legs[k]
-            acc += (applied_voltage(leg, mode) - emf[k]
-                    - (r + leg.r_added) * y[Y_IA + k])
+            i = y[Y_IA + k]
+            weight = inductance_ratio(model, i)
+            acc += weight * (applied_voltage(leg, mode) - emf[k] - (r + leg.r_added) * i)
+            weights += weight
             n += 1
     if n > 0:
-        return acc / n
+        return acc / weights
     # No conducting leg: any neutral voltage that keeps every floating terminal between its
     # rails is consistent; take the middle of that interval (it is empty only at an event).
     lo = -1e300
@@ -526,7 +542,8 @@ def deriv(model, span, legs, modes, load, t0, y, dy):
             continue
         leg = legs[k]
         v = applied_voltage(leg, mode)
-        dy[Y_IA + k] = (v - e[k] - (r + leg.r_added) * i - vn) * model.inv_inductance
+        dy[Y_IA + k] = ((v - e[k] - (r + leg.r_added) * i - vn) * inductance_ratio(model, i)
+                        * model.inv_inductance)
         # Bus current: through the high switch while it is on, through the high diode while
         # the leg is off and the current flows out of the phase.
         upper = leg.high_duty + (leg.off_fraction if mode == MODE_HIGH else 0.0)
@@ -1014,10 +1031,18 @@ def apply_gate_table(gate_duties, code, duty):
 
 # -- the loop ------------------------------------------------------------------------------
 @jit
-def step_length(model, w, t, t_next):
+def step_length(model, w, i_peak, slew, t, t_next):
     """The RK4 step from t at speed w: at most max_step, to t_next, and ~10 deg electrical,
-    so that a step crosses at most one angle boundary."""
+    so that a step crosses at most one angle boundary.
+
+    With saturation (saturation.py) also at most saturation_step (the step for the linear
+    circuit's rate R / L0) divided by the fastest rate over that one: R / L_d(i_peak)
+    (i_peak: the largest abs(phase current)) or slew / Isat (slew: the largest abs(di/dt),
+    the rate at which the inductance changes along the current)."""
     h = min(model.max_step, t_next - t)
+    if model.saturation_coefficient > 0.0:
+        h = min(h, model.saturation_step / max(inductance_ratio(model, i_peak),
+                                               slew * model.saturation_time_scale))
     w_e = abs(w) * model.pole_pairs
     if w_e * h > 0.17:
         h = 0.17 / w_e
@@ -1170,7 +1195,12 @@ def advance(model, tables, segments, state, work, out, t_stop):
         t_next = min(t_stop, next_load_event(load_event_times, t))
         if model.switching:
             t_next = min(t_next, t_pwm)
-        h = step_length(model, y[Y_W], t, t_next)
+        slew = 0.0
+        if model.saturation_coefficient > 0.0:
+            deriv(model, span, legs, modes, load, t, y, dy)
+            slew = max(abs(dy[Y_IA]), abs(dy[Y_IA + 1]), abs(dy[Y_IA + 2]))
+        h = step_length(model, y[Y_W], max(abs(y[Y_IA]), abs(y[Y_IA + 1]), abs(y[Y_IA + 2])),
+                        slew, t, t_next)
         if fill[FILL_SAMPLES] + int(h / model.sample_interval) + 2 > samples.shape[0]:
             status = STATUS_SAMPLES_FULL
             break

@@ -38,8 +38,11 @@ def _physics(name: str, unit: str, description: str, **rule: Any) -> Spec:
 
 
 ABSOLUTE_ZERO_C = -273.15
-# Fidelity options (mechanics.py, thermal.py): each has a default, its ideal value, so a
-# parameter file written before them still loads and means what it meant.
+# Below this a saturation current leaves no inductance at any current a drive carries (and
+# 1/Isat^2 overflows near 1e-154 A): refused rather than integrated with vanishing steps.
+MIN_SATURATION_CURRENT = 1e-3
+# Fidelity options (mechanics.py, thermal.py, bus.py, saturation.py): each has a default, its
+# ideal value, so a parameter file written before them still loads and means what it meant.
 FIDELITY_SPECS: tuple[Spec, ...] = (
     # Coulomb friction with stiction (mechanics.py)
     _physics('coulomb_torque', 'N*m', 'Coulomb (kinetic) friction Tc, opposing the motion; '
@@ -81,6 +84,10 @@ FIDELITY_SPECS: tuple[Spec, ...] = (
              low_open=True),
     _physics('overvoltage_limit', 'V', 'bus over-voltage trip (source modes): at it every '
              'switch turns off, latched (Plant.fault, Plant.clear_fault); 0: none',
+             default=0.0, low=0.0),
+    # Inductance saturation (saturation.py)
+    _physics('saturation_current', 'A', 'Isat: the incremental inductance falls as '
+             'L_d(i) = L0 / (1 + (i/Isat)^2), L0 = inductance; 0: none (L constant)',
              default=0.0, low=0.0),
 )
 
@@ -169,6 +176,7 @@ class PlantParams:
     source_resistance: float = 0.1
     bus_capacitance: float = 2e-3
     overvoltage_limit: float = 0.0
+    saturation_current: float = 0.0
 
     def __post_init__(self) -> None:
         validate_dataclass(self, SPECS_BY_NAME, 'PlantParams')
@@ -189,6 +197,10 @@ class PlantParams:
                 f'PlantParams: parameter \'overvoltage_limit\' [V] must be 0 (none) or above '
                 f'\'bus_voltage\' ({self.bus_voltage!r}: the bus starts there), got '
                 f'{self.overvoltage_limit!r}')
+        if 0.0 < self.saturation_current < MIN_SATURATION_CURRENT:
+            raise ParameterError(
+                f'PlantParams: parameter \'saturation_current\' [A] must be 0 (none) or at '
+                f'least {MIN_SATURATION_CURRENT:g}, got {self.saturation_current!r}')
 
     def replace(self, *, source: str = 'PlantParams.replace', **overrides: Any) -> PlantParams:
         """A copy with some parameters changed; errors name `source`."""

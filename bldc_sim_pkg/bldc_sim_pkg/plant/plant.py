@@ -33,6 +33,7 @@ from .hall_sensors import HALL_COUNTS, code_from_levels, levels, rising_angles
 from .loads import LOADS, LOADS_BY_NAME
 from .mechanics import cogging_amplitudes, cogging_order, cogging_potential
 from .params import PlantParams
+from .saturation import magnetic_energy
 
 PWM_MODES = ('averaged', 'switching')
 LOAD_CODES = {load.name: load.code for load in LOADS}
@@ -195,8 +196,9 @@ def engine_model(params: PlantParams, options: PlantOptions,
                  segments: eng.Segments) -> eng.Model:
     load = LOADS_BY_NAME[params.load_mode]
     max_speed = options.max_speed or OVERSPEED_PER_NO_LOAD_SPEED * no_load_speed(params)
-    max_step = float(options.max_step or min(
+    electrical_step = float(options.max_step or min(
         AUTO_MAX_STEP, AUTO_STEP_PER_TIME_CONSTANT * params.inductance / params.resistance))
+    max_step = electrical_step
     if params.bus_model != 'ideal':      # R_s C is stiff for RK4 beyond 2.8 of it (bus.py)
         max_step = min(max_step, BUS_STEP_PER_TIME_CONSTANT * params.source_resistance
                        * params.bus_capacitance)
@@ -217,7 +219,8 @@ def engine_model(params: PlantParams, options: PlantOptions,
         event_tolerance=float(options.event_tolerance),
         stop_at_hall_edges=bool(options.stop_at_hall_edges), hall_count=int(options.hall_count),
         gate_table=options.gate_table is not None, max_speed=float(max_speed),
-        **fidelity_model(params, load.speed_imposed))
+        **fidelity_model(params, load.speed_imposed),
+        **saturation_model(params, electrical_step))
 
 
 def fidelity_model(params: PlantParams, speed_imposed: bool) -> dict[str, Any]:
@@ -248,6 +251,16 @@ def fidelity_model(params: PlantParams, speed_imposed: bool) -> dict[str, Any]:
         inv_bus_capacitance=1.0 / params.bus_capacitance,
         overvoltage=params.overvoltage_limit > 0.0 and params.bus_model != 'ideal',
         overvoltage_limit=float(params.overvoltage_limit))
+
+
+def saturation_model(params: PlantParams, electrical_step: float) -> dict[str, float]:
+    """The Model fields of inductance saturation (saturation.py), zeros when it is off;
+    electrical_step: the RK4 step for the linear circuit (max_step, or 0.08 L/R)."""
+    isat = params.saturation_current
+    if isat == 0.0:
+        return dict(saturation_coefficient=0.0, saturation_step=0.0, saturation_time_scale=0.0)
+    return dict(saturation_coefficient=isat ** -2, saturation_step=electrical_step,
+                saturation_time_scale=params.inductance / (params.resistance * isat))
 
 
 def initial_mechanical_mode(model: eng.Model, speed: float) -> int:
@@ -482,7 +495,8 @@ class Plant:
         Integrals since t = 0: 'input' (from the DC bus, negative when regenerating),
         'copper' (phase resistances), 'switch' (on-resistances), 'diode' (forward drops),
         'mechanical' (electromagnetic torque times speed), 'friction' and 'load' (the load
-        torque times speed). Stored now: 'magnetic' (L/2 sum i_k^2) and 'kinetic' (J/2 w^2).
+        torque times speed). Stored now: 'magnetic' (L/2 sum i_k^2; with saturation
+        saturation.py's W) and 'kinetic' (J/2 w^2).
         'cogging': the cogging potential's change since t = 0 (mechanics.py; 0 without).
         They balance as
             input = copper + switch + diode + mechanical + magnetic
@@ -501,7 +515,8 @@ class Plant:
             'input': y[eng.Y_E_IN], 'copper': y[eng.Y_E_CU], 'switch': y[eng.Y_E_SW],
             'diode': y[eng.Y_E_DIODE], 'mechanical': y[eng.Y_E_MECH],
             'friction': y[eng.Y_E_FRIC], 'load': y[eng.Y_E_LOAD],
-            'magnetic': 0.5 * self.params.inductance * sum(i * i for i in currents),
+            'magnetic': magnetic_energy(self.params.inductance,
+                                        self.params.saturation_current, currents),
             'kinetic': 0.5 * self.params.inertia * y[eng.Y_W] ** 2,
             'cogging': (cogging_potential(self.params, y[eng.Y_TH] / self.params.pole_pairs)
                         - self._cogging_start) if self._model.cogging else 0.0,
