@@ -253,7 +253,7 @@ def fidelity_model(params: PlantParams, speed_imposed: bool) -> dict[str, Any]:
         overvoltage_limit=float(params.overvoltage_limit))
 
 
-def saturation_model(params: PlantParams, electrical_step: float) -> dict[str, float]:
+def saturation_model(params: PlantParams, electrical_step: float) -> dict[str, Any]:
     """The Model fields of inductance saturation (saturation.py), zeros when it is off;
     electrical_step: the RK4 step for the linear circuit (max_step, or 0.08 L/R)."""
     isat = params.saturation_current
