@@ -81,3 +81,11 @@ bus_model: ideal
 source_resistance: 0.1     # ohm
 bus_capacitance: 0.002     # F
 overvoltage_limit: 0.0     # V (0: no trip)
+#
+# Inductance saturation (saturation.py): the incremental inductance L_d = L0 / (1 + (i/Isat)^2).
+# Catalogues rarely state it; measure L at several DC bias currents (an LCR meter with a bias
+# supply, or the di/dt of a voltage step from a held current), or take it from the design's
+# FEA. Servo motors are built to carry 3-4 x rated current briefly with the inductance down by
+# a third or more there. [saturation_current 30: L falls 31 % at twice the rated 10 A, 10 % at
+# the rated current]
+saturation_current: 0.0    # A (0: no saturation, L constant)
