@@ -26,6 +26,8 @@ REALISTIC = {
                                       bus_capacitance=2e-3),
     'bus: diode source, 60 V trip': dict(bus_model='diode_source', source_resistance=0.1,
                                          bus_capacitance=2e-3, overvoltage_limit=60.0),
+    # L_d falls 31 % at twice the rated 10 A and 10 % at it (default_motor.yaml)
+    'saturation, Isat 30 A': dict(saturation_current=30.0),
 }
 BUS_MODES = ('bus: source 0.1 ohm, 2 mF', 'bus: diode source, 60 V trip')
 ALL_ON = {k: v for overrides in REALISTIC.values() for k, v in overrides.items()}
