@@ -13,7 +13,6 @@ from commutation_fixture import SIX_STATE, TWELVE_STATE, run_angle_driven
 from test_diodes import off_phase
 
 from bldc_sim_pkg.plant import ParameterError, Plant, PlantOptions, load_params
-from bldc_sim_pkg.plant import engine as eng
 from bldc_sim_pkg.plant.emf import shape_values
 
 STRONG = 5.0          # A: far below the 30-80 A peaks of the runs below
@@ -42,14 +41,6 @@ def test_an_infinite_saturation_current_is_the_linear_plant(pwm, table):
     for name in ('ia', 'ib', 'ic', 'torque', 'omega_m', 'vn'):
         np.testing.assert_allclose(b[name], a[name], rtol=0.0, atol=1e-9, err_msg=name)
     assert limit.energy()['magnetic'] == pytest.approx(linear.energy()['magnetic'], rel=1e-9)
-
-
-def test_with_saturation_off_every_inductance_ratio_is_exactly_one():
-    """Off, the engine multiplies by 1.0 and sums 1.0s: the linear arithmetic to the bit."""
-    model = Plant(load_params())._model
-    assert model.saturation_coefficient == 0.0
-    for i in (0.0, 1e-300, 3.7, -120.0, 1e150):
-        assert eng.inductance_ratio(model, i) == 1.0
 
 
 @pytest.mark.parametrize('pwm', ['averaged', 'switching'])

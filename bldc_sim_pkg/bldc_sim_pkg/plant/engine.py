@@ -378,8 +378,8 @@ def winding_resistance(model, y):
 
 @jit
 def inductance_ratio(model, i):
-    """L0 / L_d(i) = 1 + (i/Isat)^2 (saturation.py): exactly 1.0 with saturation off, so the
-    linear plant's arithmetic (x * 1.0, a sum of 1.0s) is unchanged to the last bit."""
+    """L0 / L_d(i) = 1 + (i/Isat)^2 (saturation.py); only called with saturation on: off, the
+    linear plant's arithmetic runs unchanged (bit for bit, and no slower)."""
     return 1.0 + model.saturation_coefficient * i * i
 
 
@@ -473,9 +473,28 @@ def bridge_current(legs, modes, y):
 @jit
 def neutral(model, modes, legs, y, emf):
     """Neutral-point voltage for the present conduction modes (see the module docs); legs at
-    the bus voltage now (legs_now). Kirchhoff weights each conducting leg by 1 / L_d(i_k)
-    (saturation.py); with equal inductances it is the mean."""
+    the bus voltage now (legs_now). With saturation Kirchhoff weights each conducting leg by
+    1 / L_d(i_k) (saturation.py); with equal inductances that is the mean."""
+    if model.saturation_coefficient > 0.0:
+        return saturated_neutral(model, modes, legs, y, emf)
     n = 0
+    acc = 0.0
+    r = winding_resistance(model, y)
+    for k in range(3):
+        mode = modes[k]
+        if mode != MODE_FLOAT:
+            leg = legs[k]
+            acc += (applied_voltage(leg, mode) - emf[k]
+                    - (r + leg.r_added) * y[Y_IA + k])
+            n += 1
+    if n > 0:
+        return acc / n
+    return floating_neutral(legs, emf)
+
+
+@jit
+def saturated_neutral(model, modes, legs, y, emf):
+    """neutral() with saturation: the conducting legs weighted by L0 / L_d(i_k)."""
     acc = 0.0
     weights = 0.0
     r = winding_resistance(model, y)
@@ -487,11 +506,15 @@ def neutral(model, modes, legs, y, emf):
             weight = inductance_ratio(model, i)
             acc += weight * (applied_voltage(leg, mode) - emf[k] - (r + leg.r_added) * i)
             weights += weight
-            n += 1
-    if n > 0:
+    if weights > 0.0:
         return acc / weights
-    # No conducting leg: any neutral voltage that keeps every floating terminal between its
-    # rails is consistent; take the middle of that interval (it is empty only at an event).
+    return floating_neutral(legs, emf)
+
+
+@jit
+def floating_neutral(legs, emf):
+    """No conducting leg: any neutral voltage that keeps every floating terminal between its
+    rails is consistent; take the middle of that interval (it is empty only at an event)."""
     lo = -1e300
     hi = 1e300
     for k in range(3):
@@ -533,6 +556,12 @@ def deriv(model, span, legs, modes, load, t0, y, dy):
     p_diode = 0.0
     i_bus = 0.0
     ud = y[Y_VBUS] if model.bus_dynamic else model.bus_voltage
+    # 1 / L_d(i_k) per phase: 1 / L0 without saturation (saturation.py)
+    inv_l = (model.inv_inductance, model.inv_inductance, model.inv_inductance)
+    if model.saturation_coefficient > 0.0:
+        inv_l = (model.inv_inductance * inductance_ratio(model, y[Y_IA]),
+                 model.inv_inductance * inductance_ratio(model, y[Y_IA + 1]),
+                 model.inv_inductance * inductance_ratio(model, y[Y_IA + 2]))
     for k in range(3):
         i = y[Y_IA + k]
         mode = modes[k]
@@ -542,8 +571,7 @@ def deriv(model, span, legs, modes, load, t0, y, dy):
             continue
         leg = legs[k]
         v = applied_voltage(leg, mode)
-        dy[Y_IA + k] = ((v - e[k] - (r + leg.r_added) * i - vn) * inductance_ratio(model, i)
-                        * model.inv_inductance)
+        dy[Y_IA + k] = (v - e[k] - (r + leg.r_added) * i - vn) * inv_l[k]
         # Bus current: through the high switch while it is on, through the high diode while
         # the leg is off and the current flows out of the phase.
         upper = leg.high_duty + (leg.off_fraction if mode == MODE_HIGH else 0.0)
@@ -1031,18 +1059,26 @@ def apply_gate_table(gate_duties, code, duty):
 
 # -- the loop ------------------------------------------------------------------------------
 @jit
-def step_length(model, w, i_peak, slew, t, t_next):
-    """The RK4 step from t at speed w: at most max_step, to t_next, and ~10 deg electrical,
-    so that a step crosses at most one angle boundary.
+def saturated_rate(model, span, legs, modes, load, dy, t, y):
+    """How much faster than the linear circuit's R / L0 the saturated circuit moves at y
+    (saturation.py): the faster of R / L_d(i_peak) (i_peak: the largest abs(phase current))
+    and slew / Isat (slew: the largest abs(di/dt), the rate at which the inductance changes
+    along the current), over R / L0. dy: scratch. Not inlined, so the linear plant's loop
+    does not carry a second copy of deriv."""
+    deriv(model, span, legs, modes, load, t, y, dy)
+    i_peak = max(abs(y[Y_IA]), abs(y[Y_IA + 1]), abs(y[Y_IA + 2]))
+    slew = max(abs(dy[Y_IA]), abs(dy[Y_IA + 1]), abs(dy[Y_IA + 2]))
+    return max(inductance_ratio(model, i_peak), slew * model.saturation_time_scale)
 
-    With saturation (saturation.py) also at most saturation_step (the step for the linear
-    circuit's rate R / L0) divided by the fastest rate over that one: R / L_d(i_peak)
-    (i_peak: the largest abs(phase current)) or slew / Isat (slew: the largest abs(di/dt),
-    the rate at which the inductance changes along the current)."""
+
+@jit
+def step_length(model, w, rate, t, t_next):
+    """The RK4 step from t at speed w: at most max_step, to t_next, and ~10 deg electrical,
+    so that a step crosses at most one angle boundary. With saturation also at most
+    saturation_step (the step for the linear circuit) / rate (saturated_rate)."""
     h = min(model.max_step, t_next - t)
     if model.saturation_coefficient > 0.0:
-        h = min(h, model.saturation_step / max(inductance_ratio(model, i_peak),
-                                               slew * model.saturation_time_scale))
+        h = min(h, model.saturation_step / rate)
     w_e = abs(w) * model.pole_pairs
     if w_e * h > 0.17:
         h = 0.17 / w_e
@@ -1195,12 +1231,10 @@ def advance(model, tables, segments, state, work, out, t_stop):
         t_next = min(t_stop, next_load_event(load_event_times, t))
         if model.switching:
             t_next = min(t_next, t_pwm)
-        slew = 0.0
+        rate = 1.0
         if model.saturation_coefficient > 0.0:
-            deriv(model, span, legs, modes, load, t, y, dy)
-            slew = max(abs(dy[Y_IA]), abs(dy[Y_IA + 1]), abs(dy[Y_IA + 2]))
-        h = step_length(model, y[Y_W], max(abs(y[Y_IA]), abs(y[Y_IA + 1]), abs(y[Y_IA + 2])),
-                        slew, t, t_next)
+            rate = saturated_rate(model, span, legs, modes, load, dy, t, y)
+        h = step_length(model, y[Y_W], rate, t, t_next)
         if fill[FILL_SAMPLES] + int(h / model.sample_interval) + 2 > samples.shape[0]:
             status = STATUS_SAMPLES_FULL
             break
