@@ -22,8 +22,8 @@ A floating leg's terminal voltage e_k + v_n takes the same v_n.
   currents (the flux follows the current at once).
 - The RK4 step follows the time constant: at most max_step L_d(i_peak) / L0, i_peak the
   largest phase current at the step's start.
-- saturation_current = 0 (the default) means no saturation: the weights are exactly 1.0 and
-  the engine computes today's linear plant bit for bit.
+- saturation_current = 0 (the default) means no saturation: the engine's saturation branches
+  are not taken and the linear plant runs as before, bit for bit.
 """
 
 from __future__ import annotations
