@@ -106,7 +106,7 @@ class Model(NamedTuple):
     overvoltage: bool           # overvoltage_limit > 0: the bridge trips off above it
     overvoltage_limit: float
     # Inductance saturation (saturation.py): L0 / L_d(i) = 1 + saturation_coefficient i^2
-    saturation_coefficient: float   # 1 / Isat^2; 0: off, every ratio exactly 1.0
+    saturation_coefficient: float   # 1 / Isat^2; 0: off (the linear branches run)
     saturation_step: float          # the step for the linear circuit's rate R / L0 [s]
     saturation_time_scale: float    # L0 / (R Isat) [s/A]: a slew rate times it is the
                                     # saturation's rate over R / L0
