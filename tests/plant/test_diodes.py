@@ -108,3 +108,26 @@ def test_rectification_starts_at_the_diode_threshold():
         plant = Plant(params)
         plant.run_until(0.05)
         assert (plant.energy()['copper'] > 0.0) == conducts
+
+
+def test_a_floating_leg_reaching_its_rail_settles_at_a_rounding_tie():
+    """Regression: a 2 N*m torque command against a 2.5 N*m active load drives the rotor
+    backwards; at 70.27 ms the floating phase reached the low rail where the rail event's
+    function and the sign of di/dt disagreed within rounding, and the engine switched the leg
+    on and off at one instant until it gave up (PlantError: conduction modes did not settle).
+    One criterion (the rail event's) decides both ways now."""
+    from bldc_commutator_pkg import Commutator, CommutatorParams, CurrentLoopParams
+    from bldc_sim_pkg.closed_loop import ClosedLoop
+
+    params = load_params(load_torque=2.5)
+    commutator = Commutator(
+        CommutatorParams(hall_count=3, pole_pairs=params.pole_pairs),
+        current_loop=CurrentLoopParams(control_mode='torque',
+                                       current_feedback='torque_estimate'))
+    commutator.set_torque(2.0)
+    loop = ClosedLoop(params, commutator)
+    loop.run_until(0.08)
+    samples = loop.plant.samples()
+    assert loop.plant.t == pytest.approx(0.08)
+    assert np.all(samples['omega_m'][samples['t'] > 0.06] < 0.0)   # the load wins, as it must
+    assert np.allclose(samples['ia'] + samples['ib'] + samples['ic'], 0.0, atol=1e-9)

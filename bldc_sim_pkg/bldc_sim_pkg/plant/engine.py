@@ -811,15 +811,24 @@ def resolve_modes(model, span, legs, modes, load, dy, t, y):
                 if other >= 0:
                     modes[other] = -worst_mode
             continue
-        # A leg held at zero current by a rail it does not push current through floats.
+        # A leg held at zero current by a rail it does not push current through floats. The
+        # test is the rail event's own function (the terminal voltage the leg would float at,
+        # against its rail), not the sign of its di/dt: the two agree except within rounding
+        # at the instant the rail is reached, where two criteria would turn the leg on and off
+        # again at the same instant without end.
         changed = False
-        if n_c >= 2:
-            deriv(model, span, legs, modes, load, t, y, dy)
         for k in range(3):
             mode = modes[k]
             if mode == MODE_FLOAT or legs[k].pinned or y[Y_IA + k] != 0.0:
                 continue
-            if n_c < 2 or dy[Y_IA + k] * mode < 0.0:
+            held = -1.0                   # fewer than two conducting legs: no current path
+            if n_c >= 2:
+                modes[k] = MODE_FLOAT
+                v_float = e[k] + neutral(model, modes, legs, y, e)
+                modes[k] = mode
+                held = (legs[k].v_low - v_float if mode == MODE_LOW
+                        else v_float - legs[k].v_high)
+            if held < 0.0:
                 modes[k] = MODE_FLOAT
                 changed = True
                 break
