@@ -90,6 +90,11 @@ def build_closed_loop(point: Point, motor_file: str | None = None, *, pwm: str =
         commutator.set_torque(point.load)
     else:
         commutator.set_speed(point.speed)
+    if point.control == 'current':
+        # The point's load is known and acts from standstill: preloaded, the soft cascade
+        # holds the rotor from the first tick instead of letting the load roll it back by
+        # thousands of electrical degrees (README "Current-regulated drive").
+        commutator.set_pretorque(point.load)
     return ClosedLoop(params, commutator, pwm=pwm, trace=trace), params
 
 

@@ -64,13 +64,15 @@ def _wrappers(engine_hash: int):
 _hold, _advance, _measure = _wrappers(ENGINE_SOURCE_HASH)
 
 
-def bind(*structures: Any) -> tuple[EngineArgs, Any, Any]:
+def bind(*structures: Any) -> tuple[Any, Any, Any]:
     """(held, advance(held, t_stop) -> status, measure(held)) for a plant's six structures
     (FIELDS order): the compiled entry points, called without numba's dispatcher. With
     NUMBA_DISABLE_JIT=1 (debugging the engine in Python) the plain functions instead."""
-    if config.DISABLE_JIT:
-        return (structures, lambda held, t_stop: eng.advance(*held, t_stop),
-                lambda held: eng.measure(*held))
+    if getattr(config, 'DISABLE_JIT', False):
+        advance: Any = eng.advance
+        measure: Any = eng.measure
+        return (structures, lambda held, t_stop: advance(*held, t_stop),
+                lambda held: measure(*held))
     held = eng.compiled_entry(_hold, *structures)(*structures)
     return (held, eng.compiled_entry(_advance, held, 0.0),
             eng.compiled_entry(_measure, held))
