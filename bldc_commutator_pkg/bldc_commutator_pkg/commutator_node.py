@@ -1,10 +1,14 @@
 """commutator_node: the commutator library on ROS 2 (Hall in, gate duties out).
 
-Subscribes `hall` (sensor_msgs/JointState, see protocol.py), `speed_command` (std_msgs/Float64,
-rad/s mechanical) and `duty_command` (std_msgs/Float64, signed open-loop duty); with
-`vesc_topics` also `commands/motor/speed` (electrical RPM) and `commands/motor/duty_cycle`
-([-1, 1]). Publishes `gates` (std_msgs/Float64MultiArray: the lock-step answer Q1..Q6, seq,
-wake_ns, stamp_ns) and `/diagnostics`. Services `~/reset` (std_srvs/Trigger: clears a latched
+Subscribes `hall` (sensor_msgs/JointState with the phase currents, see protocol.py),
+`current_ticks` (the ticks a plant ran on its shadow, delegated current loop), `speed_command`
+(std_msgs/Float64, rad/s mechanical; voltage and current modes), `duty_command`
+(std_msgs/Float64, signed open-loop duty; voltage mode) and `torque_command` (std_msgs/Float64,
+N*m; torque mode); with `vesc_topics` also `commands/motor/speed` (electrical RPM) and
+`commands/motor/duty_cycle` ([-1, 1]). Publishes `gates` (std_msgs/Float64MultiArray: the
+lock-step answer Q1..Q6, seq, wake_ns, stamp_ns, then predictions or the delegation),
+`commutator_state` (std_msgs/UInt8MultiArray: its state for a plant's shadow) and
+`/diagnostics`. Services `~/reset` (std_srvs/Trigger: clears a latched
 fault) and `~/enable` (std_srvs/SetBool). Time is the hall message's stamp, never the receive
 time, so a replay of recorded hall messages gives the same gate commands.
 """
@@ -24,28 +28,44 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64, Float64MultiArray, String
+from std_msgs.msg import Float64, Float64MultiArray, String, UInt8MultiArray
 from std_srvs.srv import SetBool, Trigger
 
 from . import ros_params
 from .commutator import Commutator
 from .conventions import HALL_NAMES
-from .params import SPECS, CommutatorParams, SpeedLoopParams
+from .params import (
+    CURRENT_LOOP_SPECS,
+    SPECS,
+    CommutatorParams,
+    CurrentLoopParams,
+    SpeedLoopParams,
+)
 from .protocol import (
     COMMUTATOR_DESCRIPTION,
     MAX_PREDICTIONS,
     Answerer,
     GatesEncoder,
+    StopMessage,
+    TickRow,
     decode_joint_state,
+    decode_ticks,
     description,
+    encode_state,
     ns_to_s,
-    parse_hall,
+    parse_stop,
 )
 from .specs import ParameterError, Spec
 
 NODE_SPECS = {s.name: s for s in (
     Spec('speed_setpoint', 'rad/s', 'speed set-point at start-up (mechanical; the '
-         'speed_command topic changes it)', default=0.0),
+         'speed_command topic changes it); control_mode voltage or current', default=0.0),
+    Spec('torque_setpoint', 'N*m', 'torque command at start-up (the torque_command topic '
+         'changes it); control_mode torque', default=0.0),
+    Spec('current_loop_in_plant', '-', 'lock-step, current and torque modes: let a plant '
+         'that asks for it run the current loop on a copy of this commutator between Hall '
+         'edges (it sends the ticks back, replayed and checked here); false: a round trip '
+         'per current-loop tick', kind=bool, default=True, read_only=True),
     Spec('vesc_topics', '-', 'also accept VESC-style commands/motor/speed [electrical RPM] and '
          'commands/motor/duty_cycle [-1, 1]', kind=bool, default=False, read_only=True),
     Spec('diagnostics_period', 's', 'wall-clock period of /diagnostics', default=1.0,
@@ -56,9 +76,15 @@ NODE_SPECS = {s.name: s for s in (
          kind=int, default=8, low=0, high=MAX_PREDICTIONS, read_only=True),
 )}
 LIVE = Commutator.LIVE_PARAMS + Commutator.LIVE_SPEED_LOOP + ('speed_setpoint',
+                                                             'torque_setpoint',
                                                              'diagnostics_period')
 COMMUTATOR_FIELDS = [f.name for f in fields(CommutatorParams)]
 LOOP_FIELDS = [f.name for f in fields(SpeedLoopParams)]
+CURRENT_FIELDS = [f.name for f in fields(CurrentLoopParams)]
+ALL_SPECS = {**SPECS, **CURRENT_LOOP_SPECS, **NODE_SPECS}
+# The parked halves of a stop whose two messages (hall, current_ticks) travel apart.
+KEPT_BATCHES = 8
+LATER = ' (at the next stop the plant waits for: after a prediction or a delegation)'
 QOS_LOCKSTEP = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                           history=HistoryPolicy.KEEP_LAST)
 # The latest description is kept for late joiners (a recorder, an analysis).
@@ -73,22 +99,35 @@ class CommutatorNode(Node):
         (no hall subscription); the answers are still published on gates."""
         super().__init__('bldc_commutator', **kwargs)
         values = ros_params.declare(self, SPECS.values())
+        values.update(ros_params.declare(self, CURRENT_LOOP_SPECS.values()))
         values.update(ros_params.declare(self, NODE_SPECS.values()))
         self.params = CommutatorParams(**{k: values[k] for k in COMMUTATOR_FIELDS})
         self.loop_params = SpeedLoopParams(**{k: values[k] for k in LOOP_FIELDS})
+        self.current_params = CurrentLoopParams(**{k: values[k] for k in CURRENT_FIELDS})
+        self.mode = self.current_params.control_mode
         self.values = values
+        self._check_setpoints(values)
+        self.torque_setpoint = values['torque_setpoint']      # N*m, the command in force
         self.commutator = self._new_commutator()
         # Composed, the plant hands over the stops it waits for only: no predictions.
-        self.answerer = Answerer(self.commutator, 0 if local else values['prediction_depth'])
+        self.answerer = Answerer(self.commutator, 0 if local else values['prediction_depth'],
+                                 delegate=values['current_loop_in_plant'])
         self.last_seq: int | None = None
         self.last_stamp = -1
         self.last_answer: bytes | None = None
+        self.last_state: bytes | None = None
         self.answers = 0
         self.repeats = 0
         self.update_s = 0.0
+        self.refused_stops = 0
         self._faults_seen = 0
+        self._mismatches_seen = 0
+        self._parked: tuple[int, StopMessage, bytes] | None = None    # (seq, stop, raw hall)
+        self._batches: dict[int, list[TickRow]] = {}
         self._encoder = GatesEncoder()
         self.gates_pub = self.create_publisher(Float64MultiArray, 'gates', QOS_LOCKSTEP)
+        self.state_pub = self.create_publisher(UInt8MultiArray, 'commutator_state',
+                                               QOS_LOCKSTEP)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.description_pub = self.create_publisher(String, COMMUTATOR_DESCRIPTION,
                                                      QOS_DESCRIPTION)
@@ -98,8 +137,11 @@ class CommutatorNode(Node):
         if not local:
             self.create_subscription(JointState, 'hall', self._on_hall, QOS_LOCKSTEP,
                                      raw=True)
+            self.create_subscription(Float64MultiArray, 'current_ticks', self._on_ticks,
+                                     QOS_LOCKSTEP, raw=True)
         self.create_subscription(Float64, 'speed_command', self._on_speed, 10)
         self.create_subscription(Float64, 'duty_command', self._on_duty, 10)
+        self.create_subscription(Float64, 'torque_command', self._on_torque, 10)
         if values['vesc_topics']:
             self.create_subscription(Float64, 'commands/motor/speed', self._on_erpm, 10)
             self.create_subscription(Float64, 'commands/motor/duty_cycle', self._on_vesc_duty,
@@ -111,27 +153,89 @@ class CommutatorNode(Node):
         self._diag_timer = self.create_timer(values['diagnostics_period'],
                                              self.publish_diagnostics, clock=self._steady)
 
+    def _check_setpoints(self, values: dict) -> None:
+        """A set-point the control mode has no use for is a mistake, not something to drop."""
+        if self.mode == 'torque' and values.get('speed_setpoint'):
+            raise ParameterError(f'parameter speed_setpoint ({values["speed_setpoint"]:g}) '
+                                 "needs control_mode 'voltage' or 'current'; control_mode is "
+                                 "'torque' (use torque_setpoint)")
+        if self.mode != 'torque' and values.get('torque_setpoint'):
+            raise ParameterError(f'parameter torque_setpoint ({values["torque_setpoint"]:g}) '
+                                 f"needs control_mode 'torque'; control_mode is {self.mode!r}")
+
     def _new_commutator(self) -> Commutator:
-        c = Commutator(self.params, self.loop_params)
-        c.set_speed(self.values['speed_setpoint'])
+        c = Commutator(self.params, self.loop_params, current_loop=self.current_params)
+        if self.mode == 'torque':
+            c.set_torque(self.torque_setpoint)
+        else:
+            c.set_speed(self.values['speed_setpoint'])
         return c
 
     # -- the loop ----------------------------------------------------------------------
     def _on_hall(self, raw: bytes) -> None:
         self.answer_stop(raw)
 
-    def answer_stop(self, raw: bytes) -> bytes | None:
-        """Answer one serialised hall message: the gates message published, or None."""
+    def _on_ticks(self, raw: bytes) -> None:
+        """The ticks a plant ran on its shadow before the stop of the same seq; that stop
+        is answered once both halves are here."""
+        try:
+            seq, rows = decode_ticks(raw)
+        except (ValueError, IndexError) as exc:
+            self.get_logger().warning(f'current_ticks message refused: {exc}',
+                                      throttle_duration_sec=5)
+            return
+        if seq == self.last_seq:
+            return                                # a re-sent batch: already replayed
+        self._batches[seq] = rows
+        while len(self._batches) > KEPT_BATCHES:
+            self._batches.pop(next(iter(self._batches)))
+        parked = self._parked
+        if parked is not None and parked[0] == seq:
+            self._parked = None
+            self.answer_stop(parked[2])
+
+    def answer_local(self, raw: bytes, raw_ticks: bytes | None = None
+                     ) -> tuple[bytes, bytes | None] | None:
+        """Composed: answer_stop's gates message and the state message sent with it."""
+        gates = self.answer_stop(raw, raw_ticks)
+        return None if gates is None else (gates, self.last_state)
+
+    def answer_stop(self, raw: bytes, raw_ticks: bytes | None = None) -> bytes | None:
+        """Answer one serialised hall message (and, composed, its current_ticks message): the
+        gates message published, or None (refused, or waiting for its ticks). The state sent
+        with it, if any, was published on commutator_state just before (last_state)."""
         try:
             stamp, names, position = decode_joint_state(raw)
-            code, seq = parse_hall(names, position)
+            stop = parse_stop(names, position)
+            if raw_ticks is not None:
+                ticks_seq, rows = decode_ticks(raw_ticks)
+                self._batches[ticks_seq] = rows
         except (ValueError, IndexError) as exc:
             self.get_logger().warning(f'hall message refused: {exc}', throttle_duration_sec=5)
             return None
+        seq = stop.seq
         if seq is not None and seq == self.last_seq and self.last_answer is not None:
             self.repeats += 1                     # the plant asked again: same answer
+            if self.last_state is not None:
+                self.state_pub.publish(self.last_state)
             self.gates_pub.publish(self.last_answer)
             return self.last_answer
+        if stop.currents is None and self.current_params.regulated:
+            self.refused_stops += 1
+            self.get_logger().warning(
+                f'hall message refused: control_mode {self.mode!r} needs the phase currents '
+                f'(entries ia, ib, ic), names are {list(names)}', throttle_duration_sec=5)
+            return None
+        ticks: list[TickRow] = []
+        if stop.batched_ticks:
+            got = self._batches.pop(seq, None) if seq is not None else None
+            if got is None:                       # its ticks are still on the way: park it
+                self._parked = (seq, stop, raw) if seq is not None else None
+                return None
+            if len(got) != stop.batched_ticks:
+                self.get_logger().error(f'stop {seq}: {len(got)} ticks came, the stop says '
+                                        f'{stop.batched_ticks}')
+            ticks = got
         if stamp < self.last_stamp:
             self.get_logger().warning(
                 f'sim time went back ({ns_to_s(stamp):.9f} s < {ns_to_s(self.last_stamp):.9f}'
@@ -139,13 +243,28 @@ class CommutatorNode(Node):
             self.commutator = self._new_commutator()
             self.answerer.restart(self.commutator)
         t0 = time.perf_counter()
-        duties, wake, predicted = self.answerer.answer(stamp, code)
+        got_answer = self.answerer.answer_stop(stamp, stop.code, stop.currents, ticks,
+                                               stop.state_version)
         self.update_s += time.perf_counter() - t0
-        gates = self._encoder.encode(duties, -1 if seq is None else seq, wake, stamp,
-                                     predicted)
+        delegation = got_answer.delegation
+        self.last_state = None
+        if delegation is not None and delegation.state is not None:
+            self.last_state = encode_state(-1 if seq is None else seq, delegation.version,
+                                           delegation.state)
+            self.state_pub.publish(self.last_state)
+        gates = self._encoder.encode(
+            got_answer.duties, -1 if seq is None else seq, got_answer.wake, stamp,
+            got_answer.predictions, None if delegation is None
+            else (delegation.version, delegation.state is not None))
         self.gates_pub.publish(gates)
         self.last_seq, self.last_stamp, self.answers = seq, stamp, self.answers + 1
         self.last_answer = gates
+        if self.answerer.replay_mismatches > self._mismatches_seen:
+            self.get_logger().error(
+                f'stop {seq}: {self.answerer.replay_mismatches - self._mismatches_seen} '
+                "tick(s) the plant's shadow ran gave answers unlike this commutator's; its "
+                'state goes to the plant again', throttle_duration_sec=5)
+            self._mismatches_seen = self.answerer.replay_mismatches
         tracker = self.commutator.tracker
         total = sum(tracker.fault_counts.values())    # the history keeps the latest 64 only
         if total > self._faults_seen:
@@ -157,9 +276,16 @@ class CommutatorNode(Node):
         return gates
 
     def publish_description(self) -> None:
-        """The parameters and the set-point in force, when they changed."""
-        text = description({'parameters': {**asdict(self.params), **asdict(self.loop_params)},
-                            'speed_setpoint': self.commutator.loop.target})
+        """The parameters, the control mode and the set-point in force, when they changed
+        (speed_setpoint None in torque mode, torque_setpoint None in the others)."""
+        torque = self.mode == 'torque'
+        text = description({
+            'parameters': {**asdict(self.params), **asdict(self.loop_params),
+                           **asdict(self.current_params)},
+            'control_mode': self.mode,
+            'current_loop_in_plant': self.values['current_loop_in_plant'],
+            'speed_setpoint': None if torque else self.commutator.loop.target,
+            'torque_setpoint': self.torque_setpoint if torque else None})
         if text != self._described:
             self._described = text
             self.description_pub.publish(String(data=text))
@@ -168,7 +294,19 @@ class CommutatorNode(Node):
     def enabled(self) -> bool:
         return self.answerer.gates_on
 
-    # -- commands: checked at once, applied when no prediction is outstanding --------------
+    # -- commands: checked at once, applied when no prediction or delegation is outstanding --
+    def _fits_mode(self, topic: str, value: float, modes: tuple[str, ...], instead: str) -> bool:
+        """False, with a warning, for a command the control mode has no use for."""
+        if self.mode in modes:
+            return True
+        self.get_logger().warning(
+            f'{topic} {value!r} refused: it needs control_mode {" or ".join(modes)}; '
+            f'control_mode is {self.mode!r} (use {instead})', throttle_duration_sec=1)
+        return False
+
+    def _speed_topic_fits(self, topic: str, value: float) -> bool:
+        return self._fits_mode(topic, value, ('voltage', 'current'), 'torque_command')
+
     def _set_speed(self, omega: float) -> None:
         def apply() -> None:
             self.commutator.set_speed(omega)
@@ -176,12 +314,17 @@ class CommutatorNode(Node):
         self.answerer.defer(apply)
 
     def _on_speed(self, msg: Float64) -> None:
+        if not self._speed_topic_fits('speed_command', msg.data):
+            return
         if not math.isfinite(msg.data):
             self.get_logger().warning(f'speed_command {msg.data!r} refused: must be finite')
             return
         self._set_speed(msg.data)
 
     def _set_duty(self, duty: float, topic: str) -> None:
+        if not self._fits_mode(topic, duty, ('voltage',),
+                               'torque_command' if self.mode == 'torque' else 'speed_command'):
+            return
         limit = self.loop_params.duty_max
         if not (math.isfinite(duty) and abs(duty) <= limit):
             self.get_logger().warning(f'{topic} {duty!r} refused: open-loop duty must be in '
@@ -192,7 +335,24 @@ class CommutatorNode(Node):
     def _on_duty(self, msg: Float64) -> None:
         self._set_duty(msg.data, 'duty_command')
 
+    def _on_torque(self, msg: Float64) -> None:
+        if not self._fits_mode('torque_command', msg.data, ('torque',), 'speed_command'):
+            return
+        if not math.isfinite(msg.data):
+            self.get_logger().warning(f'torque_command {msg.data!r} refused: must be finite')
+            return
+        self._set_torque(msg.data)
+
+    def _set_torque(self, torque: float) -> None:
+        def apply() -> None:
+            self.commutator.set_torque(torque)
+            self.torque_setpoint = torque
+            self.publish_description()
+        self.answerer.defer(apply)
+
     def _on_erpm(self, msg: Float64) -> None:
+        if not self._speed_topic_fits('commands/motor/speed', msg.data):
+            return
         if not math.isfinite(msg.data):
             self.get_logger().warning(f'commands/motor/speed {msg.data!r} refused: must be '
                                       'finite')
@@ -212,7 +372,7 @@ class CommutatorNode(Node):
         response.success = True
         response.message = f'reset; cleared: {fault}' if fault else 'reset; no active fault'
         if not now:
-            response.message += ' (at the next stop not covered by a prediction)'
+            response.message += LATER
         self.get_logger().info(response.message)
         return response
 
@@ -232,24 +392,26 @@ class CommutatorNode(Node):
         response.success = True
         response.message = 'gates enabled' if on else 'gates disabled (all off)'
         if not now:
-            response.message += ' (at the next stop not covered by a prediction)'
+            response.message += LATER
         self.get_logger().info(response.message)
         return response
 
     def _on_set_parameters(self, params) -> SetParametersResult:
         try:
-            values = ros_params.check_update({**SPECS, **NODE_SPECS}, params)
+            values = ros_params.check_update(ALL_SPECS, params)
             fixed = sorted(set(values) - set(LIVE))
             if fixed:
                 raise ParameterError(f'parameter(s) {", ".join(fixed)} can be set at start-up '
                                      'only')
+            self._check_setpoints(values)
             com = {k: v for k, v in values.items() if k in COMMUTATOR_FIELDS}
             loop = {k: v for k, v in values.items() if k in LOOP_FIELDS}
             new_params = replace(self.params, **com) if com else self.params
             new_loop = replace(self.loop_params, **loop) if loop else self.loop_params
             # A trial on a copy checks it all; the commutator takes it when no prediction
             # is outstanding.
-            Commutator(self.params, self.loop_params).retune(new_params, new_loop)
+            Commutator(self.params, self.loop_params,
+                       current_loop=self.current_params).retune(new_params, new_loop)
             duty = self.commutator.loop.open_loop_duty
             if duty is not None and abs(duty) > new_loop.duty_max:
                 raise ParameterError(f'duty_max {new_loop.duty_max} is below the open-loop '
@@ -262,6 +424,9 @@ class CommutatorNode(Node):
             self.commutator.retune(new_params, new_loop)
             if 'speed_setpoint' in values:
                 self.commutator.set_speed(values['speed_setpoint'])
+            if 'torque_setpoint' in values:
+                self.commutator.set_torque(values['torque_setpoint'])
+                self.torque_setpoint = values['torque_setpoint']
             self.publish_description()
         self.answerer.defer(apply)
         if 'diagnostics_period' in values:
@@ -279,6 +444,10 @@ class CommutatorNode(Node):
                                   hardware_id='bldc_commutator')
         if s.active_fault is not None:
             status.level, status.message = DiagnosticStatus.ERROR, str(s.active_fault)
+        elif self.answerer.replay_mismatches:
+            status.level = DiagnosticStatus.ERROR
+            status.message = (f"{self.answerer.replay_mismatches} tick(s) of the plant's shadow "
+                              'unlike this commutator')
         elif not self.enabled:
             status.level, status.message = DiagnosticStatus.WARN, 'gates disabled'
         elif s.failed_sensor is not None:
@@ -300,12 +469,34 @@ class CommutatorNode(Node):
             'updates': str(self.answers), 'repeated_answers': str(self.repeats),
             'update_time [us]': f'{1e6 * per_update:.3g}',
             'sim_time [s]': f'{ns_to_s(max(self.last_stamp, 0)):.9f}',
+            'control_mode': self.mode,
         }
+        if self.current_params.regulated:
+            a = self.answerer
+            pairs.update({
+                'current_reference [A]': f'{s.current_reference:.6g}',
+                'current_feedback [A]': f'{s.current_feedback:.6g}',
+                'current_ticks': str(s.current_ticks), 'saturated_ticks': str(s.saturated_ticks),
+                'commutations': str(s.commutations),
+                'saturated_commutations': str(s.saturated_commutations),
+                'torque_clipped': str(s.torque_clipped).lower(),
+                'replayed_ticks': str(a.replayed), 'replay_mismatches': str(a.replay_mismatches),
+                'states_sent': str(a.states_sent), 'refused_stops': str(self.refused_stops)})
+            if self.mode == 'torque':
+                pairs['set-point [rad/s]'] = 'none'
+                pairs['torque_setpoint [N*m]'] = f'{self.torque_setpoint:.6g}'
         status.values = [KeyValue(key=k, value=v) for k, v in pairs.items()]
         array_msg = DiagnosticArray(status=[status])
         array_msg.header.stamp.sec, ns = divmod(max(self.last_stamp, 0), 1_000_000_000)
         array_msg.header.stamp.nanosec = ns
         self.diag_pub.publish(array_msg)
+
+    def flush(self, timeout: float = 2.0) -> None:
+        """The diagnostics now, and wait (bounded) until the reliable readers have them."""
+        from rclpy.duration import Duration
+        self.publish_diagnostics()
+        for pub in (self.diag_pub, self.gates_pub, self.state_pub):
+            pub.wait_for_all_acked(Duration(seconds=timeout))
 
 
 def make_executor():

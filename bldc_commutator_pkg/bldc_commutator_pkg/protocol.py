@@ -48,6 +48,7 @@ import math
 import struct
 from collections import deque
 from collections.abc import Callable, Sequence
+from typing import NamedTuple
 
 from .conventions import HALL_NAMES, SWITCHES
 
@@ -64,6 +65,20 @@ PREDICTION_FIELDS = SWITCH_LABELS + ('wake_ns',)
 PREDICTION_LENGTH = len(PREDICTION_FIELDS)
 PREDICTION_LABEL = 'predictions:' + ','.join(PREDICTION_FIELDS)
 MAX_PREDICTIONS = 64
+# The delegated current loop (module docstring): the stop's currents and what the plant holds.
+CURRENT_FIELDS = ('ia', 'ib', 'ic')
+STOP_FIELDS = CURRENT_FIELDS + ('state_version', 'batched_ticks')
+NO_STATE = -1                # the plant holds no shadow commutator
+NOT_DELEGATING = -2          # the plant runs no current loop: ask at every tick
+DELEGATION_FIELDS = ('state_version', 'state_sent')
+DELEGATED_LENGTH = ANSWER_LENGTH + len(DELEGATION_FIELDS)
+DELEGATION_LABEL = 'delegation:' + ','.join(DELEGATION_FIELDS)
+TICK_FIELDS = ('stamp_ns', 'code') + CURRENT_FIELDS + SWITCH_LABELS + ('wake_ns',)
+TICK_LENGTH = len(TICK_FIELDS)
+TICKS_LABEL = 'ticks:' + ','.join(TICK_FIELDS)
+MAX_BATCHED_TICKS = 512      # a round trip at least this often (bounds message and latency)
+# A tick the plant ran on its shadow: stamp_ns, code, ia, ib, ic, the six duties, wake_ns.
+TickRow = tuple[float, ...]
 # A prediction: the six duties and the wake time [ns] of the answer at the previous wake time.
 Prediction = tuple[tuple[float, ...], int]
 
@@ -111,12 +126,39 @@ def wake_ns(t: float) -> int:
 
 
 def hall_names(sensors: int) -> list[str]:
-    return list(HALL_FIELDS[:1 + sensors]) + ['seq']
+    return list(HALL_FIELDS[:1 + sensors] + STOP_FIELDS) + ['seq']
 
 
-def hall_positions(code: int, sensors: int, seq: int) -> list[float]:
+def hall_positions(code: int, sensors: int, seq: int,
+                   currents: Sequence[float] = (0.0, 0.0, 0.0), state_version: int = NO_STATE,
+                   batched_ticks: int = 0) -> list[float]:
     levels = [float((code >> (sensors - 1 - i)) & 1) for i in range(sensors)]
-    return [float(code)] + levels + [float(seq)]
+    return ([float(code)] + levels + [float(i) for i in currents]
+            + [float(state_version), float(batched_ticks), float(seq)])
+
+
+class StopMessage(NamedTuple):
+    """What a hall message says about its stop (parse_stop)."""
+
+    code: int
+    seq: int | None                                  # None: a message without one
+    currents: tuple[float, float, float] | None      # A, at the stop; None: not sent
+    state_version: int = NOT_DELEGATING              # the plant's shadow (NO_STATE: none)
+    batched_ticks: int = 0                           # rows on current_ticks for this seq
+
+
+def parse_stop(names: Sequence[str], position: Sequence[float]) -> StopMessage:
+    """A hall JointState's entries by name; older layouts (no currents, no seq) read too."""
+    code, seq = parse_hall(names, position)
+    if len(position) != len(names):
+        return StopMessage(code, seq, None)
+    entry = dict(zip(names, position, strict=True))
+    currents = None
+    if all(name in entry for name in CURRENT_FIELDS):
+        currents = (entry['ia'], entry['ib'], entry['ic'])
+    return StopMessage(code, seq, currents,
+                       int(entry.get('state_version', NOT_DELEGATING)),
+                       int(entry.get('batched_ticks', 0)))
 
 
 def parse_hall(names: Sequence[str], position: Sequence[float]) -> tuple[int, int | None]:
@@ -143,11 +185,19 @@ def parse_gates(data: Sequence[float]) -> tuple[list[float], int | None, int, in
     n = len(data)
     if n == PLAIN_GATES:
         return [float(d) for d in data], None, NO_WAKE, None
-    if n >= ANSWER_LENGTH and (n - ANSWER_LENGTH) % PREDICTION_LENGTH == 0:
+    if n == DELEGATED_LENGTH or (n >= ANSWER_LENGTH
+                                 and (n - ANSWER_LENGTH) % PREDICTION_LENGTH == 0):
         return ([float(d) for d in data[:6]], int(data[6]), int(data[7]), int(data[8]))
     raise ValueError(f'gates message must hold {PLAIN_GATES} duties Q1..Q6 or the '
                      f'{ANSWER_LENGTH} fields {GATES_LABEL} and {PREDICTION_LENGTH} per '
-                     f'prediction; got {n} values')
+                     f'prediction or {len(DELEGATION_FIELDS)} of delegation; got {n} values')
+
+
+def parse_delegation(data: Sequence[float]) -> tuple[int, bool] | None:
+    """(state_version, state_sent) of a delegated answer; None for any other gates message."""
+    if len(data) != DELEGATED_LENGTH:
+        return None
+    return int(data[ANSWER_LENGTH]), bool(data[ANSWER_LENGTH + 1])
 
 
 def parse_predictions(data: Sequence[float]) -> list[Prediction]:
@@ -156,13 +206,18 @@ def parse_predictions(data: Sequence[float]) -> list[Prediction]:
             for i in range(ANSWER_LENGTH, len(data) - PREDICTION_LENGTH + 1, PREDICTION_LENGTH)]
 
 
-def answer(commutator, stamp: int, code: int) -> tuple[Sequence[float], int]:
+def answer(commutator, stamp: int, code: int,
+           currents: tuple[float, float, float] | None = None) -> tuple[Sequence[float], int]:
     """The commutator's answer to a stop: its duties and wake time in ns (rounded up).
 
-    The one place both the commutator node and the in-process driver compute it, so the two
-    runs see the same floats.
+    The one place the commutator node, the plant's shadow and the in-process driver compute
+    it, so every run sees the same floats. currents: the phase currents at the stop (None:
+    not measured; a commutator-like object then needs only update(t, code)).
     """
-    out = commutator.update(ns_to_s(stamp), code)
+    if currents is None:
+        out = commutator.update(ns_to_s(stamp), code)
+    else:
+        out = commutator.update(ns_to_s(stamp), code, currents)
     return out.duties, wake_ns(out.wake_time)
 
 
@@ -187,33 +242,59 @@ def predictions(commutator, code: int, wake: int, depth: int) -> list[Prediction
 OFF_DUTIES = (0.0,) * 6
 
 
+class Delegation(NamedTuple):
+    """What a delegated answer adds: the state version the plant's shadow must hold to run
+    the current loop, and that state (dump_state bytes) when the plant does not hold it."""
+
+    version: int
+    state: bytes | None
+
+
+class Answer(NamedTuple):
+    duties: Sequence[float]
+    wake: int                                # ns, rounded up; NO_WAKE: none
+    predictions: list[Prediction]
+    delegation: Delegation | None = None     # None: ask me at the next wake time
+
+
 class Answerer:
-    """The commutator's side of the lock-step protocol with predictions (see the module
-    docstring): answers stops, sends predictions, honours those outstanding, and holds back
-    commands while any are.
+    """The commutator's side of the lock-step protocol (see the module docstring): answers
+    stops, sends predictions and honours those outstanding, delegates the current loop and
+    replays the ticks the plant ran, and holds back commands while either is outstanding.
 
     commutator: a Commutator, or whatever replaced it (the attribute may be set); depth: the
-    most predictions per answer (0: the plain protocol).
+    most predictions per answer (0: the plain protocol); delegate: in the current and torque
+    modes, let a plant that asks for it run the current loop between Hall edges.
     """
 
-    def __init__(self, commutator, depth: int = 0):
+    def __init__(self, commutator, depth: int = 0, delegate: bool = False):
         if not (isinstance(depth, int) and 0 <= depth <= MAX_PREDICTIONS):
             raise ValueError(f'prediction depth must be a whole number in [0, '
                              f'{MAX_PREDICTIONS}], got {depth!r}')
         self.commutator = commutator
         self.depth = depth
+        self.delegate = delegate
         self.gates_on = True               # False: every answer all off (enable service)
         self.outstanding: deque[tuple[int, int, tuple[float, ...], int]] = deque()
         self.deferred: list[Callable[[], None]] = []
         self.covered = 0                   # stops answered from a prediction
         self.mispredicted = 0              # of them, where update() disagreed (a bug: 0)
+        # Delegation: the state version changes whenever something other than update() may
+        # have changed the commutator (a command, a restart, a replay that disagreed).
+        self.version = 0
+        self.delegated = False             # the plant may be running ticks on our state
+        self.replayed = 0                  # ticks the plant ran, replayed here
+        self.replay_mismatches = 0         # of them, answers unlike the plant's (a bug: 0)
+        self.states_sent = 0
 
-    def answer(self, stamp: int, code: int) -> tuple[Sequence[float], int, list[Prediction]]:
-        """(duties, wake_ns, predictions) for the stop at `stamp` with Hall code `code`."""
+    def answer(self, stamp: int, code: int, currents: tuple[float, float, float] | None = None
+               ) -> tuple[Sequence[float], int, list[Prediction]]:
+        """(duties, wake_ns, predictions) for the stop at `stamp` with Hall code `code` and
+        the phase currents measured there (None: the commutator needs none)."""
         pending = self.outstanding
         if pending and pending[0][0] == stamp and pending[0][1] == code:
             _, _, promised, promised_wake = pending.popleft()
-            got, got_wake = answer(self.commutator, stamp, code)
+            got, got_wake = answer(self.commutator, stamp, code, currents)
             self.covered += 1
             if got_wake != promised_wake or (tuple(got) != promised and self.gates_on):
                 self.mispredicted += 1
@@ -221,8 +302,9 @@ class Answerer:
                 self.run_deferred()
             return promised, promised_wake, []
         pending.clear()
+        self.delegated = False
         self.run_deferred()
-        duties, wake = answer(self.commutator, stamp, code)
+        duties, wake = answer(self.commutator, stamp, code, currents)
         found = predictions(self.commutator, code, wake, self.depth)
         if not self.gates_on:
             duties = OFF_DUTIES
@@ -233,24 +315,72 @@ class Answerer:
             at = w
         return duties, wake, found
 
+    def answer_stop(self, stamp: int, code: int,
+                    currents: tuple[float, float, float] | None = None,
+                    ticks: Sequence[TickRow] = (), plant_version: int = NOT_DELEGATING
+                    ) -> Answer:
+        """The answer to a stop that may end a delegation: the ticks the plant ran since the
+        last answer are replayed first (each checked against what the plant applied), then
+        held commands run, then the stop is answered; delegated again where allowed, with
+        the state attached if the plant's shadow (plant_version) is not this one."""
+        if ticks:
+            self.replay(ticks)
+        self.delegated = False
+        duties, wake, found = self.answer(stamp, code, currents)
+        if not (self.delegate and plant_version != NOT_DELEGATING and self.gates_on
+                and getattr(self.commutator, 'current_params', None) is not None
+                and self.commutator.current_params.regulated and not self.outstanding):
+            return Answer(duties, wake, found)
+        self.delegated = True
+        state = None
+        if plant_version != self.version:
+            from .state_transfer import dump_state
+            state = dump_state(self.commutator)
+            self.states_sent += 1
+        return Answer(duties, wake, [], Delegation(self.version, state))
+
+    def replay(self, ticks: Sequence[TickRow]) -> int:
+        """Run the updates the plant ran on its shadow, from their rows; the number whose
+        answer differs from what the plant applied (each a bug, counted; the state then goes
+        to the plant again)."""
+        commutator = self.commutator
+        bad = 0
+        for row in ticks:
+            stamp, code = int(row[0]), int(row[1])
+            duties, wake = answer(commutator, stamp, code, (row[2], row[3], row[4]))
+            if wake != int(row[11]) or tuple(duties) != tuple(row[5:11]):
+                bad += 1
+        self.replayed += len(ticks)
+        if bad:
+            self.replay_mismatches += bad
+            self.version += 1
+        return bad
+
     def defer(self, action: Callable[[], None]) -> bool:
         """Run `action` (a change of the commutator's commands or state) now if no prediction
-        is outstanding, else at the next stop not covered; True if it ran now."""
-        if self.outstanding:
+        or delegation is outstanding, else at the next stop not covered; True if it ran
+        now."""
+        if self.outstanding or self.delegated:
             self.deferred.append(action)
             return False
         action()
+        self.version += 1
         return True
 
     def run_deferred(self) -> None:
         actions, self.deferred = self.deferred, []
         for action in actions:
             action()
+        if actions:
+            self.version += 1
 
     def restart(self, commutator) -> None:
-        """A new commutator (the plant restarted): predictions dropped, held commands run."""
+        """A new commutator (the plant restarted): predictions and delegation dropped, held
+        commands run."""
         self.commutator = commutator
         self.outstanding.clear()
+        self.delegated = False
+        self.version += 1
         self.run_deferred()
 
 
@@ -357,12 +487,15 @@ class HallEncoder:
         self._template = bytes(w.buf)
         self._format = f'<{len(names)}d'
 
-    def encode(self, stamp: int, code: int, seq: int) -> bytes:
+    def encode(self, stamp: int, code: int, seq: int,
+               currents: Sequence[float] = (0.0, 0.0, 0.0), state_version: int = NO_STATE,
+               batched_ticks: int = 0) -> bytes:
         buf = bytearray(self._template)
         sec, nanosec = divmod(stamp, NS_PER_S)
         struct.pack_into('<iI', buf, 4, sec, nanosec)
         struct.pack_into(self._format, buf, self._values_at,
-                         *hall_positions(code, self.sensors, seq))
+                         *hall_positions(code, self.sensors, seq, currents, state_version,
+                                         batched_ticks))
         return bytes(buf)
 
 
@@ -374,28 +507,98 @@ class GatesEncoder:
         self._templates: dict[int, tuple[bytes, int, str]] = {}
 
     def _template(self, k: int) -> tuple[bytes, int, str]:
+        """k predictions; k = -1: a delegated answer."""
         w = _CdrWriter()
-        w.u32(2 if k else 1)
+        w.u32(1 if k == 0 else 2)
         w.string(GATES_LABEL)
         w.u32(ANSWER_LENGTH)
         w.u32(ANSWER_LENGTH)
-        if k:
+        if k > 0:
             w.string(PREDICTION_LABEL)
             w.u32(k)
             w.u32(PREDICTION_LENGTH)
+        elif k < 0:
+            w.string(DELEGATION_LABEL)
+            w.u32(1)
+            w.u32(len(DELEGATION_FIELDS))
         w.u32(0)
-        n = ANSWER_LENGTH + k * PREDICTION_LENGTH
+        n = DELEGATED_LENGTH if k < 0 else ANSWER_LENGTH + k * PREDICTION_LENGTH
         at = w.doubles([0.0] * n)
         made = self._templates[k] = (bytes(w.buf), at, f'<{n}d')
         return made
 
     def encode(self, duties: Sequence[float], seq: int, wake: int, stamp: int,
-               predicted: Sequence[Prediction] = ()) -> bytes:
-        k = len(predicted)
+               predicted: Sequence[Prediction] = (),
+               delegation: tuple[int, bool] | None = None) -> bytes:
+        """delegation: (state_version, state_sent) of a delegated answer (no predictions)."""
+        k = -1 if delegation is not None else len(predicted)
         template, at, fmt = self._templates.get(k) or self._template(k)
         values = answer_data(duties, seq, wake, stamp)
+        if delegation is not None:
+            values += [float(delegation[0]), float(delegation[1])]
         for d, w in predicted:
             values += [*d, float(w)]
         buf = bytearray(template)
         struct.pack_into(fmt, buf, at, *values)
         return bytes(buf)
+
+
+def encode_ticks(seq: int, rows: Sequence[TickRow]) -> bytes:
+    """The current_ticks message (std_msgs/Float64MultiArray) of the stop `seq`: data = seq,
+    then the rows of TICK_FIELDS; dim[0] = ('seq', 1, ...), dim[1] = (TICKS_LABEL, rows,
+    TICK_LENGTH)."""
+    w = _CdrWriter()
+    w.u32(2)
+    w.string('seq')
+    w.u32(1)
+    w.u32(1 + TICK_LENGTH * len(rows))
+    w.string(TICKS_LABEL)
+    w.u32(len(rows))
+    w.u32(TICK_LENGTH)
+    w.u32(0)
+    flat = [float(seq)]
+    for row in rows:
+        flat.extend(row)
+    w.doubles(flat)
+    return bytes(w.buf)
+
+
+def decode_ticks(buf: bytes) -> tuple[int, list[TickRow]]:
+    """(seq, rows) of a serialised current_ticks message."""
+    data = decode_float64_array(buf)
+    if not data or (len(data) - 1) % TICK_LENGTH:
+        raise ValueError(f'current_ticks message must hold seq and rows of {TICK_LENGTH} '
+                         f'values ({TICKS_LABEL}); got {len(data)} values')
+    return int(data[0]), [tuple(data[i:i + TICK_LENGTH])
+                          for i in range(1, len(data), TICK_LENGTH)]
+
+
+_STATE_HEADER = struct.Struct('<qq')
+
+
+def encode_state(seq: int, version: int, state: bytes) -> bytes:
+    """The commutator_state message (std_msgs/UInt8MultiArray): data = seq and state_version
+    (two little-endian int64), then the state (state_transfer.dump_state)."""
+    w = _CdrWriter()
+    w.u32(0)                                     # layout.dim
+    w.u32(0)                                     # layout.data_offset
+    payload = _STATE_HEADER.pack(seq, version) + state
+    w.u32(len(payload))
+    w.buf += payload
+    return bytes(w.buf)
+
+
+def decode_state(buf: bytes) -> tuple[int, int, bytes]:
+    """(seq, state_version, state) of a serialised commutator_state message."""
+    r = _CdrReader(buf)
+    for _ in range(r.u32()):
+        r.string()
+        r.u32()
+        r.u32()
+    r.u32()
+    n = r.u32()
+    payload = buf[r.pos:r.pos + n]
+    if len(payload) != n or n < _STATE_HEADER.size:
+        raise ValueError(f'commutator_state message too short ({len(payload)} bytes)')
+    seq, version = _STATE_HEADER.unpack_from(payload)
+    return seq, version, bytes(payload[_STATE_HEADER.size:])

@@ -31,13 +31,14 @@ def main(args=None) -> int:
     try:
         commutator = CommutatorNode(local=True)
         nodes.append(commutator)
-        plant = PlantNode(local_answer=commutator.answer_stop)
+        plant = PlantNode(local_answer=commutator.answer_local)
         nodes.append(plant)
         executor = make_executor()
         for node in nodes:
             executor.add_node(node)
         spin_until_done(executor, nodes)
         plant.flush()
+        commutator.flush()
     except ParameterError as exc:
         print(f'composed: {exc}', file=sys.stderr)
         return 2

@@ -1,13 +1,16 @@
 """plant_node: the BLDC plant on ROS 2; it owns sim time and publishes /clock.
 
 Lock-step mode (default): advance to the next Hall edge or the wake time of the last answer,
-publish `hall` for that stop, wait for the `gates` answer carrying the same sequence number,
-apply it (after `commutation_delay`), go on. Nothing depends on when a message arrives: the
-same parameters give the same telemetry every run. Watchdog: no answer within
-`watchdog_timeout` wall seconds turns the bridge off and reports the fault; the node then idles
-(no spinning) until stopped. The stop is re-sent every `resend_period` meanwhile (an answer
-lost before the two sides matched); the commutator answers a repeated stop with the same
-answer.
+publish `hall` for that stop (the Hall code and the phase currents sampled there), wait for
+the `gates` answer carrying the same sequence number, apply it (after `commutation_delay`), go
+on. In the current and torque modes a commutator may delegate its current loop: the plant then
+runs a shadow copy of it at the ticks between Hall edges and sends those ticks
+(`current_ticks`) with the next stop (cosim/lockstep.py, protocol.py). Nothing depends on when
+a message arrives: the same parameters give the same telemetry every run. Watchdog: no answer
+within `watchdog_timeout` wall seconds turns the bridge off and reports the fault; the node
+then idles (no spinning) until stopped. The stop is re-sent every `resend_period` meanwhile
+(an answer lost before the two sides matched); the commutator answers a repeated stop with the
+same answer.
 
 Real-time mode: sim time follows the wall clock times `rate`; gate commands (the lock-step
 answer, or six plain duties from any publisher) are applied when they arrive; the
@@ -35,23 +38,29 @@ from rclpy.subscription import Subscription
 from rclpy.timer import Timer
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, String
+from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, String, UInt8MultiArray
 
 from bldc_commutator_pkg import ros_params
 from bldc_commutator_pkg.commutator_node import make_executor, spin_until_done
 from bldc_commutator_pkg.protocol import (
     ANSWER_LENGTH,
+    DELEGATED_LENGTH,
     PLANT_DESCRIPTION,
     TELEMETRY_COLUMNS,
     TELEMETRY_LABEL,
+    Delegation,
     HallEncoder,
     decode_float64_array,
+    decode_state,
     description,
+    encode_ticks,
+    parse_delegation,
     parse_gates,
     parse_predictions,
     stop_ns,
 )
 from bldc_commutator_pkg.specs import ParameterError, Spec
+from bldc_commutator_pkg.state_transfer import StateError
 
 from ..cosim import LockstepPlant, RealtimePlant, Stop
 from ..plant import PARAM_SPECS, Plant, PlantOptions, load_params
@@ -99,7 +108,12 @@ NODE_SPECS = {s.name: s for s in (
          read_only=True),
     Spec('wait_for_commutator', 's', 'lock-step: wall time to wait for the commutator to '
          'appear before starting; 0: wait forever', default=0.0, low=0.0),
+    Spec('current_loop_in_plant', '-', 'lock-step: when the commutator delegates its current '
+         'loop (current and torque modes), run it here on a copy of the commutator between '
+         'Hall edges and send the ticks with the next stop; false: a round trip per tick',
+         kind=bool, default=True, read_only=True),
 )}
+KEPT_STATES = 8
 LIVE = ('load_torque', 'duration', 'watchdog_timeout', 'resend_period', 'rate',
         'telemetry_period', 'state_period', 'wait_for_commutator')
 RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
@@ -113,14 +127,16 @@ DESCRIPTION_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
 DESCRIBED_OPTIONS = ('hall_count', 'mode', 'pwm', 'sample_rate_hz', 'commutation_delay', 'rate')
 NS = 1_000_000_000
+# A commutator in this process: (hall, current_ticks or None) -> (gates, state or None).
+LocalAnswer = Callable[[bytes, bytes | None], tuple[bytes, bytes | None] | None]
 
 
 class PlantNode(Node):
-    def __init__(self, *, local_answer: Callable[[bytes], bytes | None] | None = None,
-                 **kwargs):
+    def __init__(self, *, local_answer: LocalAnswer | None = None, **kwargs):
         """local_answer: a commutator in this process (composed), called with each serialised
-        stop and returning its serialised answer: the lock-step loop then runs without waiting
-        on DDS (every message is still published)."""
+        stop and its ticks (or None) and returning its serialised answer and state message
+        (or None): the lock-step loop then runs without waiting on DDS (every message is still
+        published)."""
         super().__init__('bldc_plant', **kwargs)
         self.local_answer = local_answer
         opts = ros_params.declare(self, NODE_SPECS.values())
@@ -137,7 +153,8 @@ class PlantNode(Node):
         self.rt: RealtimePlant | None = None
         self.core: LockstepPlant | RealtimePlant
         if self.lockstep:
-            self.core = self.ls = LockstepPlant(self.plant, opts['commutation_delay'])
+            self.core = self.ls = LockstepPlant(self.plant, opts['commutation_delay'],
+                                                delegation=opts['current_loop_in_plant'])
         else:
             self.core = self.rt = RealtimePlant(
                 self.plant, max_step=opts['realtime_step'] * opts['rate'])
@@ -147,11 +164,16 @@ class PlantNode(Node):
         # Messages reused from stop to stop.
         self._hall_encoder = HallEncoder(self.sensors)
         self._hall = b''
+        self._ticks: bytes | None = None      # the current_ticks message of the last stop
+        self._states: dict[int, tuple[int, bytes]] = {}   # seq -> (version, state)
+        self._parked: tuple[int | None, tuple[float, ...], float] | None = None   # answer
+        self.bad_states = 0
         self._joint = JointState(name=[opts['joint_name']])
         self._currents = Vector3Stamped()
         self._currents.header.frame_id = 'phases_abc'
         self._clock_msg = ClockMsg()
         self.hall_pub = self.create_publisher(JointState, 'hall', RELIABLE)
+        self.ticks_pub = self.create_publisher(Float64MultiArray, 'current_ticks', RELIABLE)
         self.clock_pub = self.create_publisher(ClockMsg, '/clock', 10)
         self.joint_pub = self.create_publisher(JointState, 'joint_states', 10)
         self.currents_pub = self.create_publisher(Vector3Stamped, 'phase_currents', 10)
@@ -169,6 +191,9 @@ class PlantNode(Node):
         if not (self.lockstep and local_answer is not None):
             self.gates_sub = self.create_subscription(Float64MultiArray, 'gates',
                                                       self._on_gates, RELIABLE, raw=True)
+            if self.lockstep:
+                self.create_subscription(UInt8MultiArray, 'commutator_state', self._on_state,
+                                         RELIABLE, raw=True)
         self.create_subscription(Float64, 'load_torque', self._on_load_torque, 10)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         # Bookkeeping and timing (wall clock, perf_counter seconds).
@@ -231,17 +256,29 @@ class PlantNode(Node):
     # -- outputs -------------------------------------------------------------------------
     def _publish_stop(self, stop: Stop) -> None:
         t0 = time.perf_counter()
+        self._publish_periodic(stop)
+        m = stop.measurement
+        self._ticks = None
+        if stop.ticks:              # before the stop: the commutator replays them first
+            self._ticks = encode_ticks(stop.seq, stop.ticks)
+            self.ticks_pub.publish(self._ticks)
+        self._hall = self._hall_encoder.encode(stop.stamp_ns, stop.code, stop.seq,
+                                               (m.ia, m.ib, m.ic), stop.state_version,
+                                               len(stop.ticks))
+        self.hall_pub.publish(self._hall)
+        self.stops += 1
+        self._published_at = now = time.perf_counter()
+        self.publish_s += now - t0
+
+    def _publish_periodic(self, stop: Stop) -> None:
+        """/clock, joint_states, phase_currents and telemetry when their period is due (at
+        every stop, and at the ticks a shadow runs)."""
         t = stop.measurement.t
         if t >= self._next_state:
             self._publish_state(stop)
             self._next_state = t + self.opts['state_period']
         if t >= self._next_telemetry:
             self.publish_telemetry()
-        self._hall = self._hall_encoder.encode(stop.stamp_ns, stop.code, stop.seq)
-        self.hall_pub.publish(self._hall)
-        self.stops += 1
-        self._published_at = now = time.perf_counter()
-        self.publish_s += now - t0
 
     def _publish_state(self, stop: Stop) -> None:
         m = stop.measurement
@@ -286,6 +323,37 @@ class PlantNode(Node):
         self._last_gates_at = now
         if self.state != 'running':
             return
+        if self.ls is not None and len(data) == DELEGATED_LENGTH and seq == self.ls.awaiting:
+            delegated = parse_delegation(data)
+            assert delegated is not None
+            if delegated[1] and seq not in self._states:     # its state is on the way
+                self._parked = (seq, data, now)
+                return
+        self._answered(data, duties, seq, wake, now)
+
+    def _on_state(self, raw: bytes) -> None:
+        """A commutator's state for the shadow, sent with the answer of the same seq."""
+        try:
+            seq, version, state = decode_state(raw)
+        except ValueError as exc:
+            self.bad_states += 1
+            self.get_logger().warning(f'commutator_state refused: {exc}',
+                                      throttle_duration_sec=5.0)
+            return
+        self._states[seq] = (version, state)
+        while len(self._states) > KEPT_STATES:
+            self._states.pop(next(iter(self._states)))
+        parked = self._parked
+        if parked is not None and parked[0] == seq and self.state == 'running':
+            self._parked = None
+            _, data, at = parked
+            duties, seq_, wake, _ = parse_gates(data)
+            self._answered(data, duties, seq_, wake, at)
+
+    def _answered(self, data: tuple[float, ...], duties: list[float], seq: int | None,
+                  wake: int, now: float) -> None:
+        """Apply an answer (real time: at once; lock-step: to the stop it answers) and run on
+        to the next stop that waits."""
         try:
             if self.rt is not None:
                 self.rt.apply(duties, seq, wake)
@@ -293,19 +361,41 @@ class PlantNode(Node):
             ls = self.ls
             assert ls is not None
             predicted = parse_predictions(data) if len(data) > ANSWER_LENGTH else ()
-            if seq is None or not ls.answer(seq, duties, wake, predicted):
+            delegation = None
+            delegated = parse_delegation(data)
+            if delegated is not None:
+                predicted = ()
+                version, sent = delegated
+                state = None
+                if sent:
+                    got = self._states.pop(seq, None) if seq is not None else None
+                    if got is None or got[0] != version:
+                        raise StateError(f'answer {seq}: no state of version {version}')
+                    state = got[1]
+                delegation = Delegation(version, state)
+            mismatches = ls.shadow_mismatches
+            if seq is None or not ls.answer(seq, duties, wake, predicted, delegation):
                 return          # a repeated answer, one to a predicted stop, or plain duties
+            if ls.shadow_mismatches > mismatches:
+                self.get_logger().error(f'stop {seq}: the shadow commutator answered unlike '
+                                        'the commutator; dropped until its state comes again',
+                                        throttle_duration_sec=5.0)
             self.wait_s += now - self._published_at
-            while True:         # on through the stops the predictions answer
+            while True:         # on through the stops the predictions or the shadow answer
                 t0 = time.perf_counter()
                 stop = ls.next_stop(self.t_end)
                 self.plant_s += time.perf_counter() - t0
                 if stop is None:
                     self._finish()
                     return
+                if stop.local:
+                    self._publish_periodic(stop)
+                    continue
                 self._publish_stop(stop)
                 if not stop.predicted:
                     return
+        except StateError as exc:
+            self._set_fault(f'commutator state refused: {exc}')
         except ValueError as exc:                 # e.g. a shoot-through command
             self._set_fault(f'gate command refused: {exc}')
 
@@ -316,10 +406,13 @@ class PlantNode(Node):
         local_answer = self.local_answer
         assert local_answer is not None
         while self.state == 'running' and time.perf_counter() < end:
-            raw = local_answer(self._hall)
-            if raw is None:
+            got = local_answer(self._hall, self._ticks)
+            if got is None:
                 return
-            self._on_gates(raw)
+            gates, state = got
+            if state is not None:
+                self._on_state(state)
+            self._on_gates(gates)
         if self.state != 'running' and self._local_timer is not None:
             self._local_timer.cancel()
 
@@ -336,6 +429,8 @@ class PlantNode(Node):
             elif waited > self.opts['resend_period'] * (1 + self._resent_for_stop()):
                 self.resends += 1
                 self._resends_this_stop += 1
+                if self._ticks is not None:
+                    self.ticks_pub.publish(self._ticks)
                 self.hall_pub.publish(self._hall)
         elif not self.lockstep and self._last_gates_at is not None \
                 and now - self._last_gates_at > timeout:
@@ -371,7 +466,9 @@ class PlantNode(Node):
             f'finished: {self.plant.t:g} s sim in {tm["wall"]:.3f} s wall (RTF {tm["rtf"]:.3g}),'
             f' {self.stops} stops, {self.stops - self._predicted()} round trips; per stop: '
             f'plant {tm["plant_us"]:.0f} us, publish '
-            f'{tm["publish_us"]:.0f} us, waiting for the answer {tm["wait_us"]:.0f} us')
+            f'{tm["publish_us"]:.0f} us, waiting for the answer {tm["wait_us"]:.0f} us'
+            + (f'; {self.ls.local_ticks} current-loop ticks run here on the shadow'
+               if self.ls is not None and self.ls.local_ticks else ''))
         self.done = True
 
     def _predicted(self) -> int:
@@ -451,6 +548,9 @@ class PlantNode(Node):
                  'resends': str(self.resends), 'bad_gates': str(self.bad_gates),
                  'predicted_stops': str(self._predicted()),
                  'mispredictions': str(self.ls.mispredictions if self.ls else 0),
+                 'shadow_ticks': str(self.ls.local_ticks if self.ls else 0),
+                 'shadow_states_received': str(self.ls.states_received if self.ls else 0),
+                 'shadow_mismatches': str(self.ls.shadow_mismatches if self.ls else 0),
                  'bridge_on': str(self.core.bridge_on).lower()}
         if self.rt is not None:
             lat = self.rt.latency.summary()
