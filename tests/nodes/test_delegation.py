@@ -1,0 +1,157 @@
+"""The delegated current loop, ROS-free: the plant's shadow commutator runs the ticks between
+Hall edges, the commutator replays them; the run is the round-trip-per-tick run, number for
+number, and every disagreement is counted and healed by sending the state again."""
+
+from __future__ import annotations
+
+import pickle
+
+import numpy as np
+import pytest
+
+from bldc_commutator_pkg import Commutator, CommutatorParams, CurrentLoopParams, SpeedLoopParams
+from bldc_commutator_pkg.protocol import (
+    NO_STATE,
+    NOT_DELEGATING,
+    TELEMETRY_COLUMNS,
+    Answerer,
+    decode_state,
+    decode_ticks,
+    encode_state,
+    encode_ticks,
+)
+from bldc_commutator_pkg.state_transfer import StateError, dump_state, load_state
+from bldc_sim_pkg.cosim import LockstepPlant, run_in_process
+from bldc_sim_pkg.plant import Plant, PlantOptions, load_params
+
+DURATION = 0.02
+
+
+def drive(halls: int, mode: str, feedback: str, delegation: bool):
+    if mode == 'torque':
+        params = load_params(load_mode='fixed_speed', fixed_speed=120.0)
+    else:
+        params = load_params(load_torque=0.5)
+    commutator = Commutator(CommutatorParams(hall_count=halls, pole_pairs=params.pole_pairs),
+                            SpeedLoopParams(), current_loop=CurrentLoopParams(
+                                control_mode=mode, current_feedback=feedback, ke=params.ke))
+    if mode == 'torque':
+        commutator.set_torque(2.0)
+    else:
+        commutator.set_speed(params.rated_speed)
+    plant = LockstepPlant(Plant(params, PlantOptions(hall_count=halls)), delegation=delegation)
+    return commutator, plant
+
+
+def table(lockstep: LockstepPlant) -> np.ndarray:
+    samples = lockstep.plant.samples()
+    return np.column_stack([samples[name] for name in TELEMETRY_COLUMNS])
+
+
+@pytest.mark.parametrize('halls', [3, 6])
+@pytest.mark.parametrize(('mode', 'feedback'), [('torque', 'dc_link'),
+                                                ('torque', 'phase_peak'),
+                                                ('current', 'torque_estimate')])
+def test_delegated_run_is_the_round_trip_per_tick_run(halls, mode, feedback):
+    c0, ls0 = drive(halls, mode, feedback, delegation=False)
+    stops0 = run_in_process(ls0, c0, DURATION, delegate=True)    # the plant declines
+    c1, ls1 = drive(halls, mode, feedback, delegation=True)
+    stops1 = run_in_process(ls1, c1, DURATION, delegate=True)
+    assert ls0.local_ticks == 0 and stops0 > c0.status.current_ticks
+    assert ls1.local_ticks > 0.9 * c1.status.current_ticks and stops1 < stops0 / 10
+    assert np.array_equal(table(ls0), table(ls1))
+    assert c0.status == c1.status
+    assert ls1.shadow_mismatches == 0 and ls1.states_received == 1
+
+
+def test_voltage_mode_is_never_delegated():
+    params = load_params()
+    commutator = Commutator(CommutatorParams(pole_pairs=params.pole_pairs), SpeedLoopParams())
+    commutator.set_speed(params.rated_speed)
+    ls = LockstepPlant(Plant(params, PlantOptions(hall_count=6)), delegation=True)
+    run_in_process(ls, commutator, DURATION, delegate=True)
+    assert ls.local_ticks == 0 and ls.states_received == 0
+
+
+class Bench:
+    """A delegating answerer and a plant driven by hand."""
+
+    def __init__(self):
+        self.commutator, self.ls = drive(6, 'torque', 'dc_link', delegation=True)
+        self.answerer = Answerer(self.commutator, delegate=True)
+
+    def step(self, corrupt=None):
+        """Run to the next real stop and answer it; the answer."""
+        stop = self.ls.first_stop() if self.ls.seq < 0 else self.ls.next_stop(1.0)
+        while stop.local:
+            stop = self.ls.next_stop(1.0)
+        ticks = stop.ticks if corrupt is None else corrupt(stop.ticks)
+        m = stop.measurement
+        got = self.answerer.answer_stop(stop.stamp_ns, stop.code, (m.ia, m.ib, m.ic), ticks,
+                                        stop.state_version)
+        self.ls.answer(stop.seq, got.duties, got.wake, got.predictions, got.delegation)
+        return stop, got
+
+
+def test_the_state_goes_only_when_the_plant_lacks_it_and_commands_wait_for_a_stop():
+    bench = Bench()
+    _, first = bench.step()
+    assert first.delegation is not None and first.delegation.state is not None
+    _, second = bench.step()
+    assert second.delegation is not None and second.delegation.state is None
+    # A command while the plant runs the ticks waits for the next stop, then travels with it.
+    assert not bench.answerer.defer(lambda: bench.commutator.set_torque(1.0))
+    assert bench.commutator.status.current_reference == pytest.approx(2.0 / 0.2)
+    _, third = bench.step()
+    assert bench.commutator.status.current_reference == pytest.approx(1.0 / 0.2)
+    assert third.delegation is not None and third.delegation.state is not None
+    assert bench.ls.shadow.status.current_reference == pytest.approx(1.0 / 0.2)
+
+
+def test_a_tick_unlike_the_commutators_is_counted_and_the_state_sent_again():
+    bench = Bench()
+    bench.step()
+    bench.step()
+
+    def corrupt(ticks):
+        row = list(ticks[3])
+        row[5] = 0.123                        # Q1 as the plant did not apply it
+        return (*ticks[:3], tuple(row), *ticks[4:])
+    _, got = bench.step(corrupt)
+    assert bench.answerer.replay_mismatches == 1
+    assert got.delegation is not None and got.delegation.state is not None
+    _, again = bench.step()
+    assert bench.answerer.replay_mismatches == 1 and again.delegation.state is None
+
+
+def test_a_plant_that_does_not_take_the_loop_is_asked_at_every_tick():
+    commutator, _ = drive(3, 'torque', 'dc_link', delegation=False)
+    answerer = Answerer(commutator, delegate=True)
+    got = answerer.answer_stop(0, 0b101, (0.0, 0.0, 0.0), (), NOT_DELEGATING)
+    assert got.delegation is None and not answerer.delegated
+    assert answerer.defer(lambda: commutator.set_torque(0.5))      # at once: nothing held
+    got = answerer.answer_stop(50_000, 0b101, (0.0, 0.0, 0.0), (), NO_STATE)
+    assert got.delegation is not None and got.delegation.state is not None
+
+
+def test_state_and_ticks_messages_round_trip_and_foreign_bytes_are_refused():
+    commutator, _ = drive(3, 'current', 'torque_estimate', delegation=False)
+    commutator.update(0.0, 0b101, (1.0, -1.0, 0.0))
+    state = dump_state(commutator)
+    assert decode_state(encode_state(7, 3, state)) == (7, 3, state)
+    copy = load_state(state)
+    assert copy.update(5e-5, 0b101, (1.0, -1.0, 0.0)) == \
+        commutator.update(5e-5, 0b101, (1.0, -1.0, 0.0))
+    rows = [tuple(float(i + 12 * k) for i in range(12)) for k in range(3)]
+    assert decode_ticks(encode_ticks(11, rows)) == (11, rows)
+
+    class Payload:
+        def __reduce__(self):
+            import os
+            return (os.system, ('true',))
+    with pytest.raises(StateError, match='refused'):
+        load_state(pickle.dumps(Payload()))
+    with pytest.raises(StateError, match='not a Commutator'):
+        load_state(pickle.dumps({'a': 1}))
+    with pytest.raises(StateError, match='unreadable'):
+        load_state(state[:100])
