@@ -1,13 +1,19 @@
 """Closed-loop real-time factors over ROS 2: lock-step in two processes and composed in one.
 
-Default motor, rated speed set-point, rated load, 6 and 3 Halls. Prints for each mode the
-real-time factor (sim seconds per wall second), stops and round trips (stops the plant waited
-for; the others were answered by a prediction) per wall second and where the time per stop
-goes: plant advance, publish (serialise and hand to DDS), waiting for the answer (DDS both ways
-plus the commutator), the commutator's update (with its predictions), and the serialisation.
+Default motor, 6 and 3 Halls. Voltage mode: rated speed set-point, rated load. Current-regulated
+(--control): torque mode with dc_link feedback on a fixed-speed plant at the rated speed,
+asking the rated torque, and the cascade (current mode) with torque_estimate feedback at the
+rated point, started at the rated speed; each with a round trip per current-loop tick and with
+the delegated current loop (the plant's shadow runs the ticks between Hall edges). Prints for
+each the real-time factor (sim seconds per wall second), stops and round trips (stops the plant
+waited for; the others were answered by a prediction) per wall second and where the time per
+stop goes: plant advance (with the shadow's ticks), publish (serialise and hand to DDS),
+waiting for the answer (DDS both ways plus the commutator), the commutator's answer (its
+update, predictions, replay of the ticks), and the serialisation. Best of --repeats runs.
 
-    .venv/bin/python tests/benchmarks/bench_nodes.py [--seconds S] [--repeats N]
-        [--hall-count 6 3] [--prediction-depth K]
+    .venv/bin/python tests/benchmarks/bench_nodes.py [--seconds S] [--current-seconds S]
+        [--repeats N] [--hall-count 6 3] [--prediction-depth K]
+        [--control voltage torque current]
 """
 
 from __future__ import annotations
@@ -18,6 +24,7 @@ import sys
 import time
 import timeit
 from pathlib import Path
+from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'nodes'))
 
@@ -34,26 +41,47 @@ from node_harness import (  # noqa: E402
 from bldc_commutator_pkg import (  # noqa: E402
     Commutator,
     CommutatorParams,
+    CurrentLoopParams,
     SpeedLoopParams,
     protocol,  # noqa: E402
 )
 from bldc_sim_pkg.cosim import LockstepPlant, run_in_process  # noqa: E402
 from bldc_sim_pkg.plant import Plant, PlantOptions, load_params  # noqa: E402
 
+# control -> (commutator parameters, plant parameters); the current modes at the rated point.
+RATED_SPEED, RATED_TORQUE = 167.55, 2.0
+Values = dict[str, Any]
+CONTROLS: dict[str, tuple[Values, Values]] = {
+    'voltage': ({'speed_setpoint': RATED_SPEED}, {}),
+    'torque': ({'control_mode': 'torque', 'current_feedback': 'dc_link',
+                'torque_setpoint': RATED_TORQUE},
+               {'load_mode': 'fixed_speed', 'fixed_speed': RATED_SPEED}),
+    'current': ({'control_mode': 'current', 'current_feedback': 'torque_estimate',
+                 'speed_setpoint': RATED_SPEED}, {'initial_speed': RATED_SPEED}),
+}
 FINISH = re.compile(r'finished: ([\d.]+) s sim in ([\d.]+) s wall \(RTF ([\d.]+)\), (\d+) stops, '
                     r'(\d+) round trips; per stop: plant (\d+) us, publish (\d+) us, waiting '
                     r'for the answer (\d+) us')
 
 
-def in_process(seconds: float, halls: int) -> dict[str, float]:
-    params = load_params()
+def in_process(seconds: float, halls: int, control: str = 'voltage',
+               delegate: bool = False) -> dict[str, float]:
+    commutator_params, plant_params = CONTROLS[control]
+    params = load_params(overrides_from='bench', **plant_params)
+    current = CurrentLoopParams(
+        control_mode=commutator_params.get('control_mode', 'voltage'),
+        current_feedback=commutator_params.get('current_feedback', 'dc_link'))
     commutator = Commutator(CommutatorParams(hall_count=halls, pole_pairs=params.pole_pairs),
-                            SpeedLoopParams())
-    commutator.set_speed(params.rated_speed)
-    lockstep = LockstepPlant(Plant(params, PlantOptions(hall_count=halls)))
-    run_in_process(lockstep, commutator, 0.01)                 # compile
+                            SpeedLoopParams(), current_loop=current)
+    if control == 'torque':
+        commutator.set_torque(commutator_params['torque_setpoint'])
+    else:
+        commutator.set_speed(commutator_params['speed_setpoint'])
+    lockstep = LockstepPlant(Plant(params, PlantOptions(hall_count=halls)),
+                             delegation=delegate)
+    run_in_process(lockstep, commutator, 0.01, delegate=delegate)                 # compile
     t0 = time.perf_counter()
-    stops = run_in_process(lockstep, commutator, 0.01 + seconds)
+    stops = run_in_process(lockstep, commutator, 0.01 + seconds, delegate=delegate)
     wall = time.perf_counter() - t0
     return {'rtf': seconds / wall, 'stops_per_s': stops / wall}
 
@@ -71,13 +99,25 @@ def serialisation_us() -> dict[str, float]:
 
 
 def ros_run(listener: Listener, seconds: float, composed: bool, halls: int,
-            depth: int) -> dict[str, float]:
+            depth: int, control: str = 'voltage', delegate: bool = True) -> dict[str, float]:
     from diagnostic_msgs.msg import DiagnosticArray
-    diagnostics = listener.subscribe(DiagnosticArray, '/diagnostics')
+    from std_msgs.msg import Float64MultiArray
+    if '/diagnostics' not in listener.messages:
+        listener.subscribe(DiagnosticArray, '/diagnostics')
+        # The plant starts once this reads its telemetry, so the listener has discovered the
+        # run's publishers and gets the commutator's last diagnostics even from a short run.
+        listener.subscribe(Float64MultiArray, 'telemetry')
+    diagnostics = listener.messages['/diagnostics']
     diagnostics.clear()
-    plant_args = ['--ros-args', '-p', f'duration:={seconds}', '-p', f'hall_count:={halls}']
-    commutator_args = ['-p', 'speed_setpoint:=167.55', '-p', f'prediction_depth:={depth}',
-                       '-p', 'diagnostics_period:=0.2']
+    commutator_params, plant_params = CONTROLS[control]
+    in_plant = str(delegate).lower()
+    plant_args = ['--ros-args', '-p', f'duration:={seconds}', '-p', f'hall_count:={halls}',
+                  '-p', f'current_loop_in_plant:={in_plant}', '-p', 'telemetry_readers:=1']
+    commutator_args = ['-p', f'prediction_depth:={depth}', '-p', 'diagnostics_period:=0.2',
+                       '-p', f'current_loop_in_plant:={in_plant}']
+    for args, pairs in ((plant_args, plant_params), (commutator_args, commutator_params)):
+        for name, value in pairs.items():
+            args += ['-p', f'{name}:={value}']
     with Processes() as procs:
         if composed:
             child = procs.start(COMPOSED + plant_args + commutator_args)
@@ -94,9 +134,9 @@ def ros_run(listener: Listener, seconds: float, composed: bool, halls: int,
     assert found is not None, line
     sim, wall, rtf, stops, trips, plant_us, publish_us, wait_us = found.groups()
     update_us = float('nan')
-    for msg in reversed(diagnostics):
+    for msg in reversed(diagnostics):      # the commutator's last (composed: sent at the end)
         values = {kv.key: kv.value for kv in msg.status[0].values}
-        if 'update_time [us]' in values:
+        if 'update_time [us]' in values and values['updates'] != '0':
             update_us = float(values['update_time [us]'])
             break
     return {'rtf': float(rtf), 'stops_per_s': int(stops) / float(wall),
@@ -105,14 +145,32 @@ def ros_run(listener: Listener, seconds: float, composed: bool, halls: int,
             'wait_us': float(wait_us), 'commutator_update_us': update_us}
 
 
+def print_ros(listener: Listener, args, halls: int, control: str, seconds: float,
+              delegate: bool, label: str) -> None:
+    for composed, name in ((False, 'two processes'), (True, 'composed')):
+        runs = [ros_run(listener, seconds, composed, halls, args.prediction_depth, control,
+                        delegate) for _ in range(args.repeats)]
+        best = max(runs, key=lambda r: r['rtf'])
+        each = ', '.join(f'{r["rtf"]:.2f}' for r in runs)
+        print(f'{halls} Halls, {control}, {name}, {label}: RTF {best["rtf"]:.3g} (runs: '
+              f'{each}), {best["stops_per_s"]:.0f} stops/s, {best["trips_per_s"]:.0f} round '
+              f'trips/s; per stop: plant {best["plant_us"]:.0f} us, publish '
+              f'{best["publish_us"]:.0f} us, waiting {best["wait_us"]:.0f} us (of which the '
+              f'commutator\'s answer {best["commutator_update_us"]:.0f} us)', flush=True)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument('--seconds', type=float, default=2.0, help='sim time per run (default 2)')
+    ap.add_argument('--seconds', type=float, default=2.0,
+                    help='sim time per voltage-mode run (default 2)')
+    ap.add_argument('--current-seconds', type=float, default=0.5,
+                    help='sim time per current- or torque-mode run (default 0.5)')
     ap.add_argument('--repeats', type=int, default=3, help='runs per mode, best kept')
     ap.add_argument('--hall-count', type=int, nargs='+', default=[6, 3], choices=(3, 6))
     ap.add_argument('--prediction-depth', type=int, default=8,
                     help='commutator prediction_depth (0: a round trip per stop)')
+    ap.add_argument('--control', nargs='+', default=list(CONTROLS), choices=tuple(CONTROLS))
     args = ap.parse_args()
     use_isolated_ros_domain()
     import rclpy
@@ -122,22 +180,18 @@ def main() -> int:
         ser = serialisation_us()
         print('serialisation per message: ' +
               ', '.join(f'{k} {v:.1f} us' for k, v in ser.items()))
-        for halls in args.hall_count:
-            ref = in_process(args.seconds, halls)
-            print(f'{halls} Halls, in-process lock-step logic (no ROS): RTF {ref["rtf"]:.2f}, '
-                    f'{ref["stops_per_s"]:.0f} stops/s')
-            for composed, name in ((False, 'two processes, lock-step'),
-                                     (True, 'composed (one process, EventsExecutor)')):
-                runs = [ros_run(listener, args.seconds, composed, halls, args.prediction_depth)
-                        for _ in range(args.repeats)]
-                best = max(runs, key=lambda r: r['rtf'])
-                each = ', '.join(f'{r["rtf"]:.2f}' for r in runs)
-                print(f'{halls} Halls, {name}, prediction_depth {args.prediction_depth}: RTF '
-                      f'{best["rtf"]:.2f} (runs: {each}), {best["stops_per_s"]:.0f} stops/s, '
-                      f'{best["trips_per_s"]:.0f} round trips/s; per stop: plant '
-                      f'{best["plant_us"]:.0f} us, publish {best["publish_us"]:.0f} us, waiting '
-                      f'{best["wait_us"]:.0f} us (of which commutator update '
-                      f'{best["commutator_update_us"]:.0f} us)')
+        for control in args.control:
+            seconds = args.seconds if control == 'voltage' else args.current_seconds
+            for halls in args.hall_count:
+                paths = ([(False, f'prediction_depth {args.prediction_depth}')]
+                         if control == 'voltage' else
+                         [(False, 'a round trip per tick'), (True, 'delegated current loop')])
+                for delegate, label in paths:
+                    ref = in_process(seconds, halls, control, delegate)
+                    print(f'{halls} Halls, {control}, in-process lock-step logic (no ROS), '
+                          f'{label}: RTF {ref["rtf"]:.2f}, {ref["stops_per_s"]:.0f} stops/s',
+                          flush=True)
+                    print_ros(listener, args, halls, control, seconds, delegate, label)
     finally:
         listener.close()
         rclpy.try_shutdown()
