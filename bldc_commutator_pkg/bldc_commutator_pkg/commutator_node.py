@@ -46,9 +46,9 @@ from .protocol import (
     MAX_PREDICTIONS,
     Answerer,
     GatesEncoder,
+    HallDecoder,
     StopMessage,
     TickRow,
-    decode_joint_state,
     decode_ticks,
     description,
     encode_state,
@@ -125,6 +125,7 @@ class CommutatorNode(Node):
         self._parked: tuple[int, StopMessage, bytes] | None = None    # (seq, stop, raw hall)
         self._batches: dict[int, list[TickRow]] = {}
         self._encoder = GatesEncoder()
+        self._decoder = HallDecoder()
         self.gates_pub = self.create_publisher(Float64MultiArray, 'gates', QOS_LOCKSTEP)
         self.state_pub = self.create_publisher(UInt8MultiArray, 'commutator_state',
                                                QOS_LOCKSTEP)
@@ -205,7 +206,7 @@ class CommutatorNode(Node):
         gates message published, or None (refused, or waiting for its ticks). The state sent
         with it, if any, was published on commutator_state just before (last_state)."""
         try:
-            stamp, names, position = decode_joint_state(raw)
+            stamp, names, position = self._decoder.decode(raw)
             stop = parse_stop(names, position)
             if raw_ticks is not None:
                 ticks_seq, rows = decode_ticks(raw_ticks)
@@ -491,6 +492,16 @@ class CommutatorNode(Node):
         array_msg.header.stamp.nanosec = ns
         self.diag_pub.publish(array_msg)
 
+    def summary(self) -> str:
+        """The current loop's counts so far (empty in voltage mode), for the end of a run."""
+        if not self.current_params.regulated:
+            return ''
+        s, a = self.commutator.status, self.answerer
+        return (f'{self.mode} control, {self.current_params.current_feedback} feedback: '
+                f'{s.saturated_commutations} of {s.commutations} commutations saturated the '
+                f'current loop ({s.saturated_ticks} of {s.current_ticks} ticks); '
+                f'{a.replayed} ticks replayed from the plant, {a.replay_mismatches} unlike')
+
     def flush(self, timeout: float = 2.0) -> None:
         """The diagnostics now, and wait (bounded) until the reliable readers have them."""
         from rclpy.duration import Duration
@@ -533,6 +544,9 @@ def main(args=None) -> int:
         pass
     finally:
         if node is not None:
+            summary = node.summary()
+            if summary:
+                print(f'commutator_node: {summary}', flush=True)
             node.destroy_node()
         rclpy.try_shutdown()
     return 0

@@ -458,6 +458,38 @@ def decode_joint_state(buf: bytes) -> tuple[int, list[str], tuple[float, ...]]:
     return sec * NS_PER_S + nanosec, names, r.doubles()
 
 
+class HallDecoder:
+    """decode_joint_state for a stream of messages of one layout: the frame and names of the
+    last message are kept, and a message whose bytes from its frame_id to its position
+    values are the same is read with one comparison and one unpack."""
+
+    def __init__(self):
+        self._prefix = b''
+        self._names: list[str] = []
+        self._format = ''
+        self._end = 0
+
+    def decode(self, buf: bytes) -> tuple[int, list[str], tuple[float, ...]]:
+        end = self._end
+        if end and len(buf) >= end and buf[12:end] == self._prefix:
+            sec, nanosec = struct.unpack_from('<iI', buf, 4)
+            return (sec * NS_PER_S + nanosec, self._names,
+                    struct.unpack_from(self._format, buf, end))
+        stamp, names, position = decode_joint_state(buf)
+        if buf[1] == 1 and len(names) == len(position) and position:
+            # The values end where velocity's count starts; they start 8 bytes per value back.
+            r = _CdrReader(buf)
+            r.pos = 12
+            r.string()
+            for _ in range(r.u32()):
+                r.string()
+            r.u32()
+            r._align(8)
+            self._prefix, self._end = bytes(buf[12:r.pos]), r.pos
+            self._names, self._format = names, f'<{len(position)}d'
+        return stamp, names, position
+
+
 def decode_float64_array(buf: bytes) -> tuple[float, ...]:
     """data of a serialised std_msgs/Float64MultiArray."""
     r = _CdrReader(buf)

@@ -88,12 +88,14 @@ def in_process(seconds: float, halls: int, control: str = 'voltage',
 
 def serialisation_us() -> dict[str, float]:
     hall, gates = protocol.HallEncoder(6), protocol.GatesEncoder()
+    decoder = protocol.HallDecoder()
     raw_hall = hall.encode(123456789, 0b101011, 99)
     raw_gates = gates.encode([0.8, 0, 0, 0, 0, 1], 99, 123456789, 123456000)
     n = 20000
     return {name: 1e6 * timeit.timeit(fn, number=n) / n for name, fn in (
         ('hall encode', lambda: hall.encode(123456789, 0b101011, 99)),
         ('hall decode', lambda: protocol.decode_joint_state(raw_hall)),
+        ('hall decode (HallDecoder, the node\'s)', lambda: decoder.decode(raw_hall)),
         ('gates encode', lambda: gates.encode([0.8, 0, 0, 0, 0, 1], 99, 123456789, 1)),
         ('gates decode', lambda: protocol.decode_float64_array(raw_gates)))}
 

@@ -15,6 +15,9 @@ from bldc_commutator_pkg.protocol import (
     NOT_DELEGATING,
     TELEMETRY_COLUMNS,
     Answerer,
+    HallDecoder,
+    HallEncoder,
+    decode_joint_state,
     decode_state,
     decode_ticks,
     encode_state,
@@ -143,6 +146,12 @@ def test_state_and_ticks_messages_round_trip_and_foreign_bytes_are_refused():
     assert copy.update(5e-5, 0b101, (1.0, -1.0, 0.0)) == \
         commutator.update(5e-5, 0b101, (1.0, -1.0, 0.0))
     rows = [tuple(float(i + 12 * k) for i in range(12)) for k in range(3)]
+    decoder = HallDecoder()              # the node's: the layout of the last message kept
+    for raw in (HallEncoder(6).encode(5, 0b101011, 1, (1.0, -2.0, 1.0), 4, 12),
+                HallEncoder(6).encode(10**10 + 7, 0b101010, 2, (0.5, -0.25, -0.25)),
+                HallEncoder(3).encode(9, 0b101, 3)):
+        assert decoder.decode(raw) == decode_joint_state(raw)
+        assert decoder.decode(raw) == decode_joint_state(raw)      # from the kept layout
     assert decode_ticks(encode_ticks(11, rows)) == (11, rows)
 
     class Payload:

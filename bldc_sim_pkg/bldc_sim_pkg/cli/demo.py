@@ -13,11 +13,13 @@ import argparse
 import dataclasses
 import json
 import os
+import re
 import subprocess
 import sys
 import time
 from datetime import datetime
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -44,6 +46,7 @@ PROGRESS_AFTER = 3.0         # s of wall time before in-process progress is show
 CHUNK = 0.02                 # s simulated between progress checks
 MODES = ((3, '3-Hall'), (6, '6-Hall'))
 RUN_TIMEOUT_S = 600.0        # wall time one ROS run may take before it is stopped
+SUMMARY = re.compile(r'(\d+) of (\d+) commutations saturated the current loop')
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
@@ -72,17 +75,15 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     ap.add_argument('--control', choices=sweep.CONTROLS, default='voltage',
                     help='voltage (default): the speed loop sets the duty; current: a 20 kHz '
                          'current loop under a cascade speed loop; torque: the current loop '
-                         'holds the load torque on a fixed-speed plant at --speed (both need '
-                         '--in-process: the commutator node runs voltage mode)')
+                         'holds the load torque on a fixed-speed plant at --speed (over ROS 2 '
+                         'the plant node runs the current loop on a copy of the commutator '
+                         'between Hall edges: the same figures)')
     ap.add_argument('--feedback', choices=sweep.FEEDBACKS, default=None,
                     help='the current loop\'s feedback with --control current or torque '
                          '(default dc_link, the single-shunt drive)')
     args = ap.parse_args(argv)
     if args.control == 'voltage' and args.feedback is not None:
         ap.error('argument --feedback: needs --control current or torque')
-    if args.control != 'voltage' and not args.in_process:
-        ap.error(f'argument --control: {args.control} runs in process only (the commutator '
-                 'node runs voltage mode): add --in-process')
     if args.control != 'voltage' and args.feedback is None:
         args.feedback = 'dc_link'
     if args.duration is None:
@@ -182,14 +183,22 @@ def carrier(args: argparse.Namespace) -> float | None:
 
 # -- over ROS 2 -----------------------------------------------------------------------------
 def launch_config(params, hall_count: int, args: argparse.Namespace, load: float) -> dict:
-    return {
-        'namespace': '',
-        'plant': {'mode': 'lockstep', 'hall_count': hall_count, 'duration': args.duration,
-                  'load_torque': load, 'pwm': args.pwm},
-        'commutator': {'hall_count': hall_count, 'pole_pairs': params.pole_pairs,
-                       'pwm_scheme': args.scheme,
-                       'speed_setpoint': args.speed},
-    }
+    """The bldc_launch config of one mode: as the in-process loop (sweep.build_closed_loop),
+    torque mode on a fixed-speed plant at --speed asking the load torque."""
+    plant: dict[str, Any] = {'mode': 'lockstep', 'hall_count': hall_count,
+                             'duration': args.duration, 'load_torque': load, 'pwm': args.pwm}
+    commutator: dict[str, Any] = {'hall_count': hall_count, 'pole_pairs': params.pole_pairs,
+                                  'pwm_scheme': args.scheme, 'speed_setpoint': args.speed}
+    config: dict[str, Any] = {'namespace': '', 'plant': plant, 'commutator': commutator}
+    if args.control != 'voltage':
+        config['current_loop_in_plant'] = True
+        commutator.update(control_mode=args.control, current_feedback=args.feedback,
+                          ke=params.ke)
+    if args.control == 'torque':
+        plant.update(load_mode='fixed_speed', fixed_speed=args.speed)
+        del commutator['speed_setpoint']
+        commutator['torque_setpoint'] = load
+    return config
 
 
 def run_over_ros(params, hall_count: int, label: str, args: argparse.Namespace, load: float,
@@ -224,9 +233,29 @@ def run_over_ros(params, hall_count: int, label: str, args: argparse.Namespace, 
                        f'{done.returncode}; see {log}: ' + ' | '.join(tail))
     try:
         run = run_from_bag(bag, label=label)
+        run = current_loop_run(run, args, log.read_text())
         return analyse(run, **window(args))
     except (BagError, RunError, ValueError) as exc:
         return stopped(params, hall_count, label, str(exc))
+
+
+def current_loop_run(run, args: argparse.Namespace, log: str):
+    """A recorded current- or torque-mode run as the in-process demo has it: the settled part
+    of the cascade, the fixed speed as the set-point in torque mode, and the commutator's
+    count of saturated commutations (its summary line at the end of the run) in the notes."""
+    if args.control == 'voltage':
+        return run
+    found = SUMMARY.findall(log)
+    if not found:
+        raise RunError('the commutator printed no summary of its current loop')
+    saturated, commutations = found[-1]
+    notes = {**run.notes, 'saturated': f'{saturated} of {commutations} commutations '
+                                       'saturated the current loop'}
+    columns = run.columns
+    if args.control == 'current' and args.settle is None:
+        keep = columns['t'] >= sweep.SETTLE_S_BY_CONTROL['current']
+        columns = {name: values[keep] for name, values in columns.items()}
+    return dataclasses.replace(run, columns=columns, notes=notes, speed_setpoint=args.speed)
 
 
 # -- the report -----------------------------------------------------------------------------
@@ -236,6 +265,8 @@ def report(args: argparse.Namespace) -> int:
     load = base.rated_torque if args.load is None else args.load
     params = load_params(overrides_from='--load', load_mode='constant', load_torque=load)
     where = 'in this process' if args.in_process else 'over ROS 2 (lock-step, two processes)'
+    if not args.in_process and args.control != 'voltage':
+        where += '; the current loop run in the plant between Hall edges'
     control = ('voltage control' if args.control == 'voltage' else
                f'{args.control} control, {args.feedback} feedback')
     print(f'bldc_demo: {control}, {args.pwm} bridge, {args.scheme}, set-point {args.speed:.2f} '

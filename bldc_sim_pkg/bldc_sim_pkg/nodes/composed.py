@@ -39,6 +39,8 @@ def main(args=None) -> int:
         spin_until_done(executor, nodes)
         plant.flush()
         commutator.flush()
+        if commutator.summary():
+            print(f'composed: {commutator.summary()}', flush=True)
     except ParameterError as exc:
         print(f'composed: {exc}', file=sys.stderr)
         return 2
