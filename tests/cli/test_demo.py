@@ -96,7 +96,8 @@ def test_the_control_mode_is_a_dimension_of_the_demo(capsys, tmp_path):
 
 
 @pytest.mark.parametrize('argv, message', [
-    (['--control', 'current'], 'runs in process only'),
+    (['--control', 'torque', '--feedback', 'dc_link', '--in-process', '--pwm', 'pulse'],
+     'invalid choice'),
     (['--feedback', 'dc_link'], 'needs --control current or torque'),
     (['--in-process', '--control', 'torque', '--feedback', 'shunt'], 'invalid choice'),
 ])
@@ -104,3 +105,23 @@ def test_control_flags_that_cannot_work_are_refused(argv, message):
     done = subprocess.run([sys.executable, '-m', 'bldc_sim_pkg.cli.demo', *argv],
                           capture_output=True, text=True, timeout=60)
     assert done.returncode == 2 and message in done.stderr and 'Traceback' not in done.stderr
+
+
+def test_the_ros_demo_runs_the_nodes_in_the_control_mode_asked():
+    params = demo.load_params()
+    args = demo.parse_args(['--control', 'torque', '--feedback', 'phase_peak', '--speed', '90'])
+    config = demo.launch_config(params, 3, args, 1.5)
+    assert config['current_loop_in_plant'] is True
+    assert config['plant']['load_mode'] == 'fixed_speed' and config['plant']['fixed_speed'] == 90
+    assert config['commutator']['control_mode'] == 'torque'
+    assert config['commutator']['current_feedback'] == 'phase_peak'
+    assert config['commutator']['torque_setpoint'] == 1.5
+    assert 'speed_setpoint' not in config['commutator']
+    args = demo.parse_args(['--control', 'current'])
+    args.speed = 120.0
+    config = demo.launch_config(params, 6, args, 2.0)
+    assert config['commutator']['speed_setpoint'] == 120.0
+    assert config['commutator']['current_feedback'] == 'dc_link'
+    assert 'fixed_speed' not in config['plant']
+    voltage = demo.launch_config(params, 6, demo.parse_args([]), 2.0)
+    assert 'control_mode' not in voltage['commutator'] and 'current_loop_in_plant' not in voltage

@@ -113,3 +113,38 @@ def test_topic_list_echo_and_hz_against_a_running_plant():
     assert runs['echo'].count('---') == 2 and "name: ['rotor']" in runs['echo']
     rate = float(re.search(r'average rate ([\d.e+]+) Hz', runs['hz']).group(1))
     assert 100 < rate < 400                  # /clock every 5 ms of sim time, paced at 1x
+
+
+def test_launcher_config_key_runs_the_current_loop_in_the_plant_or_not(tmp_path):
+    from bldc_sim_pkg.cli import launch
+    lines = {}
+    for in_plant in (True, False):
+        config = tmp_path / f'torque_{in_plant}.yaml'
+        config.write_text(
+            f'current_loop_in_plant: {str(in_plant).lower()}\n'
+            'plant: {hall_count: 3, load_mode: fixed_speed, fixed_speed: 100.0}\n'
+            'commutator: {hall_count: 3, control_mode: torque, torque_setpoint: 2.0}\n')
+        assert launch.read_config(config)['plant']['current_loop_in_plant'] is in_plant
+        with Processes() as procs:
+            launcher = procs.start(LAUNCH + [str(config), '--composed', '--duration', '0.02'])
+            out = Output(launcher)
+            assert launcher.wait(timeout=60) == 0, out.text()
+        lines[in_plant] = out.text()
+    assert 'current-loop ticks run here on the shadow' in lines[True]
+    assert 'current-loop ticks' not in lines[False]
+    for text in lines.values():      # the commutator's summary of its current loop
+        assert re.search(r'\[composed\] composed: torque control, dc_link feedback: \d+ of \d+ '
+                         r'commutations saturated', text), text
+
+
+@pytest.mark.parametrize(('content', 'message'), [
+    ('current_loop_in_plant: maybe\n', 'current_loop_in_plant must be true or false'),
+    ('current_loop_in_plant: true\nplant: {current_loop_in_plant: false}\n',
+     'plant.current_loop_in_plant (False) contradicts current_loop_in_plant (True)'),
+])
+def test_a_bad_current_loop_in_plant_key_is_named(tmp_path, content, message):
+    from bldc_sim_pkg.cli import launch
+    config = tmp_path / 'bad.yaml'
+    config.write_text(content)
+    with pytest.raises(launch.UsageError, match=re.escape(message)):
+        launch.read_config(config)
