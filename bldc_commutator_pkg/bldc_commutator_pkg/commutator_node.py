@@ -1,8 +1,8 @@
 """commutator_node: the commutator library on ROS 2 (Hall in, gate duties out).
 
 Subscribes `hall` (sensor_msgs/JointState with the phase currents, see protocol.py),
-`current_ticks` (the ticks a plant ran on its shadow, delegated current loop), `speed_command`
-(std_msgs/Float64, rad/s mechanical; voltage and current modes), `duty_command`
+`current_ticks` (a stop with the ticks a plant ran on its shadow: the delegated current loop),
+`speed_command` (std_msgs/Float64, rad/s mechanical; voltage and current modes), `duty_command`
 (std_msgs/Float64, signed open-loop duty; voltage mode) and `torque_command` (std_msgs/Float64,
 N*m; torque mode); with `vesc_topics` also `commands/motor/speed` (electrical RPM) and
 `commands/motor/duty_cycle` ([-1, 1]). Publishes `gates` (std_msgs/Float64MultiArray: the
@@ -44,10 +44,10 @@ from .params import (
 from .protocol import (
     COMMUTATOR_DESCRIPTION,
     MAX_PREDICTIONS,
+    TICKS_STOP_FIELDS,
     Answerer,
     GatesEncoder,
     HallDecoder,
-    StopMessage,
     TickRow,
     decode_ticks,
     description,
@@ -82,8 +82,7 @@ COMMUTATOR_FIELDS = [f.name for f in fields(CommutatorParams)]
 LOOP_FIELDS = [f.name for f in fields(SpeedLoopParams)]
 CURRENT_FIELDS = [f.name for f in fields(CurrentLoopParams)]
 ALL_SPECS = {**SPECS, **CURRENT_LOOP_SPECS, **NODE_SPECS}
-# The parked halves of a stop whose two messages (hall, current_ticks) travel apart.
-KEPT_BATCHES = 8
+HALL, TICKS = 'hall', 'current_ticks'      # the two topics a stop comes on
 LATER = ' (at the next stop the plant waits for: after a prediction or a delegation)'
 QOS_LOCKSTEP = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                           history=HistoryPolicy.KEEP_LAST)
@@ -122,8 +121,6 @@ class CommutatorNode(Node):
         self.refused_stops = 0
         self._faults_seen = 0
         self._mismatches_seen = 0
-        self._parked: tuple[int, StopMessage, bytes] | None = None    # (seq, stop, raw hall)
-        self._batches: dict[int, list[TickRow]] = {}
         self._encoder = GatesEncoder()
         self._decoder = HallDecoder()
         self.gates_pub = self.create_publisher(Float64MultiArray, 'gates', QOS_LOCKSTEP)
@@ -138,7 +135,7 @@ class CommutatorNode(Node):
         if not local:
             self.create_subscription(JointState, 'hall', self._on_hall, QOS_LOCKSTEP,
                                      raw=True)
-            self.create_subscription(Float64MultiArray, 'current_ticks', self._on_ticks,
+            self.create_subscription(Float64MultiArray, TICKS, self._on_ticks,
                                      QOS_LOCKSTEP, raw=True)
         self.create_subscription(Float64, 'speed_command', self._on_speed, 10)
         self.create_subscription(Float64, 'duty_command', self._on_duty, 10)
@@ -177,42 +174,29 @@ class CommutatorNode(Node):
         self.answer_stop(raw)
 
     def _on_ticks(self, raw: bytes) -> None:
-        """The ticks a plant ran on its shadow before the stop of the same seq; that stop
-        is answered once both halves are here."""
-        try:
-            seq, rows = decode_ticks(raw)
-        except (ValueError, IndexError) as exc:
-            self.get_logger().warning(f'current_ticks message refused: {exc}',
-                                      throttle_duration_sec=5)
-            return
-        if seq == self.last_seq:
-            return                                # a re-sent batch: already replayed
-        self._batches[seq] = rows
-        while len(self._batches) > KEPT_BATCHES:
-            self._batches.pop(next(iter(self._batches)))
-        parked = self._parked
-        if parked is not None and parked[0] == seq:
-            self._parked = None
-            self.answer_stop(parked[2])
+        self.answer_stop(raw, TICKS)
 
-    def answer_local(self, raw: bytes, raw_ticks: bytes | None = None
-                     ) -> tuple[bytes, bytes | None] | None:
+    def answer_local(self, raw: bytes, topic: str = HALL) -> tuple[bytes, bytes | None] | None:
         """Composed: answer_stop's gates message and the state message sent with it."""
-        gates = self.answer_stop(raw, raw_ticks)
+        gates = self.answer_stop(raw, topic)
         return None if gates is None else (gates, self.last_state)
 
-    def answer_stop(self, raw: bytes, raw_ticks: bytes | None = None) -> bytes | None:
-        """Answer one serialised hall message (and, composed, its current_ticks message): the
-        gates message published, or None (refused, or waiting for its ticks). The state sent
-        with it, if any, was published on commutator_state just before (last_state)."""
+    def answer_stop(self, raw: bytes, topic: str = HALL) -> bytes | None:
+        """Answer one serialised stop (a hall message, or a current_ticks message: a stop
+        with the ticks the plant ran before it): the gates message published, or None
+        (refused). The state sent with it, if any, was published on commutator_state just
+        before (last_state)."""
+        ticks: list[TickRow] = []
         try:
-            stamp, names, position = self._decoder.decode(raw)
-            stop = parse_stop(names, position)
-            if raw_ticks is not None:
-                ticks_seq, rows = decode_ticks(raw_ticks)
-                self._batches[ticks_seq] = rows
+            if topic == TICKS:
+                stamp, stop, ticks = decode_ticks(raw)
+                names = list(TICKS_STOP_FIELDS)
+            else:
+                stamp, names, position = self._decoder.decode(raw)
+                stop = parse_stop(names, position)
         except (ValueError, IndexError) as exc:
-            self.get_logger().warning(f'hall message refused: {exc}', throttle_duration_sec=5)
+            self.get_logger().warning(f'{topic} message refused: {exc}',
+                                      throttle_duration_sec=5)
             return None
         seq = stop.seq
         if seq is not None and seq == self.last_seq and self.last_answer is not None:
@@ -227,16 +211,6 @@ class CommutatorNode(Node):
                 f'hall message refused: control_mode {self.mode!r} needs the phase currents '
                 f'(entries ia, ib, ic), names are {list(names)}', throttle_duration_sec=5)
             return None
-        ticks: list[TickRow] = []
-        if stop.batched_ticks:
-            got = self._batches.pop(seq, None) if seq is not None else None
-            if got is None:                       # its ticks are still on the way: park it
-                self._parked = (seq, stop, raw) if seq is not None else None
-                return None
-            if len(got) != stop.batched_ticks:
-                self.get_logger().error(f'stop {seq}: {len(got)} ticks came, the stop says '
-                                        f'{stop.batched_ticks}')
-            ticks = got
         if stamp < self.last_stamp:
             self.get_logger().warning(
                 f'sim time went back ({ns_to_s(stamp):.9f} s < {ns_to_s(self.last_stamp):.9f}'

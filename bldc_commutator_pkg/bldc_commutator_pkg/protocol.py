@@ -67,7 +67,7 @@ PREDICTION_LABEL = 'predictions:' + ','.join(PREDICTION_FIELDS)
 MAX_PREDICTIONS = 64
 # The delegated current loop (module docstring): the stop's currents and what the plant holds.
 CURRENT_FIELDS = ('ia', 'ib', 'ic')
-STOP_FIELDS = CURRENT_FIELDS + ('state_version', 'batched_ticks')
+STOP_FIELDS = CURRENT_FIELDS + ('state_version',)
 NO_STATE = -1                # the plant holds no shadow commutator
 NOT_DELEGATING = -2          # the plant runs no current loop: ask at every tick
 DELEGATION_FIELDS = ('state_version', 'state_sent')
@@ -76,6 +76,9 @@ DELEGATION_LABEL = 'delegation:' + ','.join(DELEGATION_FIELDS)
 TICK_FIELDS = ('stamp_ns', 'code') + CURRENT_FIELDS + SWITCH_LABELS + ('wake_ns',)
 TICK_LENGTH = len(TICK_FIELDS)
 TICKS_LABEL = 'ticks:' + ','.join(TICK_FIELDS)
+# The stop that ends a delegation, at the head of its current_ticks message.
+TICKS_STOP_FIELDS = ('seq', 'stamp_ns', 'code') + STOP_FIELDS
+TICKS_STOP_LABEL = 'stop:' + ','.join(TICKS_STOP_FIELDS)
 MAX_BATCHED_TICKS = 512      # a round trip at least this often (bounds message and latency)
 # A tick the plant ran on its shadow: stamp_ns, code, ia, ib, ic, the six duties, wake_ns.
 TickRow = tuple[float, ...]
@@ -130,11 +133,11 @@ def hall_names(sensors: int) -> list[str]:
 
 
 def hall_positions(code: int, sensors: int, seq: int,
-                   currents: Sequence[float] = (0.0, 0.0, 0.0), state_version: int = NO_STATE,
-                   batched_ticks: int = 0) -> list[float]:
+                   currents: Sequence[float] = (0.0, 0.0, 0.0),
+                   state_version: int = NO_STATE) -> list[float]:
     levels = [float((code >> (sensors - 1 - i)) & 1) for i in range(sensors)]
     return ([float(code)] + levels + [float(i) for i in currents]
-            + [float(state_version), float(batched_ticks), float(seq)])
+            + [float(state_version), float(seq)])
 
 
 class StopMessage(NamedTuple):
@@ -144,7 +147,6 @@ class StopMessage(NamedTuple):
     seq: int | None                                  # None: a message without one
     currents: tuple[float, float, float] | None      # A, at the stop; None: not sent
     state_version: int = NOT_DELEGATING              # the plant's shadow (NO_STATE: none)
-    batched_ticks: int = 0                           # rows on current_ticks for this seq
 
 
 def parse_stop(names: Sequence[str], position: Sequence[float]) -> StopMessage:
@@ -156,9 +158,7 @@ def parse_stop(names: Sequence[str], position: Sequence[float]) -> StopMessage:
     currents = None
     if all(name in entry for name in CURRENT_FIELDS):
         currents = (entry['ia'], entry['ib'], entry['ic'])
-    return StopMessage(code, seq, currents,
-                       int(entry.get('state_version', NOT_DELEGATING)),
-                       int(entry.get('batched_ticks', 0)))
+    return StopMessage(code, seq, currents, int(entry.get('state_version', NOT_DELEGATING)))
 
 
 def parse_hall(names: Sequence[str], position: Sequence[float]) -> tuple[int, int | None]:
@@ -520,14 +520,13 @@ class HallEncoder:
         self._format = f'<{len(names)}d'
 
     def encode(self, stamp: int, code: int, seq: int,
-               currents: Sequence[float] = (0.0, 0.0, 0.0), state_version: int = NO_STATE,
-               batched_ticks: int = 0) -> bytes:
+               currents: Sequence[float] = (0.0, 0.0, 0.0),
+               state_version: int = NO_STATE) -> bytes:
         buf = bytearray(self._template)
         sec, nanosec = divmod(stamp, NS_PER_S)
         struct.pack_into('<iI', buf, 4, sec, nanosec)
         struct.pack_into(self._format, buf, self._values_at,
-                         *hall_positions(code, self.sensors, seq, currents, state_version,
-                                         batched_ticks))
+                         *hall_positions(code, self.sensors, seq, currents, state_version))
         return bytes(buf)
 
 
@@ -575,34 +574,39 @@ class GatesEncoder:
         return bytes(buf)
 
 
-def encode_ticks(seq: int, rows: Sequence[TickRow]) -> bytes:
-    """The current_ticks message (std_msgs/Float64MultiArray) of the stop `seq`: data = seq,
-    then the rows of TICK_FIELDS; dim[0] = ('seq', 1, ...), dim[1] = (TICKS_LABEL, rows,
-    TICK_LENGTH)."""
+def encode_ticks(stamp: int, code: int, seq: int, currents: Sequence[float],
+                 state_version: int, rows: Sequence[TickRow]) -> bytes:
+    """The current_ticks message (std_msgs/Float64MultiArray): the stop that ends a delegation
+    (TICKS_STOP_FIELDS: what its hall message would say) followed by the rows of the ticks the
+    plant ran on its shadow before it (TICK_FIELDS each); dim[0] = (TICKS_STOP_LABEL, 1, ...),
+    dim[1] = (TICKS_LABEL, rows, TICK_LENGTH)."""
     w = _CdrWriter()
     w.u32(2)
-    w.string('seq')
+    w.string(TICKS_STOP_LABEL)
     w.u32(1)
-    w.u32(1 + TICK_LENGTH * len(rows))
+    w.u32(len(TICKS_STOP_FIELDS) + TICK_LENGTH * len(rows))
     w.string(TICKS_LABEL)
     w.u32(len(rows))
     w.u32(TICK_LENGTH)
     w.u32(0)
-    flat = [float(seq)]
+    flat = [float(seq), float(stamp), float(code), *currents, float(state_version)]
     for row in rows:
         flat.extend(row)
     w.doubles(flat)
     return bytes(w.buf)
 
 
-def decode_ticks(buf: bytes) -> tuple[int, list[TickRow]]:
-    """(seq, rows) of a serialised current_ticks message."""
+def decode_ticks(buf: bytes) -> tuple[int, StopMessage, list[TickRow]]:
+    """(stamp_ns, the stop, the rows) of a serialised current_ticks message."""
     data = decode_float64_array(buf)
-    if not data or (len(data) - 1) % TICK_LENGTH:
-        raise ValueError(f'current_ticks message must hold seq and rows of {TICK_LENGTH} '
-                         f'values ({TICKS_LABEL}); got {len(data)} values')
-    return int(data[0]), [tuple(data[i:i + TICK_LENGTH])
-                          for i in range(1, len(data), TICK_LENGTH)]
+    head = len(TICKS_STOP_FIELDS)
+    if len(data) < head or (len(data) - head) % TICK_LENGTH:
+        raise ValueError(f'current_ticks message must hold {TICKS_STOP_LABEL} and rows of '
+                         f'{TICK_LENGTH} values ({TICKS_LABEL}); got {len(data)} values')
+    seq, stamp, code, ia, ib, ic, version = data[:head]
+    stop = StopMessage(int(code), int(seq), (ia, ib, ic), int(version))
+    return int(stamp), stop, [tuple(data[i:i + TICK_LENGTH])
+                              for i in range(head, len(data), TICK_LENGTH)]
 
 
 _STATE_HEADER = struct.Struct('<qq')

@@ -17,6 +17,7 @@ from bldc_commutator_pkg.protocol import (
     Answerer,
     HallDecoder,
     HallEncoder,
+    StopMessage,
     decode_joint_state,
     decode_state,
     decode_ticks,
@@ -147,12 +148,14 @@ def test_state_and_ticks_messages_round_trip_and_foreign_bytes_are_refused():
         commutator.update(5e-5, 0b101, (1.0, -1.0, 0.0))
     rows = [tuple(float(i + 12 * k) for i in range(12)) for k in range(3)]
     decoder = HallDecoder()              # the node's: the layout of the last message kept
-    for raw in (HallEncoder(6).encode(5, 0b101011, 1, (1.0, -2.0, 1.0), 4, 12),
+    for raw in (HallEncoder(6).encode(5, 0b101011, 1, (1.0, -2.0, 1.0), 4),
                 HallEncoder(6).encode(10**10 + 7, 0b101010, 2, (0.5, -0.25, -0.25)),
                 HallEncoder(3).encode(9, 0b101, 3)):
         assert decoder.decode(raw) == decode_joint_state(raw)
         assert decoder.decode(raw) == decode_joint_state(raw)      # from the kept layout
-    assert decode_ticks(encode_ticks(11, rows)) == (11, rows)
+    stamp, stop, got = decode_ticks(encode_ticks(5_000, 0b101, 11, (1.0, -0.5, -0.5), 3, rows))
+    assert (stamp, got) == (5_000, rows)
+    assert stop == StopMessage(0b101, 11, (1.0, -0.5, -0.5), 3)
 
     class Payload:
         def __reduce__(self):

@@ -4,13 +4,13 @@ Lock-step mode (default): advance to the next Hall edge or the wake time of the 
 publish `hall` for that stop (the Hall code and the phase currents sampled there), wait for
 the `gates` answer carrying the same sequence number, apply it (after `commutation_delay`), go
 on. In the current and torque modes a commutator may delegate its current loop: the plant then
-runs a shadow copy of it at the ticks between Hall edges and sends those ticks
-(`current_ticks`) with the next stop (cosim/lockstep.py, protocol.py). Nothing depends on when
-a message arrives: the same parameters give the same telemetry every run. Watchdog: no answer
-within `watchdog_timeout` wall seconds turns the bridge off and reports the fault; the node
-then idles (no spinning) until stopped. The stop is re-sent every `resend_period` meanwhile
-(an answer lost before the two sides matched); the commutator answers a repeated stop with the
-same answer.
+runs a shadow copy of it at the ticks between Hall edges and sends those ticks with the next
+stop, in one `current_ticks` message instead of `hall` (cosim/lockstep.py, protocol.py).
+Nothing depends on when a message arrives: the same parameters give the same telemetry every
+run. Watchdog: no answer within `watchdog_timeout` wall seconds turns the bridge off and
+reports the fault; the node then idles (no spinning) until stopped. The stop is re-sent every
+`resend_period` meanwhile (an answer lost before the two sides matched); the commutator
+answers a repeated stop with the same answer.
 
 Real-time mode: sim time follows the wall clock times `rate`; gate commands (the lock-step
 answer, or six plain duties from any publisher) are applied when they arrive; the
@@ -127,16 +127,16 @@ DESCRIPTION_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
 DESCRIBED_OPTIONS = ('hall_count', 'mode', 'pwm', 'sample_rate_hz', 'commutation_delay', 'rate')
 NS = 1_000_000_000
-# A commutator in this process: (hall, current_ticks or None) -> (gates, state or None).
-LocalAnswer = Callable[[bytes, bytes | None], tuple[bytes, bytes | None] | None]
+# A commutator in this process: (a stop message, its topic) -> (gates, state or None).
+LocalAnswer = Callable[[bytes, str], tuple[bytes, bytes | None] | None]
 
 
 class PlantNode(Node):
     def __init__(self, *, local_answer: LocalAnswer | None = None, **kwargs):
         """local_answer: a commutator in this process (composed), called with each serialised
-        stop and its ticks (or None) and returning its serialised answer and state message
-        (or None): the lock-step loop then runs without waiting on DDS (every message is still
-        published)."""
+        stop (and the topic it went on: hall, or current_ticks with the shadow's ticks) and
+        returning its serialised answer and state message (or None): the lock-step loop then
+        runs without waiting on DDS (every message is still published)."""
         super().__init__('bldc_plant', **kwargs)
         self.local_answer = local_answer
         opts = ros_params.declare(self, NODE_SPECS.values())
@@ -163,8 +163,9 @@ class PlantNode(Node):
         self.done = False
         # Messages reused from stop to stop.
         self._hall_encoder = HallEncoder(self.sensors)
-        self._hall = b''
-        self._ticks: bytes | None = None      # the current_ticks message of the last stop
+        # The last stop as sent (a hall or a current_ticks message), for re-sending.
+        self._stop_msg = b''
+        self._stop_topic = 'hall'
         self._states: dict[int, tuple[int, bytes]] = {}   # seq -> (version, state)
         self._parked: tuple[int | None, tuple[float, ...], float] | None = None   # answer
         self.bad_states = 0
@@ -174,6 +175,7 @@ class PlantNode(Node):
         self._clock_msg = ClockMsg()
         self.hall_pub = self.create_publisher(JointState, 'hall', RELIABLE)
         self.ticks_pub = self.create_publisher(Float64MultiArray, 'current_ticks', RELIABLE)
+        self._stop_pub = self.hall_pub
         self.clock_pub = self.create_publisher(ClockMsg, '/clock', 10)
         self.joint_pub = self.create_publisher(JointState, 'joint_states', 10)
         self.currents_pub = self.create_publisher(Vector3Stamped, 'phase_currents', 10)
@@ -258,14 +260,16 @@ class PlantNode(Node):
         t0 = time.perf_counter()
         self._publish_periodic(stop)
         m = stop.measurement
-        self._ticks = None
-        if stop.ticks:              # before the stop: the commutator replays them first
-            self._ticks = encode_ticks(stop.seq, stop.ticks)
-            self.ticks_pub.publish(self._ticks)
-        self._hall = self._hall_encoder.encode(stop.stamp_ns, stop.code, stop.seq,
-                                               (m.ia, m.ib, m.ic), stop.state_version,
-                                               len(stop.ticks))
-        self.hall_pub.publish(self._hall)
+        currents = (m.ia, m.ib, m.ic)
+        if stop.ticks:              # one message: the stop and the ticks the shadow ran
+            self._stop_topic, self._stop_pub = 'current_ticks', self.ticks_pub
+            self._stop_msg = encode_ticks(stop.stamp_ns, stop.code, stop.seq, currents,
+                                          stop.state_version, stop.ticks)
+        else:
+            self._stop_topic, self._stop_pub = 'hall', self.hall_pub
+            self._stop_msg = self._hall_encoder.encode(stop.stamp_ns, stop.code, stop.seq,
+                                                       currents, stop.state_version)
+        self._stop_pub.publish(self._stop_msg)
         self.stops += 1
         self._published_at = now = time.perf_counter()
         self.publish_s += now - t0
@@ -406,7 +410,7 @@ class PlantNode(Node):
         local_answer = self.local_answer
         assert local_answer is not None
         while self.state == 'running' and time.perf_counter() < end:
-            got = local_answer(self._hall, self._ticks)
+            got = local_answer(self._stop_msg, self._stop_topic)
             if got is None:
                 return
             gates, state = got
@@ -429,9 +433,7 @@ class PlantNode(Node):
             elif waited > self.opts['resend_period'] * (1 + self._resent_for_stop()):
                 self.resends += 1
                 self._resends_this_stop += 1
-                if self._ticks is not None:
-                    self.ticks_pub.publish(self._ticks)
-                self.hall_pub.publish(self._hall)
+                self._stop_pub.publish(self._stop_msg)
         elif not self.lockstep and self._last_gates_at is not None \
                 and now - self._last_gates_at > timeout:
             self._set_fault(f'watchdog: no gates message within {timeout:g} s')
