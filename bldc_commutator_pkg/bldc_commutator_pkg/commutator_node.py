@@ -176,6 +176,14 @@ class CommutatorNode(Node):
     def _on_ticks(self, raw: bytes) -> None:
         self.answer_stop(raw, TICKS)
 
+    def _log_mismatches(self, seq: int | None) -> None:
+        if self.answerer.replay_mismatches > self._mismatches_seen:
+            self.get_logger().error(
+                f'stop {seq}: {self.answerer.replay_mismatches - self._mismatches_seen} '
+                "tick(s) the plant's shadow ran gave answers unlike this commutator's; its "
+                'state goes to the plant again', throttle_duration_sec=5)
+            self._mismatches_seen = self.answerer.replay_mismatches
+
     def answer_local(self, raw: bytes, topic: str = HALL) -> tuple[bytes, bytes | None] | None:
         """Composed: answer_stop's gates message and the state message sent with it."""
         gates = self.answer_stop(raw, topic)
@@ -234,12 +242,7 @@ class CommutatorNode(Node):
         self.gates_pub.publish(gates)
         self.last_seq, self.last_stamp, self.answers = seq, stamp, self.answers + 1
         self.last_answer = gates
-        if self.answerer.replay_mismatches > self._mismatches_seen:
-            self.get_logger().error(
-                f'stop {seq}: {self.answerer.replay_mismatches - self._mismatches_seen} '
-                "tick(s) the plant's shadow ran gave answers unlike this commutator's; its "
-                'state goes to the plant again', throttle_duration_sec=5)
-            self._mismatches_seen = self.answerer.replay_mismatches
+        self._log_mismatches(seq)
         tracker = self.commutator.tracker
         total = sum(tracker.fault_counts.values())    # the history keeps the latest 64 only
         if total > self._faults_seen:

@@ -8,16 +8,21 @@ Times cross DDS as integer nanoseconds of sim time (header stamps):
   plant never stops before the commutator's deadline: `ns_to_s(wake_ns(w)) >= w` always.
   No wake time (w = inf) travels as NO_WAKE (-1).
 
-`hall` (sensor_msgs/JointState, one message per plant stop): `name` = HALL_FIELDS[:1 + n] +
-('seq',), `position` = the Hall code, each sensor's level (0/1, HA first), then the stop's
-sequence number (exact in a float64 up to 2**53). `header.stamp` = the stop time.
+`hall` (sensor_msgs/JointState, one message per plant stop but those on current_ticks):
+`name` = HALL_FIELDS[:1 + n] + STOP_FIELDS + ('seq',), `position` = the Hall code, each
+sensor's level (0/1, HA first), the phase currents ia, ib, ic [A] sampled at the stop, the
+shadow state version the plant holds (NO_STATE -1: none; NOT_DELEGATING -2: it takes no current
+loop), then the stop's sequence number (exact in a float64 up to 2**53). `header.stamp` = the
+stop time. parse_stop reads older layouts too (no currents: None).
 
 `gates` (std_msgs/Float64MultiArray): either the six duties Q1..Q6 (any publisher, applied when
 they arrive), or the lock-step answer GATE_FIELDS = Q1..Q6, seq, wake_ns, stamp_ns: the duties
 for the stop `seq` (whose stamp was stamp_ns), and the sim time [ns] at which the commutator
 wants to be asked again at the latest (NO_WAKE: only at the next Hall edge), followed by K >= 0
 predictions of PREDICTION_FIELDS = Q1..Q6, wake_ns each (9 + 7 K values; layout.dim[0] =
-(GATES_LABEL, 9, 9), and with K > 0 dim[1] = (PREDICTION_LABEL, K, 7)).
+(GATES_LABEL, 9, 9), and with K > 0 dim[1] = (PREDICTION_LABEL, K, 7)), or by the
+delegation DELEGATION_FIELDS = state_version, state_sent (11 values; dim[1] =
+(DELEGATION_LABEL, 1, 2)).
 
 Predictions (lock-step without a round trip per stop). Prediction 1 is what the commutator
 would answer at the answer's own wake time w0 for the same Hall code, i.e. if no Hall edge
@@ -39,6 +44,32 @@ parameters) is applied at once when no prediction is outstanding, otherwise at t
 not covered (the plant waits there), so both sides always agree on what was applied; its
 latency is at most one Hall sector. The plain 9-value answer (K = 0) is the protocol without
 predictions; a real-time plant ignores predictions.
+
+Current and torque modes. Each current-loop tick is a wake time and the commutator computes it
+from the currents of that stop, so predictions cannot cover it: without delegation every tick
+is a round trip. The delegated current loop removes them, exactly:
+
+- a plant that can run the loop says so in each stop (state_version >= NO_STATE); the
+  commutator (Answerer(delegate=True), current or torque mode, gates on) answers with a
+  delegation: its state version V, and state_sent = 1 when the plant's version is not V, the
+  state (state_transfer.dump_state) then going on `commutator_state` (std_msgs/UInt8MultiArray:
+  seq and V as two little-endian int64, then the bytes) before the answer;
+- the plant keeps that state as its shadow Commutator (after an answer without state it runs
+  the shadow on the answered stop and checks it gives the same answer: a mismatch drops the
+  shadow); at every following wake time with the same Hall code it runs the shadow's update
+  with the currents measured there and applies the answer without a round trip;
+- the next Hall edge, t_end or the MAX_BATCHED_TICKS-th tick is a stop the plant waits for:
+  it travels on `current_ticks` (std_msgs/Float64MultiArray) instead of `hall`, holding the
+  stop's TICKS_STOP_FIELDS (dim[0] = (TICKS_STOP_LABEL, 1, ...)) and one row of TICK_FIELDS
+  per tick the shadow ran (dim[1] = (TICKS_LABEL, rows, 12)): its time, code, currents, the
+  duties applied and the wake time;
+- the commutator replays those rows through its own update() (the answers compared with the
+  duties and wakes the plant applied: replay_mismatches, 0 always; a mismatch changes V, so its
+  state goes to the plant again), then runs the commands it held back (a delegation is
+  outstanding from the answer to the next stop; each command changes V), then answers the stop.
+
+The shadow starts from the commutator's exact state and gets the same inputs, so every tick is
+the update the commutator would have made: the run is the round-trip-per-tick run, bit for bit.
 """
 
 from __future__ import annotations
