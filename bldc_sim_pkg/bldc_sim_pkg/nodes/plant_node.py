@@ -125,7 +125,8 @@ TELEMETRY_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
 DESCRIPTION_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              history=HistoryPolicy.KEEP_LAST,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
-DESCRIBED_OPTIONS = ('hall_count', 'mode', 'pwm', 'sample_rate_hz', 'commutation_delay', 'rate')
+DESCRIBED_OPTIONS = ('hall_count', 'mode', 'pwm', 'sample_rate_hz', 'commutation_delay', 'rate',
+                     'current_loop_in_plant')
 NS = 1_000_000_000
 # A commutator in this process: (a stop message, its topic) -> (gates, state or None).
 LocalAnswer = Callable[[bytes, str], tuple[bytes, bytes | None] | None]
