@@ -19,7 +19,8 @@ Control modes (CurrentLoopParams.control_mode). 'voltage' (the default): the spe
 sets the duty at each control tick, as above. 'current': the ticks are the current loop's
 (current_rate_hz, 20 kHz by default); at each the current PI turns the error between the
 current reference and the feedback (feedback.py) into the duty, and every
-current_rate_hz / control_rate_hz ticks the cascade speed loop sets the current reference.
+current_rate_hz / control_rate_hz ticks the cascade speed loop sets the current reference
+(set_pretorque(T) starts its integral at a known load's T / (2 ke)).
 'torque': as 'current' with the reference set_torque(T) / (2 ke) and no speed loop. These need
 the phase currents at each current-loop tick: update(t, code, currents=(ia, ib, ic)).
 
@@ -51,6 +52,8 @@ from .feedback import (
     FeedbackInput,
     TorqueEstimate,
     dc_link_current,
+    dc_link_sum,
+    peak_current,
     peak_phase_current,
 )
 from .hall_geometry import HallLayout
@@ -67,6 +70,8 @@ COMMUTATION_END_CURRENT = 0.01      # A: a phase turned off carries no current b
 
 
 ALL_OFF_TEMPLATE = (pwm.OFF,) * 6
+# CommutatorOutput built without NamedTuple's Python-level __new__ (every update makes one).
+_new_output = tuple.__new__
 
 
 class CommutatorOutput(NamedTuple):
@@ -133,14 +138,7 @@ class Commutator:
         self.loop = SpeedLoop(self.loop_params)
         self.interlock = Interlock(p.dead_time)
         self._period = 1.0 / self.loop_params.control_rate_hz
-        # Per direction, per sector: which switch is off, chops or is fully on, and the getter
-        # that picks the six duties from (0.0, duty, 1.0) by it.
-        self._templates = {
-            direction: tuple(pwm.template(state, p.pwm_scheme)
-                             for state in tables.table(p.hall_count, direction))
-            for direction in (1, -1)}
-        self._pickers = {template: operator.itemgetter(*template)
-                         for templates in self._templates.values() for template in templates}
+        self._set_up_tables(p.pwm_scheme)
         self._regulated = self.current_params.regulated
         if self._regulated:
             self._set_up_current_loop(feedback)
@@ -165,8 +163,24 @@ class Commutator:
         self._tick_due = -math.inf        # from when it counts as reached (TIME_TOLERANCE)
         self._duties_key: tuple[tuple[int, ...], float] | None = None
         self._duties: Duties = ALL_OFF
+        # The last real edge: (t, its boundary [rad el., unwrapped], the speed estimate's
+        # average then [rad/s el.]), what the angle estimate moves on from at every tick.
+        self._last_edge: tuple[float, float, float] | None = None
         if self._regulated:
             self._reset_current_loop()
+
+    def _set_up_tables(self, pwm_scheme: str) -> None:
+        """Per direction, per sector: which switch is off, chops or is fully on (the
+        template), and the getter that picks the six duties from (0.0, duty, 1.0) by it."""
+        hall_count = self.params.hall_count
+        self._templates = {
+            direction: tuple(pwm.template(state, pwm_scheme)
+                             for state in tables.table(hall_count, direction))
+            for direction in (1, -1)}
+        self._pickers = {direction: tuple(operator.itemgetter(*template)
+                                          for template in templates)
+                         for direction, templates in self._templates.items()}
+        self._duties_key = None
 
     # -- the current-regulated modes ---------------------------------------------------------
     def _set_up_current_loop(self, feedback: FeedbackFunction | None) -> None:
@@ -185,6 +199,7 @@ class Commutator:
                               rate_limit=cp.speed_rate_limit_current)
         self.current_loop = CurrentLoop(cp.current_kp, cp.current_ki, self.loop_params.duty_max)
         self.torque_estimate = TorqueEstimate(cp.ke, cp.emf_shape, cp.flat_top_deg)
+        self._two_ke = 2.0 * cp.ke          # torque / (2 ke): the line current it stands for
         if feedback is not None and not callable(feedback):
             raise ParameterError(f'feedback must be a function of a FeedbackInput returning '
                                  f'amperes, got {feedback!r}')
@@ -209,13 +224,13 @@ class Commutator:
                            == 'torque' else 0.0)
         self._feedback_value = 0.0
         self._applied: Duties = ALL_OFF
-        self._last_edge: tuple[float, float] | None = None   # (t, boundary deg unwrapped)
         self._tick_count = 0
         self._current_ticks = 0
         self._saturated_ticks = 0
         self._commutations = 0
         self._saturated_commutations = 0
         self._legs_before: frozenset[int] | None = None
+        self._booked: tuple[int, int] | None = None      # (sector, direction) booked last
         self._window_open = False
         self._window_saturated = False
         self._window_released: set[int] = set()
@@ -237,6 +252,21 @@ class Commutator:
         self._torque_command = float(torque)
         self._reference = self._torque_reference()
 
+    def set_pretorque(self, torque: float) -> None:
+        """Cascade (control_mode 'current'): set the speed loop's integral to torque / (2 ke)
+        [A], within its output limits (without reverse_braking: on the set-point's side of
+        zero): a pre-torque for a load known to act now (a weighed hoist load, the holding
+        torque of the last run), given after set_speed. The soft cascade rejects an active
+        load at standstill slowly (README "Current-regulated drive"); with the load's torque
+        preloaded it holds the rotor from the first tick instead."""
+        if self.current_params.control_mode != 'current':
+            raise ValueError(f"set_pretorque needs CurrentLoopParams(control_mode='current'); "
+                             f"control_mode is {self.current_params.control_mode!r}")
+        if isinstance(torque, bool) or not isinstance(torque, numbers.Real) \
+                or not math.isfinite(torque):
+            raise ValueError(f'pre-torque must be a finite number of N*m, got {torque!r}')
+        self.loop.preload(torque / self._two_ke)
+
     def _angle_estimate(self, t: float, sector: int) -> float:
         """Electrical angle [rad]: the last real Hall edge's boundary, moved on at the speed
         estimate for the time since, by at most one sector (the next edge has not come)."""
@@ -245,9 +275,9 @@ class Commutator:
         if edge is None:             # no edge yet: the middle of the sector the code says
             return math.radians(tables.sector_start_deg(self.params.hall_count, sector)) \
                 + 0.5 * width
-        t_edge, boundary_deg = edge
-        travel = self.estimator.average_omega_e() * (t - t_edge)
-        return math.radians(boundary_deg) + min(max(travel, -width), width)
+        t_edge, boundary, omega_e = edge
+        travel = omega_e * (t - t_edge)
+        return boundary + min(max(travel, -width), width)
 
     def _commutation_bookkeeping(self, sector: int, direction: int) -> None:
         legs = self._legs[direction][sector]
@@ -276,18 +306,13 @@ class Commutator:
             return
         reference = self._reference
         feedback = self.feedback
-        if feedback is dc_link_current:          # the built-ins inline (20 kHz in Python)
-            applied = self._applied
-            value = 0.0
-            for current, high, low in zip(currents, HIGH_SWITCH, LOW_SWITCH, strict=True):
-                if applied[high] > 0.0 or (applied[low] == 0.0 and current < 0.0):
-                    value += current
+        if feedback is dc_link_current:          # the built-ins without a FeedbackInput
+            value = dc_link_sum(currents, self._applied)
         elif feedback is peak_phase_current:
-            ia, ib, ic = currents
-            value = max(abs(ia), abs(ib), abs(ic))
+            value = peak_current(currents)
         elif feedback is self.torque_estimate:
-            value = self.torque_estimate.torque(self._angle_estimate(t, sector), currents) \
-                * (1.0 if reference >= 0.0 else -1.0) / (2.0 * self.current_params.ke)
+            value = feedback.torque(self._angle_estimate(t, sector), currents) \
+                * (1.0 if reference >= 0.0 else -1.0) / self._two_ke
         else:
             value = float(feedback(FeedbackInput(
                 t, currents, self._applied, 1 if reference >= 0.0 else -1,
@@ -306,60 +331,33 @@ class Commutator:
             if released and all(abs(currents[k]) <= COMMUTATION_END_CURRENT for k in released):
                 self._window_open = False
 
-    def _update_regulated(self, t: float, hall_code: int,
-                          currents: tuple[float, float, float] | None) -> CommutatorOutput:
-        tracker = self.tracker
-        reference = self._reference
-        if (type(hall_code) is int and hall_code == tracker.raw_code
-                and t < tracker.deadline - TIME_TOLERANCE):
-            sector = tracker.sector if tracker.gates_enabled else None
-            tracker_wake = tracker.deadline
-            faults: tuple[Fault, ...] = ()
+    def _track(self, t: float, hall_code: int) -> tuple[int | None, float, tuple[Fault, ...]]:
+        """The Hall tracker's step when the code changed or one of its deadlines is due:
+        (sector or None, its wake time, the faults raised); real edges feed the speed
+        estimate."""
+        loop = self.loop
+        if self._regulated:
+            signed = self._reference
+            asks_speed = self._cascade
+            effort = abs(signed)            # the current asked for: see the tracker's rule
         else:
-            command = 1 if reference > 0.0 else (-1 if reference < 0.0 else 0)
-            if self.current_params.control_mode == 'current':
-                demand = abs(self.loop.reference) * self.params.pole_pairs
-            else:
-                demand = math.inf
-            seen = tracker.update(t, hall_code, command, self.estimator.average_omega_e(),
-                                  demand)
-            faults = tuple(seen.faults)
-            if any(f.kind.gates_off for f in faults):
-                self.estimator.reset()
-                self._last_edge = None
+            signed = loop.duty
+            asks_speed = loop.open_loop_duty is None
+            effort = math.inf
+        command = 1 if signed > 0.0 else (-1 if signed < 0.0 else 0)
+        demand = abs(loop.reference) * self.params.pole_pairs if asks_speed else math.inf
+        seen = self.tracker.update(t, hall_code, command, self.estimator.average_omega_e(),
+                                   demand, effort)
+        faults = tuple(seen.faults)
+        if any(f.kind.gates_off for f in faults):
+            self.estimator.reset()          # edges across a fault do not measure the rotor
+            self._last_edge = None
+            if self._regulated:
                 self.current_loop.reset()
-            for t_edge, boundary in seen.edges:
-                self.estimator.edge(t_edge, boundary)
-                self._last_edge = (t_edge, boundary)
-            sector = seen.sector
-            tracker_wake = seen.wake_time
-        direction = 1 if self._reference >= 0.0 else -1
-        if sector is not None and self._reference != 0.0:
-            self._commutation_bookkeeping(sector, direction)
-        if t >= self._tick_due:
-            self._current_tick(t, sector, currents)
-            direction = 1 if self._reference >= 0.0 else -1
-            self._tick_index += 1
-            if self._tick_origin + self._tick_index * self._period - TIME_TOLERANCE <= t:
-                self._tick_origin = t
-                self._tick_index = 1
-            self._next_tick = self._tick_origin + self._tick_index * self._period
-            self._tick_due = self._next_tick - TIME_TOLERANCE
-        duty = self.current_loop.duty
-        template: tuple[int, ...]
-        if sector is None or duty == 0.0 or self._reference == 0.0:
-            wanted, template = ALL_OFF, ALL_OFF_TEMPLATE
-        else:
-            template = self._templates[direction][sector]
-            key = (template, direction * duty)
-            if key != self._duties_key:
-                self._duties = self._pickers[template]((0.0, duty, 1.0))
-                self._duties_key = key
-            wanted = self._duties
-        duties, release = self.interlock.apply(t, wanted, template)
-        self._applied = duties
-        wake = min(self._next_tick, release, tracker_wake)
-        return CommutatorOutput(duties, wake, sector, faults)
+        for t_edge, boundary in seen.edges:
+            self.estimator.edge(t_edge, boundary)
+            self._last_edge = (t_edge, math.radians(boundary), self.estimator.average_omega_e())
+        return seen.sector, seen.wake_time, faults
 
     def set_speed(self, omega_ref: float) -> None:
         """Speed mode: set-point [rad/s mechanical]; negative runs the reverse table. In
@@ -395,34 +393,27 @@ class Commutator:
             raise ValueError(f'update time t={t!r} s must be finite and not before the last '
                              f'update (t={self._t!r} s)')
         self._t = t
-        if self._regulated:
-            return self._update_regulated(t, hall_code, currents)
-        loop = self.loop
         tracker = self.tracker
-        duty = loop.duty
+        faults: tuple[Fault, ...]
         if (type(hall_code) is int and hall_code == tracker.raw_code
                 and t < tracker.deadline - TIME_TOLERANCE):
             # Quiet path: the code has not changed and nothing of the tracker's is due.
-            sector = tracker.sector if tracker.gates_enabled else None
+            sector = tracker.sector if tracker.fault is None else None
             tracker_wake = tracker.deadline
-            faults: tuple[Fault, ...] = ()
+            faults = ()
         else:
-            command = 1 if duty > 0.0 else (-1 if duty < 0.0 else 0)
-            if loop.open_loop_duty is None:
-                demand = abs(loop.reference) * self.params.pole_pairs
-            else:
-                demand = math.inf
-            seen = tracker.update(t, hall_code, command, self.estimator.average_omega_e(),
-                                  demand)
-            faults = tuple(seen.faults)
-            if any(f.kind.gates_off for f in faults):
-                self.estimator.reset()      # edges across a fault do not measure the rotor
-            for t_edge, boundary in seen.edges:
-                self.estimator.edge(t_edge, boundary)
-            sector = seen.sector
-            tracker_wake = seen.wake_time
+            sector, tracker_wake, faults = self._track(t, hall_code)
+        regulated = self._regulated
+        if regulated and sector is not None and self._reference != 0.0:
+            booked = (sector, 1 if self._reference >= 0.0 else -1)
+            if booked != self._booked:                  # the legs can only change with these
+                self._booked = booked
+                self._commutation_bookkeeping(*booked)
         if t >= self._tick_due:
-            duty = loop.step(t, self.estimator.omega_m(t))
+            if regulated:
+                self._current_tick(t, sector, currents)
+            else:
+                self.loop.step(t, self.estimator.omega_m(t))
             self._tick_index += 1
             if self._tick_origin + self._tick_index * self._period - TIME_TOLERANCE <= t:
                 # The first update, or a late one that missed a tick: start the grid here.
@@ -430,19 +421,28 @@ class Commutator:
                 self._tick_index = 1
             self._next_tick = self._tick_origin + self._tick_index * self._period
             self._tick_due = self._next_tick - TIME_TOLERANCE
+        if regulated:                   # the current loop's duty in the reference's direction
+            reference, duty = self._reference, self.current_loop.duty
+            if reference <= 0.0:
+                duty = -duty if reference < 0.0 else 0.0
+        else:
+            duty = self.loop.duty
         template: tuple[int, ...]
         if sector is None or duty == 0.0:
             wanted, template = ALL_OFF, ALL_OFF_TEMPLATE
         else:
-            template = self._templates[1 if duty > 0.0 else -1][sector]
+            direction = 1 if duty > 0.0 else -1
+            template = self._templates[direction][sector]
             key = (template, duty)
             if key != self._duties_key:        # a new sector or a new duty: pick the six
-                self._duties = self._pickers[template]((0.0, abs(duty), 1.0))
+                self._duties = self._pickers[direction][sector]((0.0, abs(duty), 1.0))
                 self._duties_key = key
             wanted = self._duties
         duties, release = self.interlock.apply(t, wanted, template)
-        wake = min(self._next_tick, release, tracker_wake)
-        return CommutatorOutput(duties, wake, sector, faults)
+        if regulated:
+            self._applied = duties
+        return _new_output(CommutatorOutput,
+                           (duties, min(self._next_tick, release, tracker_wake), sector, faults))
 
     # -- run-time changes ---------------------------------------------------------------------
     LIVE_PARAMS = ('pwm_scheme', 'dead_time', 'standstill_timeout', 'recovery_hold',
@@ -476,13 +476,7 @@ class Commutator:
         if duty is not None and abs(duty) > loop.duty_max:
             raise ParameterError(f'duty_max {loop.duty_max} is below the open-loop duty {duty}')
         if new.pwm_scheme != self.params.pwm_scheme:
-            templates = {direction: tuple(pwm.template(state, new.pwm_scheme)
-                                          for state in tables.table(new.hall_count, direction))
-                         for direction in (1, -1)}
-            self._templates = templates
-            self._pickers = {template: operator.itemgetter(*template)
-                             for ts in templates.values() for template in ts}
-            self._duties_key = None
+            self._set_up_tables(new.pwm_scheme)
         self.params, self.loop_params = new, loop
         self.interlock.dead_time = new.dead_time
         self.tracker.recovery_hold = new.recovery_hold

@@ -41,13 +41,22 @@ class Interlock:
         pattern: optional, an object standing for which switches `wanted` turns on (the same
         object, the same switches; Commutator passes its per-sector template). When it is the
         last call's and that call was granted in full, the switches on stay on and the off
-        ones off, so `wanted` is granted as it is without the per-leg checks.
+        ones off, so `wanted` is granted as it is without the per-leg checks. ALL_OFF itself
+        (the object) needs none either: nothing turns on.
         """
         if self._settled and pattern is not None and pattern is self._pattern \
                 and type(wanted) is tuple:
             self._out = wanted
             return wanted, math.inf
         self._pattern = pattern
+        if wanted is ALL_OFF:                      # nothing to hold back: all off now
+            last, off_since = self._out, self._off_since
+            for k in range(6):
+                if last[k] > 0.0:
+                    off_since[k] = t
+            self._out = ALL_OFF
+            self._settled = True
+            return ALL_OFF, math.inf
         if pattern is None or type(wanted) is not tuple:
             wanted = tuple([float(w) for w in wanted])
         if len(wanted) != 6:
