@@ -50,7 +50,8 @@ def test_the_command_writes_the_map_and_refuses_nonsense(tmp_path):
         bad = subprocess.run([sys.executable, '-m', 'bldc_sim_pkg.cli.map', *argv],
                              capture_output=True, text=True, timeout=60)
         assert bad.returncode == 2 and 'Traceback' not in bad.stderr, argv
-        assert bad.stderr.strip().splitlines()[-1].startswith('bldc_map: error: ')
+        assert bad.stderr.strip().splitlines() == [bad.stderr.strip()]   # one line, no usage
+        assert bad.stderr.startswith('bldc_map: error: ')
 
 
 # -- the control mode as a dimension ----------------------------------------------------------

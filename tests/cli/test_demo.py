@@ -30,7 +30,8 @@ def test_a_bad_flag_is_one_line_and_exit_code_2(argv, message):
                           capture_output=True, text=True, timeout=60)
     assert done.returncode == 2
     assert message in done.stderr and 'Traceback' not in done.stderr
-    assert done.stderr.strip().splitlines()[-1].startswith('bldc_demo: error: ')
+    assert done.stderr.strip().splitlines() == [done.stderr.strip()]     # one line, no usage
+    assert done.stderr.startswith('bldc_demo: error: ')
 
 
 @pytest.mark.parametrize('argv', [['--speed', '0', '--load', '0', '--duration', '0.05',
@@ -100,11 +101,14 @@ def test_the_control_mode_is_a_dimension_of_the_demo(capsys, tmp_path):
      'invalid choice'),
     (['--feedback', 'dc_link'], 'needs --control current or torque'),
     (['--in-process', '--control', 'torque', '--feedback', 'shunt'], 'invalid choice'),
+    # The cascade's analysis starts at 2.2 s: a shorter run would have nothing to compare.
+    (['--control', 'current', '--duration', '0.3'], 'the analysis starts at 2.2 s'),
 ])
 def test_control_flags_that_cannot_work_are_refused(argv, message):
     done = subprocess.run([sys.executable, '-m', 'bldc_sim_pkg.cli.demo', *argv],
                           capture_output=True, text=True, timeout=60)
     assert done.returncode == 2 and message in done.stderr and 'Traceback' not in done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1
 
 
 def test_the_ros_demo_runs_the_nodes_in_the_control_mode_asked():

@@ -57,10 +57,12 @@ class Point:
 
 
 def build_closed_loop(point: Point, motor_file: str | None = None, *, pwm: str = 'averaged',
-                      pwm_scheme: str = 'h_pwm_l_on', trace: bool = False) -> tuple[Any, Any]:
+                      pwm_scheme: str = 'h_pwm_l_on', trace: bool = False,
+                      pretorque: bool = False) -> tuple[Any, Any]:
     """The in-process closed loop of a point and its plant parameters: in voltage and current
     mode a constant load and a speed set-point; in torque mode a fixed-speed plant at the
-    point's speed and a torque command equal to its load."""
+    point's speed and a torque command equal to its load. pretorque (current mode): the
+    cascade preloaded with the load (Commutator.set_pretorque)."""
     from bldc_commutator_pkg import (
         Commutator,
         CommutatorParams,
@@ -90,10 +92,7 @@ def build_closed_loop(point: Point, motor_file: str | None = None, *, pwm: str =
         commutator.set_torque(point.load)
     else:
         commutator.set_speed(point.speed)
-    if point.control == 'current':
-        # The point's load is known and acts from standstill: preloaded, the soft cascade
-        # holds the rotor from the first tick instead of letting the load roll it back by
-        # thousands of electrical degrees (README "Current-regulated drive").
+    if pretorque and point.control == 'current':
         commutator.set_pretorque(point.load)
     return ClosedLoop(params, commutator, pwm=pwm, trace=trace), params
 
@@ -104,7 +103,11 @@ def run_point(point: Point, motor_file: str | None = None) -> dict[str, Any]:
     from .compare import analyse
     from .runs import from_samples
 
-    loop, params = build_closed_loop(point, motor_file, trace=point.control == 'voltage')
+    # In the cascade the point's load is known and acts from standstill: preloaded, the soft
+    # speed loop holds the rotor from the first tick instead of letting the load roll it back
+    # by thousands of electrical degrees (README "Current-regulated drive").
+    loop, params = build_closed_loop(point, motor_file, trace=point.control == 'voltage',
+                                     pretorque=True)
     commutator, loop_params = loop.commutator, loop.commutator.loop_params
     result: dict[str, Any] = {**asdict(point), 'valid': False, 'problem': ''}
     duration = point.duration(params.pole_pairs)

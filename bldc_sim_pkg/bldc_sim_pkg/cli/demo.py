@@ -36,7 +36,7 @@ from ..analysis.compare import (
     write_report,
 )
 from ..analysis.runs import RunError, check_comparable, from_samples
-from ..argtypes import finite_float, positive_float, user_error
+from ..argtypes import OneLineParser, finite_float, positive_float, user_error
 from ..bag import BagError
 from ..closed_loop import ClosedLoop
 from ..plant import ParameterError, PlantError, load_params
@@ -50,7 +50,7 @@ SUMMARY = re.compile(r'(\d+) of (\d+) commutations saturated the current loop')
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
-    ap = argparse.ArgumentParser(prog='bldc_demo', description=__doc__,
+    ap = OneLineParser(prog='bldc_demo', description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument('--duration', type=positive_float, default=None,
                     help=f'simulated time per mode [s] (default 0.6; 3 with --control current, '
@@ -90,6 +90,11 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         args.duration = 3.0 if args.control == 'current' else 0.6
     if args.duration > MAX_DURATION:
         ap.error(f'argument --duration: at most {MAX_DURATION:g} s, got {args.duration:g}')
+    settle = sweep.SETTLE_S_BY_CONTROL['current']
+    if args.control == 'current' and args.settle is None and not settle < args.duration:
+        ap.error(f'argument --duration: with --control current the analysis starts at '
+                 f'{settle:g} s (the cascade\'s start-up under the load; --settle sets it), '
+                 f'so the run must be longer, got {args.duration:g}')
     if args.settle is not None and not args.settle < args.duration:
         ap.error(f'argument --settle: must be below --duration ({args.duration:g} s), '
                  f'got {args.settle:g}')

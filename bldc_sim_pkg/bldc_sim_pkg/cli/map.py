@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ..analysis import sweep
-from ..argtypes import positive_int, user_error
+from ..argtypes import OneLineParser, positive_int, user_error
 from ..plant import ParameterError, load_params
 
 MAX_POINTS = 2000
@@ -40,7 +40,7 @@ def grid_spec(text: str) -> list[float]:
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
-    ap = argparse.ArgumentParser(prog='bldc_map', description=__doc__)
+    ap = OneLineParser(prog='bldc_map', description=__doc__)
     ap.add_argument('--speeds', type=grid_spec, default=None,
                     help='speed set-points [rad/s], A:B:N or a list (default: 8 from 5 %% to '
                          '95 %% of the no-load speed Ud/(2 ke))')
