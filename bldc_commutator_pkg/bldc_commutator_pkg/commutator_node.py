@@ -62,6 +62,10 @@ NODE_SPECS = {s.name: s for s in (
          'speed_command topic changes it); control_mode voltage or current', default=0.0),
     Spec('torque_setpoint', 'N*m', 'torque command at start-up (the torque_command topic '
          'changes it); control_mode torque', default=0.0),
+    Spec('pretorque', 'N*m', 'control_mode current: the speed loop\'s integral preloaded at '
+         'start-up with a load known to act from standstill (Commutator.set_pretorque), so the '
+         'soft cascade does not let it roll the rotor back; 0: none. ~/reset clears it',
+         default=0.0, low=-1000.0, high=1000.0, read_only=True),
     Spec('current_loop_in_plant', '-', 'lock-step, current and torque modes: let a plant '
          'that asks for it run the current loop on a copy of this commutator between Hall '
          'edges (it sends the ticks back, replayed and checked here); false: a round trip '
@@ -157,6 +161,9 @@ class CommutatorNode(Node):
             raise ParameterError(f'parameter speed_setpoint ({values["speed_setpoint"]:g}) '
                                  "needs control_mode 'voltage' or 'current'; control_mode is "
                                  "'torque' (use torque_setpoint)")
+        if self.mode != 'current' and values.get('pretorque'):
+            raise ParameterError(f'parameter pretorque ({values["pretorque"]:g}) needs '
+                                 f"control_mode 'current'; control_mode is {self.mode!r}")
         if self.mode != 'torque' and values.get('torque_setpoint'):
             raise ParameterError(f'parameter torque_setpoint ({values["torque_setpoint"]:g}) '
                                  f"needs control_mode 'torque'; control_mode is {self.mode!r}")
@@ -167,6 +174,8 @@ class CommutatorNode(Node):
             c.set_torque(self.torque_setpoint)
         else:
             c.set_speed(self.values['speed_setpoint'])
+        if self.values['pretorque']:
+            c.set_pretorque(self.values['pretorque'])
         return c
 
     # -- the loop ----------------------------------------------------------------------

@@ -35,10 +35,13 @@ from bldc_sim_pkg.plant import Plant, PlantOptions, load_params
 
 DURATION = 0.03
 COUNTERS = ('current_ticks', 'saturated_ticks', 'commutations', 'saturated_commutations')
-# (Hall count, control_mode, current_feedback, plant overrides, command)
+# (Hall count, control_mode, current_feedback, plant overrides, command, pretorque N*m)
 TORQUE = (6, 'torque', 'dc_link', {'load_mode': 'fixed_speed', 'fixed_speed': 100.0},
-          ('torque_setpoint', 2.0))
-CASCADE = (3, 'current', 'torque_estimate', {'load_torque': 0.0}, ('speed_setpoint', 167.55))
+          ('torque_setpoint', 2.0), 0.0)
+CASCADE = (3, 'current', 'torque_estimate', {'load_torque': 0.0}, ('speed_setpoint', 167.55),
+           0.0)
+# The rated load from standstill, preloaded (the pretorque parameter, Commutator.set_pretorque).
+PRELOADED = (6, 'current', 'dc_link', {'load_torque': 2.0}, ('speed_setpoint', 167.55), 2.0)
 
 
 @pytest.fixture(scope='module')
@@ -58,7 +61,7 @@ def listener(ros):
 
 
 def drive_parts(case):
-    halls, mode, feedback, plant_overrides, (command, value) = case
+    halls, mode, feedback, plant_overrides, (command, value), pretorque = case
     params = load_params(overrides_from='test', **plant_overrides)
     commutator = Commutator(CommutatorParams(hall_count=halls, pole_pairs=params.pole_pairs),
                             SpeedLoopParams(), current_loop=CurrentLoopParams(
@@ -67,6 +70,8 @@ def drive_parts(case):
         commutator.set_torque(value)
     else:
         commutator.set_speed(value)
+    if pretorque:
+        commutator.set_pretorque(pretorque)
     return params, commutator
 
 
@@ -79,7 +84,7 @@ def in_process(case) -> tuple[np.ndarray, Commutator]:
 
 
 def ros_args(case, delegate: bool) -> tuple[list[str], list[str]]:
-    halls, mode, feedback, plant_overrides, (command, value) = case
+    halls, mode, feedback, plant_overrides, (command, value), pretorque = case
     plant = ['-p', f'duration:={DURATION}', '-p', f'hall_count:={halls}',
              '-p', 'telemetry_readers:=1', '-p', f'current_loop_in_plant:={str(delegate).lower()}']
     for name, v in plant_overrides.items():
@@ -88,6 +93,8 @@ def ros_args(case, delegate: bool) -> tuple[list[str], list[str]]:
                   '-p', f'current_feedback:={feedback}', '-p', f'ke:={load_params().ke}',
                   '-p', f'{command}:={value}', '-p', 'diagnostics_period:=0.1',
                   '-p', f'current_loop_in_plant:={str(delegate).lower()}']
+    if pretorque:
+        commutator += ['-p', f'pretorque:={pretorque}']
     return plant, commutator
 
 
@@ -138,12 +145,14 @@ def runs(listener):
         'torque, delegated': run_drive(listener, 'delegated', TORQUE, True),
         'cascade, delegated': run_drive(listener, 'cascade', CASCADE, True),
         'cascade, composed, delegated': run_drive(listener, 'composed', CASCADE, True, True),
+        'cascade preloaded, delegated': run_drive(listener, 'preloaded', PRELOADED, True),
     }
 
 
 @pytest.mark.parametrize(('name', 'case'), [
     ('torque, a round trip per tick', TORQUE), ('torque, delegated', TORQUE),
-    ('cascade, delegated', CASCADE), ('cascade, composed, delegated', CASCADE)])
+    ('cascade, delegated', CASCADE), ('cascade, composed, delegated', CASCADE),
+    ('cascade preloaded, delegated', PRELOADED)])
 def test_lockstep_current_modes_equal_in_process(runs, name, case):
     table, commutator, plant, text = runs[name]
     expected, reference = in_process(case)
@@ -219,6 +228,8 @@ def test_torque_command_topic_mode_refusals_and_description(listener):
     (['-p', 'control_mode:=torque', '-p', 'speed_setpoint:=10.0'],
      ['speed_setpoint', 'torque_setpoint']),
     (['-p', 'torque_setpoint:=1.0'], ['torque_setpoint', "control_mode 'torque'"]),
+    (['-p', 'control_mode:=torque', '-p', 'pretorque:=1.0'],
+     ['pretorque', "control_mode 'current'"]),
     (['-p', 'current_limit:=0.0'], ['current_limit', '(0, 10000]']),
 ])
 def test_bad_current_mode_parameter_at_start_up_is_one_line_and_exit_2(argv, words):
