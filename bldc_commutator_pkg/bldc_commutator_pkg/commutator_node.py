@@ -125,6 +125,7 @@ class CommutatorNode(Node):
         self.refused_stops = 0
         self._faults_seen = 0
         self._mismatches_seen = 0
+        self._mispredicted_seen = 0
         self._encoder = GatesEncoder()
         self._decoder = HallDecoder()
         self.gates_pub = self.create_publisher(Float64MultiArray, 'gates', QOS_LOCKSTEP)
@@ -186,6 +187,11 @@ class CommutatorNode(Node):
         self.answer_stop(raw, TICKS)
 
     def _log_mismatches(self, seq: int | None) -> None:
+        if self.answerer.mispredicted > self._mispredicted_seen:
+            self.get_logger().error(
+                f'stop {seq}: the update at a predicted stop differs from the prediction the '
+                'plant applied', throttle_duration_sec=5)
+            self._mispredicted_seen = self.answerer.mispredicted
         if self.answerer.replay_mismatches > self._mismatches_seen:
             self.get_logger().error(
                 f'stop {seq}: {self.answerer.replay_mismatches - self._mismatches_seen} '
@@ -201,7 +207,8 @@ class CommutatorNode(Node):
     def answer_stop(self, raw: bytes, topic: str = HALL) -> bytes | None:
         """Answer one serialised stop (a hall message, or a current_ticks message: a stop
         with the ticks the plant ran before it): the gates message published, or None
-        (refused). The state sent with it, if any, was published on commutator_state just
+        (refused, or a stop the plant answered with a prediction: updated, checked, not
+        answered). The state sent with it, if any, was published on commutator_state just
         before (last_state)."""
         ticks: list[TickRow] = []
         try:
@@ -234,21 +241,25 @@ class CommutatorNode(Node):
                 ' s): the plant restarted; commutator back to power-on state')
             self.commutator = self._new_commutator()
             self.answerer.restart(self.commutator)
+        # The plant applied the prediction that covers this stop: it waits for no answer.
+        applied = stop.predicted and topic == HALL and self.answerer.covers(stamp, stop.code)
         t0 = time.perf_counter()
         got_answer = self.answerer.answer_stop(stamp, stop.code, stop.currents, ticks,
                                                stop.state_version)
         self.update_s += time.perf_counter() - t0
         delegation = got_answer.delegation
         self.last_state = None
+        gates = None
         if delegation is not None and delegation.state is not None:
             self.last_state = encode_state(-1 if seq is None else seq, delegation.version,
                                            delegation.state)
             self.state_pub.publish(self.last_state)
-        gates = self._encoder.encode(
-            got_answer.duties, -1 if seq is None else seq, got_answer.wake, stamp,
-            got_answer.predictions, None if delegation is None
-            else (delegation.version, delegation.state is not None))
-        self.gates_pub.publish(gates)
+        if not applied:
+            gates = self._encoder.encode(
+                got_answer.duties, -1 if seq is None else seq, got_answer.wake, stamp,
+                got_answer.predictions, None if delegation is None
+                else (delegation.version, delegation.state is not None))
+            self.gates_pub.publish(gates)
         self.last_seq, self.last_stamp, self.answers = seq, stamp, self.answers + 1
         self.last_answer = gates
         self._log_mismatches(seq)
@@ -453,6 +464,8 @@ class CommutatorNode(Node):
             'failed_sensor': 'none' if s.failed_sensor is None else HALL_NAMES[s.failed_sensor],
             'faults': str(len(s.faults)), 'recoveries': str(s.recoveries),
             'interlock_conflicts': str(s.interlock_conflicts),
+            'predicted_stops': str(self.answerer.covered),
+            'mispredictions': str(self.answerer.mispredicted),
             'updates': str(self.answers), 'repeated_answers': str(self.repeats),
             'update_time [us]': f'{1e6 * per_update:.3g}',
             'sim_time [s]': f'{ns_to_s(max(self.last_stamp, 0)):.9f}',

@@ -9,11 +9,12 @@ Times cross DDS as integer nanoseconds of sim time (header stamps):
   No wake time (w = inf) travels as NO_WAKE (-1).
 
 `hall` (sensor_msgs/JointState, one message per plant stop but those on current_ticks):
-`name` = HALL_FIELDS[:1 + n] + STOP_FIELDS + ('seq',), `position` = the Hall code, each
-sensor's level (0/1, HA first), the phase currents ia, ib, ic [A] sampled at the stop, the
+`name` = HALL_FIELDS[:1 + n] + STOP_FIELDS + ('predicted', 'seq'), `position` = the Hall code,
+each sensor's level (0/1, HA first), the phase currents ia, ib, ic [A] sampled at the stop, the
 shadow state version the plant holds (NO_STATE -1: none; NOT_DELEGATING -2: it takes no current
-loop), then the stop's sequence number (exact in a float64 up to 2**53). `header.stamp` = the
-stop time. parse_stop reads older layouts too (no currents: None).
+loop), 1 if the plant applied a prediction at this stop and needs no answer (else 0), then the
+stop's sequence number (exact in a float64 up to 2**53). `header.stamp` = the stop time.
+parse_stop reads older layouts too (no currents: None; no `predicted`: 0).
 
 `gates` (std_msgs/Float64MultiArray): either the six duties Q1..Q6 (any publisher, applied when
 they arrive), or the lock-step answer GATE_FIELDS = Q1..Q6, seq, wake_ns, stamp_ns: the duties
@@ -32,13 +33,16 @@ state (Commutator.snapshot/restore), so they are what it will answer, bit for bi
 
 - at a stop whose stamp is w(j-1) and whose code is the code of the answered stop (no Hall
   edge came first), applies prediction j as the answer to that stop, publishes the hall
-  message as always, and goes on WITHOUT waiting (Stop.predicted);
+  message as always with predicted = 1, and goes on WITHOUT waiting (Stop.predicted);
 - anywhere else (a Hall edge, t_end, predictions used up, none sent) it drops the predictions,
   publishes the stop and waits for its answer, as without predictions;
-- checks each answer to a predicted stop against what it applied (mispredictions, 0 always).
+- checks any answer to a predicted stop against what it applied (mispredictions, 0 always).
 
-The commutator (Answerer) answers every stop: a stop its outstanding predictions cover gets
-exactly that prediction, with no new ones; any other stop ends them and gets a fresh answer with
+The commutator (Answerer) runs its update() at every stop: a stop its outstanding predictions
+cover gets exactly that prediction, with no new ones, and is checked against that update
+(Answerer.mispredicted, 0 always); the node publishes no answer to a covered stop that says
+predicted = 1 (one publish per stop fewer on each side; a real-time plant applies no predictions
+and says 0, so it gets every answer); any other stop ends them and gets a fresh answer with
 up to `depth` predictions (none past NO_WAKE). A command (set-point, duty, enable, reset,
 parameters) is applied at once when no prediction is outstanding, otherwise at the next stop
 not covered (the plant waits there), so both sides always agree on what was applied; its
@@ -99,6 +103,7 @@ MAX_PREDICTIONS = 64
 # The delegated current loop (module docstring): the stop's currents and what the plant holds.
 CURRENT_FIELDS = ('ia', 'ib', 'ic')
 STOP_FIELDS = CURRENT_FIELDS + ('state_version',)
+PREDICTED_FIELD = 'predicted'    # hall: 1 where the plant applied a prediction (no answer due)
 NO_STATE = -1                # the plant holds no shadow commutator
 NOT_DELEGATING = -2          # the plant runs no current loop: ask at every tick
 DELEGATION_FIELDS = ('state_version', 'state_sent')
@@ -160,15 +165,15 @@ def wake_ns(t: float) -> int:
 
 
 def hall_names(sensors: int) -> list[str]:
-    return list(HALL_FIELDS[:1 + sensors] + STOP_FIELDS) + ['seq']
+    return list(HALL_FIELDS[:1 + sensors] + STOP_FIELDS) + [PREDICTED_FIELD, 'seq']
 
 
 def hall_positions(code: int, sensors: int, seq: int,
                    currents: Sequence[float] = (0.0, 0.0, 0.0),
-                   state_version: int = NO_STATE) -> list[float]:
+                   state_version: int = NO_STATE, predicted: bool = False) -> list[float]:
     levels = [float((code >> (sensors - 1 - i)) & 1) for i in range(sensors)]
     return ([float(code)] + levels + [float(i) for i in currents]
-            + [float(state_version), float(seq)])
+            + [float(state_version), float(predicted), float(seq)])
 
 
 class StopMessage(NamedTuple):
@@ -178,6 +183,7 @@ class StopMessage(NamedTuple):
     seq: int | None                                  # None: a message without one
     currents: tuple[float, float, float] | None      # A, at the stop; None: not sent
     state_version: int = NOT_DELEGATING              # the plant's shadow (NO_STATE: none)
+    predicted: bool = False                          # the plant applied a prediction here
 
 
 def parse_stop(names: Sequence[str], position: Sequence[float]) -> StopMessage:
@@ -189,7 +195,8 @@ def parse_stop(names: Sequence[str], position: Sequence[float]) -> StopMessage:
     currents = None
     if all(name in entry for name in CURRENT_FIELDS):
         currents = (entry['ia'], entry['ib'], entry['ic'])
-    return StopMessage(code, seq, currents, int(entry.get('state_version', NOT_DELEGATING)))
+    return StopMessage(code, seq, currents, int(entry.get('state_version', NOT_DELEGATING)),
+                       bool(entry.get(PREDICTED_FIELD, 0.0)))
 
 
 def parse_hall(names: Sequence[str], position: Sequence[float]) -> tuple[int, int | None]:
@@ -318,12 +325,17 @@ class Answerer:
         self.replay_mismatches = 0         # of them, answers unlike the plant's (a bug: 0)
         self.states_sent = 0
 
+    def covers(self, stamp: int, code: int) -> bool:
+        """Whether the next outstanding prediction is the answer to this stop."""
+        pending = self.outstanding
+        return bool(pending) and pending[0][0] == stamp and pending[0][1] == code
+
     def answer(self, stamp: int, code: int, currents: tuple[float, float, float] | None = None
                ) -> tuple[Sequence[float], int, list[Prediction]]:
         """(duties, wake_ns, predictions) for the stop at `stamp` with Hall code `code` and
         the phase currents measured there (None: the commutator needs none)."""
         pending = self.outstanding
-        if pending and pending[0][0] == stamp and pending[0][1] == code:
+        if self.covers(stamp, code):
             _, _, promised, promised_wake = pending.popleft()
             got, got_wake = answer(self.commutator, stamp, code, currents)
             self.covered += 1
@@ -552,12 +564,13 @@ class HallEncoder:
 
     def encode(self, stamp: int, code: int, seq: int,
                currents: Sequence[float] = (0.0, 0.0, 0.0),
-               state_version: int = NO_STATE) -> bytes:
+               state_version: int = NO_STATE, predicted: bool = False) -> bytes:
         buf = bytearray(self._template)
         sec, nanosec = divmod(stamp, NS_PER_S)
         struct.pack_into('<iI', buf, 4, sec, nanosec)
         struct.pack_into(self._format, buf, self._values_at,
-                         *hall_positions(code, self.sensors, seq, currents, state_version))
+                         *hall_positions(code, self.sensors, seq, currents, state_version,
+                                         predicted))
         return bytes(buf)
 
 

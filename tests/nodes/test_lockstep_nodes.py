@@ -25,7 +25,7 @@ from node_harness import (
 )
 
 from bldc_commutator_pkg import Commutator, CommutatorParams, SpeedLoopParams
-from bldc_commutator_pkg.protocol import TELEMETRY_COLUMNS, parse_gates, parse_hall
+from bldc_commutator_pkg.protocol import TELEMETRY_COLUMNS, parse_gates, parse_hall, parse_stop
 from bldc_sim_pkg.closed_loop import ClosedLoop, torque_figures
 from bldc_sim_pkg.cosim import LockstepPlant, run_in_process
 from bldc_sim_pkg.plant import Plant, PlantOptions, load_params
@@ -139,12 +139,22 @@ def test_replayed_hall_messages_give_the_recorded_gates(recorded, listener):
                       listener.node.count_publishers('gates') > 0, timeout=30,
                       what='the commutator')
         time.sleep(0.3)
-        for i, msg in enumerate(hall):
+        # A stop the plant answered with a prediction got no answer, and gets none again.
+        asked = [msg for msg in hall if not parse_stop(msg.name, msg.position).predicted]
+        assert 0 < len(asked) < len(hall)
+        n = 0
+        for msg in hall:
             pub.publish(msg)
-            listener.wait(lambda i=i: len(gates) > i, timeout=10, what=f'answer {i}')
+            if not parse_stop(msg.name, msg.position).predicted:
+                n += 1
+                listener.wait(lambda n=n: len(gates) >= n, timeout=10, what=f'answer {n}')
+        time.sleep(0.3)
         assert child.poll() is None
-    assert len(gates) == len(hall)
-    for msg_in, msg_out in zip(hall, gates, strict=True):
+    assert len(gates) == len(asked)
+    last = parse_hall(hall[-1].name, hall[-1].position)[1]
+    assert {seq for seq in answers if seq <= last} == {
+        parse_hall(m.name, m.position)[1] for m in asked}    # as recorded: the same stops
+    for msg_in, msg_out in zip(asked, gates, strict=True):
         _, seq = parse_hall(msg_in.name, msg_in.position)
         duties, got_seq, wake, stamp = parse_gates(msg_out.data)
         assert got_seq == seq

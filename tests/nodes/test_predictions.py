@@ -144,3 +144,16 @@ def test_retune_changes_the_live_parameters_only():
     c.set_duty(0.4)
     out = c.update(1e-3, 0b110)
     assert max(out.duties) == 1.0 and 0.4 in out.duties    # h_on_l_pwm: high side fully on
+
+
+@pytest.mark.parametrize('halls', [6, 3])
+def test_a_hall_message_says_whether_the_plant_applied_a_prediction(halls):
+    from bldc_commutator_pkg.protocol import HallDecoder, HallEncoder, hall_names, parse_stop
+    encoder, decoder = HallEncoder(halls), HallDecoder()
+    for predicted in (True, False):
+        _, names, position = decoder.decode(encoder.encode(5, 0b101, 9, predicted=predicted))
+        stop = parse_stop(names, position)
+        assert (stop.seq, stop.predicted) == (9, predicted)
+    # A layout without the entry (an older recording) asks for an answer.
+    names = [n for n in hall_names(halls) if n != 'predicted']
+    assert not parse_stop(names, [0.0] * len(names)).predicted

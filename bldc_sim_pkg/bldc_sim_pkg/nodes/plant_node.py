@@ -269,7 +269,8 @@ class PlantNode(Node):
         else:
             self._stop_topic, self._stop_pub = 'hall', self.hall_pub
             self._stop_msg = self._hall_encoder.encode(stop.stamp_ns, stop.code, stop.seq,
-                                                       currents, stop.state_version)
+                                                       currents, stop.state_version,
+                                                       stop.predicted)
         self._stop_pub.publish(self._stop_msg)
         self.stops += 1
         self._published_at = now = time.perf_counter()
