@@ -103,6 +103,13 @@ class Listener:
             time.sleep(0.02)
         raise AssertionError(f'timed out after {timeout} s waiting for {what}')
 
+    def set_parameter(self, client, name: str, value):
+        """Set one parameter through an AsyncParameterClient; its SetParametersResult."""
+        from rclpy.parameter import Parameter
+        future = client.set_parameters([Parameter(name, value=value)])
+        self.wait(future.done, timeout=10, what=f'set {name}')
+        return future.result().results[0]
+
     def close(self):
         self._run = False
         self._thread.join(2.0)

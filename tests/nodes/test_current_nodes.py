@@ -244,7 +244,6 @@ def test_bad_current_mode_parameter_at_start_up_is_one_line_and_exit_2(argv, wor
 
 
 def test_bad_current_mode_parameter_at_run_time_is_refused(listener):
-    from rclpy.parameter import Parameter
     from rclpy.parameter_client import AsyncParameterClient
     with Processes() as procs:
         child = procs.start(COMMUTATOR + ['--ros-args', '-p', 'control_mode:=current',
@@ -253,9 +252,7 @@ def test_bad_current_mode_parameter_at_run_time_is_refused(listener):
         assert client.wait_for_services(timeout_sec=60)
 
         def set_one(name, value):
-            future = client.set_parameters([Parameter(name, value=value)])
-            listener.wait(future.done, timeout=10, what=f'set {name}')
-            return future.result().results[0]
+            return listener.set_parameter(client, name, value)
 
         bad = set_one('current_kp', 1e9)
         assert not bad.successful and 'current_kp' in bad.reason and '100' in bad.reason

@@ -209,7 +209,6 @@ def test_bad_start_up_parameter_is_one_line_and_exit_2(argv, words):
 
 
 def test_bad_run_time_parameter_is_refused_and_the_node_keeps_running(listener):
-    from rclpy.parameter import Parameter
     from rclpy.parameter_client import AsyncParameterClient
     with Processes() as procs:
         child = procs.start(COMMUTATOR + ['--ros-args', '-r', '__node:=param_commutator'])
@@ -217,9 +216,7 @@ def test_bad_run_time_parameter_is_refused_and_the_node_keeps_running(listener):
         assert client.wait_for_services(timeout_sec=60)
 
         def set_one(name, value):
-            future = client.set_parameters([Parameter(name, value=value)])
-            listener.wait(future.done, timeout=10, what=f'set {name}')
-            return future.result().results[0]
+            return listener.set_parameter(client, name, value)
 
         bad = set_one('kp', 20.0)
         assert not bad.successful and 'kp' in bad.reason and '10' in bad.reason   # the range
