@@ -765,10 +765,8 @@ def locate(model, span, legs, modes, load, stepper, counters, g_start, g_end, y_
 
 # -- conduction modes and the bridge -------------------------------------------------------
 @jit
-def resolve_modes(model, span, legs, modes, load, dy, t, y):
-    """Choose each leg's conduction mode consistently with its current and terminal voltage.
-
-    dy: scratch for the derivative."""
+def resolve_modes(model, span, legs, modes, y):
+    """Choose each leg's conduction mode consistently with its current and terminal voltage."""
     legs = legs_now(model, legs, y[Y_VBUS])          # y[Y_VBUS] does not change here
     for k in range(3):
         if legs[k].pinned:
@@ -856,7 +854,7 @@ def set_legs(model, high_duty, low_duty):
 
 
 @jit
-def apply_duties(model, span, legs, modes, load, dy, duty, bridge, t, y):
+def apply_duties(model, span, legs, modes, duty, bridge, y):
     """New switch duties take effect now (switching PWM: from the next PWM edge search).
     Returns the Legs in force."""
     if model.switching:
@@ -867,7 +865,7 @@ def apply_duties(model, span, legs, modes, load, dy, duty, bridge, t, y):
         high_on[k] = duty[k]
         low_on[k] = duty[3 + k]
     legs = set_legs(model, high_on, low_on)
-    resolve_modes(model, span, legs, modes, load, dy, t, y)
+    resolve_modes(model, span, legs, modes, y)
     return legs
 
 
@@ -943,13 +941,13 @@ def switch_states(model, duty, bridge, t_mid):
 
 
 @jit
-def enter_pwm_interval(model, span, modes, load, dy, duty, bridge, t, y):
+def enter_pwm_interval(model, span, modes, duty, bridge, t, y):
     """Switching PWM: the switch states until the next carrier edge; returns that edge and
     the Legs in force until then."""
     t_pwm = next_pwm_edge(model, duty, bridge.windows, t)
     switch_states(model, duty, bridge, t + 0.5 * min(t_pwm - t, model.carrier_period))
     legs = set_legs(model, bridge.high_on, bridge.low_on)
-    resolve_modes(model, span, legs, modes, load, dy, t, y)
+    resolve_modes(model, span, legs, modes, y)
     return t_pwm, legs
 
 
@@ -1125,7 +1123,7 @@ def integrate_step(model, span, legs, modes, load, stepper, counters, g_start, g
 
 
 @jit
-def handle_event(model, tables, segments, span, legs, modes, load, dy, duty, bridge, y, segment,
+def handle_event(model, tables, segments, span, legs, modes, load, duty, bridge, y, segment,
                  counters, edges, fill, t, event):
     """Apply an event at t. Returns (hall edge crossed, PWM interval to be recomputed, the
     Span and the Legs in force)."""
@@ -1143,7 +1141,7 @@ def handle_event(model, tables, segments, span, legs, modes, load, dy, duty, bri
                                     event == EV_ANGLE_UP)
         if hall and model.gate_table and modes[TRIP] == 0:
             apply_gate_table(tables.gate_duties, span.code, duty)
-            legs = apply_duties(model, span, legs, modes, load, dy, duty, bridge, t, y)
+            legs = apply_duties(model, span, legs, modes, duty, bridge, y)
             new_duties = True
     elif kind == KIND_MECH:
         mechanical_event(model, span, modes, load, t, y, event)
@@ -1154,10 +1152,10 @@ def handle_event(model, tables, segments, span, legs, modes, load, dy, duty, bri
         # still conduct.
         modes[TRIP] = 1
         duty[:] = 0.0
-        legs = apply_duties(model, span, legs, modes, load, dy, duty, bridge, t, y)
+        legs = apply_duties(model, span, legs, modes, duty, bridge, y)
         new_duties = True
     # KIND_RAIL: a floating leg that reached a rail starts conducting here.
-    resolve_modes(model, span, legs, modes, load, dy, t, y)
+    resolve_modes(model, span, legs, modes, y)
     return hall, new_duties, span, legs
 
 
@@ -1180,17 +1178,16 @@ def mechanical_event(model, span, modes, load, t, y, event):
 def prepare(model, tables, segments, state, work, t):
     """Bring the legs and conduction modes in line with the duties. Returns the next PWM
     edge (switching PWM; else -1), the Span and the Legs."""
-    modes, load, dy, duty, bridge, y = (state.modes, load_setting(state), work.stepper.dy,
-                                        state.duty, work.bridge, state.y)
+    modes, duty, bridge, y = state.modes, state.duty, work.bridge, state.y
     span = segment_span(segments, state.segment[0])
     if modes[TRIP] != 0:
         duty[:] = 0.0                   # tripped: the bridge stays off whatever was commanded
     elif model.gate_table:
         apply_gate_table(tables.gate_duties, span.code, duty)
     zero = Leg(0.0, 0.0, 0.0, 0.0, 0.0, False)
-    legs = apply_duties(model, span, (zero, zero, zero), modes, load, dy, duty, bridge, t, y)
+    legs = apply_duties(model, span, (zero, zero, zero), modes, duty, bridge, y)
     if model.switching:
-        t_pwm, legs = enter_pwm_interval(model, span, modes, load, dy, duty, bridge, t, y)
+        t_pwm, legs = enter_pwm_interval(model, span, modes, duty, bridge, t, y)
         return t_pwm, span, legs
     return -1.0, span, legs
 
@@ -1223,7 +1220,7 @@ def advance(model, tables, segments, state, work, out, t_stop):
     status = STATUS_T_STOP
     while True:
         if model.switching and t_pwm <= t:
-            t_pwm, legs = enter_pwm_interval(model, span, modes, load, dy, duty, bridge, t, y)
+            t_pwm, legs = enter_pwm_interval(model, span, modes, duty, bridge, t, y)
         if next_sample[0] * model.sample_interval <= t:
             if fill[FILL_SAMPLES] >= samples.shape[0]:
                 status = STATUS_SAMPLES_FULL
@@ -1266,7 +1263,7 @@ def advance(model, tables, segments, state, work, out, t_stop):
             if event < 0:
                 continue
         hall, new_duties, span, legs = handle_event(model, tables, segments, span, legs,
-                                                    modes, load, dy, duty, bridge, y, segment,
+                                                    modes, load, duty, bridge, y, segment,
                                                     counters, edges, fill, t, event)
         if new_duties:
             t_pwm = -1.0
