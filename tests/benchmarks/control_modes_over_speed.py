@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 import os
 
-from bldc_sim_pkg.analysis.sweep import FEEDBACKS, Point, run_local
+from bldc_sim_pkg.analysis.sweep import FEEDBACKS, Point, cells, run_local
 
 SPEEDS = (40.0, 80.0, 120.0, 160.0)
 RATED_LOAD = 2.0
@@ -38,18 +38,17 @@ def main() -> None:
     args = ap.parse_args()
     points = [Point(speed, RATED_LOAD, halls, control, feedback)
               for control, feedback in MODES for speed in SPEEDS for halls in (3, 6)]
-    results = {(r['control'], r['feedback'], r['speed'], r['hall_count']): r
-               for r in run_local(points, args.workers)}
+    results = run_local(points, args.workers)
     print('| control | feedback | speed [rad/s] | 3-Hall mean / p-p [N m] | '
           '6-Hall mean / p-p [N m] | p-p change | saturated commutations 3H / 6H |')
     print('| --- | --- | --- | --- | --- | --- | --- |')
     for control, feedback in MODES:
-        for speed in SPEEDS:
-            three, six = (results[(control, feedback, speed, h)] for h in (3, 6))
-            change = (f'{100.0 * (six["ripple_pp_median"] / three["ripple_pp_median"] - 1):+.0f} %'
-                      if three['valid'] and six['valid'] else 'n/a')
-            print(f'| {control} | {feedback or "-"} | {speed:g} | {cell(three)} | {cell(six)} | '
-                  f'{change} | {saturated(three)} / {saturated(six)} |', flush=True)
+        mine = [r for r in results if r['control'] == control and r['feedback'] == feedback]
+        for found in cells(mine):
+            change = 'n/a' if not found.valid else f'{found.change_percent:+.0f} %'
+            print(f'| {control} | {feedback or "-"} | {found.speed:g} | {cell(found.three)} | '
+                  f'{cell(found.six)} | {change} | {saturated(found.three)} / '
+                  f'{saturated(found.six)} |', flush=True)
 
 
 if __name__ == '__main__':
