@@ -82,6 +82,24 @@ def test_current_control_point_holds_the_speed():
     assert result['mean_speed'] == pytest.approx(120.0, rel=0.005)
 
 
+def test_cascade_points_from_standstill_reproduce_the_feedback_finding():
+    """The README's table over speed: the cascade at 80 rad/s against the rated load from
+    standstill (preloaded: without it the load rolls the 6-Hall rotor back and the window
+    never settles). The torque estimate lets 6 Halls lower the p-p ripple, the DC-link current
+    makes them raise it; both hold the speed."""
+    results = sweep.run_local(sweep.grid([80.0], [2.0], 'current', 'torque_estimate')
+                              + sweep.grid([80.0], [2.0], 'current', 'dc_link'), workers=2)
+    by = {(r['feedback'], r['hall_count']): r for r in results}
+    estimate = sweep.cells([by['torque_estimate', 3], by['torque_estimate', 6]])[0]
+    shunt = sweep.cells([by['dc_link', 3], by['dc_link', 6]])[0]
+    assert estimate.valid and shunt.valid, (estimate.problem, shunt.problem)
+    assert estimate.change_percent < -50
+    assert shunt.change_percent > 100
+    for r in results:
+        assert r['mean_speed'] == pytest.approx(80.0, rel=0.01)
+        assert r['mean_torque'] == pytest.approx(2.0, rel=0.01)     # the load, in steady state
+
+
 def test_points_refuse_a_feedback_without_a_current_loop():
     with pytest.raises(ValueError, match='feedback'):
         sweep.Point(100.0, 2.0, 3, 'voltage', 'dc_link')
