@@ -4,10 +4,14 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 PKGS := bldc_sim_pkg bldc_commutator_pkg
+# The drive's messages, and tf2_msgs where no ROS install provides it: built into the venv from
+# their .msg files (the wheels carry rosidl but no build system; bldc_interfaces/build_in_venv.py).
+INTERFACES := $(wildcard bldc_interfaces/msg/*.msg bldc_interfaces/venv_only/*/msg/*.msg) \
+  bldc_interfaces/build_in_venv.py bldc_interfaces/package.xml
 
 .PHONY: demo test test-loaded lint bench lock clean
 
-$(STAMP): requirements.lock $(foreach p,$(PKGS),$(p)/setup.py)
+$(STAMP): requirements.lock $(foreach p,$(PKGS),$(p)/setup.py) $(INTERFACES)
 	@test -n "$(PYTHON)" || { echo "error: no python3.11 found on PATH; Python 3.11 is required (the ROS 2 Jazzy wheels are cp311 only)"; exit 1; }
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "error: PYTHON=$(PYTHON) is not a program on this machine; Python 3.11 is required (the ROS 2 Jazzy wheels are cp311 only). Set PYTHON=/path/to/python3.11."; exit 1; }
 	@$(PYTHON) -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))' 2>/dev/null || { \
@@ -15,6 +19,8 @@ $(STAMP): requirements.lock $(foreach p,$(PKGS),$(p)/setup.py)
 	@test -x $(BIN)/python && $(BIN)/python -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))' 2>/dev/null || { rm -rf $(VENV); $(PYTHON) -m venv $(VENV); }
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check -r requirements.lock
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation $(foreach p,$(PKGS),-e ./$(p))
+	$(BIN)/python bldc_interfaces/build_in_venv.py bldc_interfaces
+	$(BIN)/python bldc_interfaces/build_in_venv.py --if-missing bldc_interfaces/venv_only/tf2_msgs
 	@# setup.cfg puts console scripts in lib/<pkg>/ (the ament layout ros2 run expects): link them into bin/.
 	@find $(BIN) -xtype l -delete
 	@for script in $(foreach p,$(PKGS),$(VENV)/lib/$(p)/*); do \
