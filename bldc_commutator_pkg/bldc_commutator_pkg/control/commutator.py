@@ -38,11 +38,17 @@ import numbers
 import operator
 from collections import deque
 from collections.abc import Mapping
-from dataclasses import fields
+from dataclasses import asdict, fields
 from types import MappingProxyType
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 from . import pwm, tables
+from .commutator_state import (
+    CommutatorState,
+    CurrentRegulationState,
+    legs_bits,
+    legs_of,
+)
 from .current_loop import CurrentLoop
 from .faults import Fault, FaultKind
 from .feedback import (
@@ -550,6 +556,83 @@ class Commutator:
             return self.update(t, hall_code)
         finally:
             self.restore(saved)
+
+    # -- the whole state, for a copy elsewhere (the plant's shadow) ------------------------
+    def state(self) -> CommutatorState:
+        """Everything a copy needs to answer every later update as this one would, bit for
+        bit (from_state builds it). A commutator with a feedback function of its own has no
+        such state: the function cannot travel."""
+        if self._regulated and self.feedback not in (dc_link_current, peak_phase_current,
+                                                     self.torque_estimate):
+            raise ValueError('a commutator with a feedback function of its own cannot be '
+                             'copied from its state (the function does not travel)')
+        edge = self._last_edge
+        regulation = CurrentRegulationState()
+        if self._regulated:
+            last = self._last_commutation
+            regulation = CurrentRegulationState(
+                self._torque_command, self._reference, self._feedback_value,
+                tuple(self._applied), self._tick_count, self._current_ticks,
+                self._saturated_ticks, self._commutations, self._saturated_commutations,
+                legs_bits(self._legs_before), last is not None,
+                last[0] if last else 0, last[1] if last else 0, self._window_open,
+                self._window_saturated, legs_bits(self._window_released),
+                *self.current_loop.state())
+        return CommutatorState(
+            {**asdict(self.params), **asdict(self.loop_params), **asdict(self.current_params)},
+            tuple(self.layout.rising_deg), self._t, self._tick_origin, self._tick_index,
+            self._next_tick, self._tick_due, edge is not None,
+            *(edge if edge is not None else (0.0, 0.0, 0.0)),
+            self.tracker.state(), self.estimator.state(), self.loop.state(),
+            self.interlock.state(), regulation)
+
+    @classmethod
+    def from_state(cls, state: Any) -> Commutator:
+        """A commutator in `state` (a CommutatorState, or any object with its fields: the
+        decoded message); ParameterError or ValueError if it is not one this code builds."""
+        values = dict(state.parameters)
+        picked = [{f.name: values.pop(f.name) for f in fields(kind) if f.name in values}
+                  for kind in (CommutatorParams, SpeedLoopParams, CurrentLoopParams)]
+        if values:
+            raise ParameterError(f'commutator state: unknown parameter(s) '
+                                 f'{", ".join(sorted(values))}')
+        made = cls(CommutatorParams(**picked[0]), SpeedLoopParams(**picked[1]),
+                   layout=HallLayout(tuple(float(d) for d in state.hall_rising_deg)),
+                   current_loop=CurrentLoopParams(**picked[2]))
+        made._restore(state)
+        return made
+
+    def _restore(self, state: Any) -> None:
+        self._t, self._tick_origin = float(state.last_update), float(state.tick_origin)
+        self._tick_index = int(state.tick_index)
+        self._next_tick, self._tick_due = float(state.next_tick), float(state.tick_due)
+        self._last_edge = ((float(state.last_edge_time), float(state.last_edge_boundary),
+                            float(state.last_edge_speed)) if state.has_last_edge else None)
+        self.tracker.restore(state.hall_tracker)
+        self.estimator.restore(state.speed_estimator)
+        self.loop.restore(state.speed_loop)
+        canonical = {template: template for by_direction in self._templates.values()
+                     for template in by_direction}
+        canonical[ALL_OFF_TEMPLATE] = ALL_OFF_TEMPLATE
+        self.interlock.restore(state.interlock, lambda p: canonical.get(p, p))
+        if not self._regulated:
+            return
+        r = state.current_regulation
+        self._torque_command, self._reference = float(r.torque_command), float(r.reference)
+        self._feedback_value = float(r.feedback)
+        self._applied = tuple(float(d) for d in r.applied)   # type: ignore[assignment]
+        self._tick_count, self._current_ticks = int(r.tick_count), int(r.current_ticks)
+        self._saturated_ticks, self._commutations = int(r.saturated_ticks), int(r.commutations)
+        self._saturated_commutations = int(r.saturated_commutations)
+        self._legs_before = legs_of(int(r.legs_before))
+        self._last_commutation = ((int(r.last_commutation_sector),
+                                   int(r.last_commutation_direction))
+                                  if r.has_last_commutation else None)
+        self._window_open, self._window_saturated = bool(r.window_open), bool(
+            r.window_saturated)
+        self._window_released = set(legs_of(int(r.window_released)) or ())
+        self.current_loop.restore(r.loop_integral, r.loop_duty, r.loop_saturated,
+                                  r.loop_has_last_tick, r.loop_last_tick)
 
     @staticmethod
     def _checked_time(t: object) -> float:

@@ -59,6 +59,16 @@ class CurrentLoop:
         self.saturated = False
         self._t: float | None = None
 
+    def state(self) -> tuple[float, float, bool, bool, float]:
+        """(integral, duty, saturated, has_last_tick, last_tick): what restore needs."""
+        return (self.integral, self.duty, self.saturated, self._t is not None,
+                self._t if self._t is not None else 0.0)
+
+    def restore(self, integral: float, duty: float, saturated: bool, has_last_tick: bool,
+                last_tick: float) -> None:
+        self.integral, self.duty, self.saturated = float(integral), float(duty), bool(saturated)
+        self._t = float(last_tick) if has_last_tick else None
+
     def step(self, t: float, reference: float, feedback: float) -> float:
         """One tick at time t [s]: reference and feedback [A]; returns the duty."""
         dt = 0.0 if self._t is None else t - self._t

@@ -29,6 +29,7 @@ import math
 import numbers
 from collections import deque
 from dataclasses import dataclass, field
+from typing import Any
 
 from . import tables
 from .faults import Fault, FaultKind
@@ -48,6 +49,59 @@ MISWIRING_DEMAND_SECTORS = 2.0
 # miswired one is pushed back by its own torque however much current it gets.
 MISWIRING_EFFORT_GROWTH = 3.0
 FAULT_HISTORY = 64                # faults kept in HallTracker.faults (counts are kept for all)
+
+
+KINDS = tuple(FaultKind)           # a fault kind's number is its index (HallFault's constants)
+NONE = -1                          # a sensor, sector or code that is none, in a state
+
+
+@dataclass(frozen=True)
+class HallFaultState:
+    """A Fault as plain values (kind: its index in FaultKind; sensor NONE if none)."""
+
+    kind: int
+    t: float
+    code: int
+    message: str
+    sensor: int
+
+    @classmethod
+    def of(cls, fault: Fault) -> HallFaultState:
+        return cls(KINDS.index(fault.kind), fault.t, fault.code, fault.message,
+                   NONE if fault.sensor is None else fault.sensor)
+
+    @staticmethod
+    def fault(state: Any) -> Fault:
+        return Fault(KINDS[int(state.kind)], float(state.t), int(state.code), str(state.message),
+                     None if state.sensor == NONE else int(state.sensor))
+
+
+@dataclass(frozen=True)
+class HallTrackerState:
+    """What HallTracker.restore needs to go on as the tracker it came from (the code map
+    follows from the layout and the failed sensor)."""
+
+    sector: int
+    turns: int
+    last_code: int
+    raw_code: int
+    active_fault: tuple[HallFaultState, ...]       # none or one
+    recovery_at: float
+    recoveries: int
+    failed_sensor: int
+    faults: tuple[HallFaultState, ...]
+    fault_counts: tuple[int, ...]                  # per kind, in FaultKind order
+    deadline: float
+    last_step: int
+    last_step_time: float
+    alternations: int
+    rocking_demand: float
+    rocking_effort: float
+    synth_at: float
+    synth_step: int
+    last_edge_time: float
+    fault_run: int
+    clean_steps: int
 
 
 @dataclass
@@ -107,6 +161,45 @@ class HallTracker:
         self._t_edge = -math.inf
         self._fault_run = 0             # gates-off faults without a clean revolution between
         self._clean_steps = 0
+
+    def state(self) -> HallTrackerState:
+        def none(value: int | None) -> int:
+            return NONE if value is None else value
+        raw = self.raw_code
+        return HallTrackerState(
+            none(self.sector), self.turns, none(self.last_code),
+            raw if type(raw) is int else NONE,
+            () if self.fault is None else (HallFaultState.of(self.fault),), self.recovery_at,
+            self.recoveries, none(self.failed_sensor),
+            tuple(HallFaultState.of(f) for f in self.faults),
+            tuple(self.fault_counts[k] for k in KINDS), self.deadline, self._last_step,
+            self._t_last_step, self._alternations, self._rocking_demand, self._rocking_effort,
+            self._synth_at, self._synth_step, self._t_edge, self._fault_run, self._clean_steps)
+
+    def restore(self, state: Any) -> None:
+        """Back to a state() (or any object with its fields)."""
+        def value(number: int) -> int | None:
+            return None if number == NONE else int(number)
+        self.reset()
+        self.sector, self.turns = value(state.sector), int(state.turns)
+        self.last_code, self.raw_code = value(state.last_code), value(state.raw_code)
+        self.fault = (HallFaultState.fault(state.active_fault[0]) if state.active_fault
+                      else None)
+        self.recovery_at, self.recoveries = float(state.recovery_at), int(state.recoveries)
+        self.faults.extend(HallFaultState.fault(f) for f in state.faults)
+        self.fault_counts = {kind: int(n) for kind, n in zip(KINDS, state.fault_counts,
+                                                              strict=True)}
+        self.deadline = float(state.deadline)
+        self._last_step, self._t_last_step = int(state.last_step), float(state.last_step_time)
+        self._alternations = int(state.alternations)
+        self._rocking_demand = float(state.rocking_demand)
+        self._rocking_effort = float(state.rocking_effort)
+        self._synth_at, self._synth_step = float(state.synth_at), int(state.synth_step)
+        self._t_edge = float(state.last_edge_time)
+        self._fault_run, self._clean_steps = int(state.fault_run), int(state.clean_steps)
+        sensor = value(state.failed_sensor)
+        if sensor is not None:
+            self._fail_sensor(sensor)
 
     @property
     def gates_enabled(self) -> bool:
@@ -355,11 +448,7 @@ class HallTracker:
             return False
         sensor, sector = explanations[0]
         level = (code >> (5 - sensor)) & 1
-        self.failed_sensor = sensor
-        masked: dict[int, tuple[int, ...]] = {}
-        for k, c in enumerate(self.codes):
-            masked[self._masked(c)] = masked.get(self._masked(c), ()) + (k,)
-        self._map = masked
+        self._fail_sensor(sensor)
         self._raise(out, FaultKind.SENSOR_FAILED, t, code, sensor,
                     f'{SENSOR_NAMES[sensor]} stuck at {level}: it missed its edge before '
                     f'sector {sector}; commutating on the other five sensors')
@@ -367,6 +456,15 @@ class HallTracker:
         self._edge(t, step, out)
         self._last_step = step
         return True
+
+    def _fail_sensor(self, sensor: int) -> None:
+        """Run on the other five sensors from now on (codes alike without it share a
+        sector pair)."""
+        self.failed_sensor = sensor
+        masked: dict[int, tuple[int, ...]] = {}
+        for k, c in enumerate(self.codes):
+            masked[self._masked(c)] = masked.get(self._masked(c), ()) + (k,)
+        self._map = masked
 
     def _schedule_synth(self, t: float, step: int, omega_e: float) -> None:
         """Entering an ambiguous pair at its near end: the edge between the two is lost, so

@@ -10,12 +10,26 @@ clock rounds the wake time down must step on to the next instant of its clock.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
 
 from ..interface.conventions import LEGS
 
 Duties = tuple[float, float, float, float, float, float]
 ALL_OFF: Duties = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class InterlockState:
+    """What Interlock.restore needs to go on as the interlock it came from."""
+
+    output: Duties                       # the last duties granted
+    off_since: tuple[float, ...]         # s, when each switch last went off
+    settled: bool                        # the last grant was the request in full
+    has_pattern: bool
+    pattern: tuple[int, ...]             # the last request's pattern (a switch template)
+    conflicts: int
 
 
 class Interlock:
@@ -32,6 +46,22 @@ class Interlock:
         self._settled = True                      # last output was exactly the last request
         self._pattern: object = None              # that request's pattern (see apply)
         self.conflicts = 0                        # requests with both switches of a leg on
+
+    def state(self) -> InterlockState:
+        pattern = self._pattern
+        has = isinstance(pattern, tuple)
+        return InterlockState(tuple(self._out), tuple(self._off_since),  # type: ignore[arg-type]
+                              self._settled, has, pattern if has else (0,) * 6,  # type: ignore[arg-type]
+                              self.conflicts)
+
+    def restore(self, state: Any, canonical: Callable[[tuple[int, ...]], object]) -> None:
+        """Back to a state() (or any object with its fields). canonical: the pattern object
+        the caller passes for a template (apply compares patterns by identity)."""
+        self._out = tuple(float(d) for d in state.output)      # type: ignore[assignment]
+        self._off_since = [float(t) for t in state.off_since]
+        self._settled = bool(state.settled)
+        self._pattern = canonical(tuple(state.pattern)) if state.has_pattern else None
+        self.conflicts = int(state.conflicts)
 
     def apply(self, t: float, wanted: Sequence[float],
               pattern: object = None) -> tuple[Duties, float]:

@@ -9,6 +9,18 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from dataclasses import dataclass
+from typing import Any
+
+
+@dataclass(frozen=True)
+class SpeedEstimatorState:
+    """What SpeedEstimator.restore needs to go on as the estimator it came from."""
+
+    edge_times: tuple[float, ...]          # s, the edges kept, oldest first
+    edge_boundaries: tuple[float, ...]     # deg el., their boundaries, unwrapped
+    steps: tuple[float, ...]               # deg el., |boundary steps| between them
+    average: float                         # rad/s el.
 
 
 class SpeedEstimator:
@@ -24,6 +36,19 @@ class SpeedEstimator:
         self._history: deque[tuple[float, float]] = deque(maxlen=self.edges + 1)
         self._steps: deque[float] = deque(maxlen=self.edges)   # |angle steps| [deg] in it
         self._average = 0.0         # average_omega_e(), recomputed at each edge
+
+    def state(self) -> SpeedEstimatorState:
+        return SpeedEstimatorState(tuple(t for t, _ in self._history),
+                                   tuple(b for _, b in self._history), tuple(self._steps),
+                                   self._average)
+
+    def restore(self, state: Any) -> None:
+        """Back to a state() (or any object with its fields)."""
+        self.reset()
+        self._history.extend(zip(map(float, state.edge_times),
+                                 map(float, state.edge_boundaries), strict=True))
+        self._steps.extend(map(float, state.steps))
+        self._average = float(state.average)
 
     def edge(self, t: float, boundary_deg: float) -> None:
         """Record a Hall edge at time t marking the boundary at boundary_deg (unwrapped)."""

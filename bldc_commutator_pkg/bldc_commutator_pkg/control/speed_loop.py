@@ -8,10 +8,27 @@ current reference [A] for the inner current loop instead.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from typing import Any
 
 from .params import SpeedLoopParams
 
-__all__ = ['SpeedLoop', 'design_speed_gains', 'speed_estimate_delay']
+__all__ = ['SpeedLoop', 'SpeedLoopState', 'design_speed_gains', 'speed_estimate_delay']
+
+
+@dataclass(frozen=True)
+class SpeedLoopState:
+    """What SpeedLoop.restore needs to go on as the loop it came from (the gains and limits
+    come from the parameters)."""
+
+    target: float                # rad/s
+    reference: float             # rad/s
+    integral: float              # duty, or A in the cascade
+    open_loop: bool
+    open_loop_duty: float
+    output: float                # the last output, signed
+    has_last_tick: bool
+    last_tick: float             # s
 
 
 def speed_estimate_delay(omega_m: float, pole_pairs: int, hall_count: int) -> float:
@@ -65,6 +82,19 @@ class SpeedLoop:
         self.open_loop_duty: float | None = None   # signed duty, or None in speed mode
         self.duty = 0.0              # last output, signed
         self._t: float | None = None
+
+    def state(self) -> SpeedLoopState:
+        return SpeedLoopState(self.target, self.reference, self.integral,
+                              self.open_loop_duty is not None, self.open_loop_duty or 0.0,
+                              self.duty, self._t is not None,
+                              self._t if self._t is not None else 0.0)
+
+    def restore(self, state: Any) -> None:
+        """Back to a state() (or any object with its fields)."""
+        self.target, self.reference = float(state.target), float(state.reference)
+        self.integral, self.duty = float(state.integral), float(state.output)
+        self.open_loop_duty = float(state.open_loop_duty) if state.open_loop else None
+        self._t = float(state.last_tick) if state.has_last_tick else None
 
     def set_speed(self, omega_ref: float) -> None:
         """Speed mode with set-point omega_ref [rad/s mechanical]; the sign is the direction."""
