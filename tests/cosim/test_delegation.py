@@ -4,27 +4,26 @@ number, and every disagreement is counted and healed by sending the state again.
 
 from __future__ import annotations
 
-import pickle
+import dataclasses
+import math
 
 import numpy as np
 import pytest
 
 from bldc_commutator_pkg import Commutator, CommutatorParams, CurrentLoopParams, SpeedLoopParams
-from bldc_commutator_pkg.control.state_transfer import StateError, dump_state, load_state
-from bldc_commutator_pkg.interface.cdr import decode_joint_state
-from bldc_commutator_pkg.interface.lockstep import CommutatorSide
+from bldc_commutator_pkg.interface.lockstep import CommutatorSide, PlantSide, ProtocolError
 from bldc_commutator_pkg.interface.wire import (
     NO_STATE,
     NOT_DELEGATING,
     TELEMETRY_COLUMNS,
-    HallDecoder,
-    HallEncoder,
+    Delegation,
+    Reply,
     StopMessage,
-    decode_state,
-    decode_ticks,
-    encode_state,
-    encode_ticks,
-    parse_stop,
+    WireError,
+    decode_gates,
+    decode_stop,
+    encode_reply,
+    encode_stop,
 )
 from bldc_sim_pkg.cosim import LockstepPlant, run_in_process
 from bldc_sim_pkg.plant import Plant, PlantOptions, load_params
@@ -49,7 +48,7 @@ def drive(halls: int, mode: str, feedback: str, delegation: bool):
 
 
 def delegating(commutator: Commutator) -> CommutatorSide:
-    return CommutatorSide(commutator, delegate=True, dump_state=dump_state)
+    return CommutatorSide(commutator, delegate=True)
 
 
 def table(lockstep: LockstepPlant) -> np.ndarray:
@@ -142,34 +141,47 @@ def test_a_plant_that_does_not_take_the_loop_is_asked_at_every_tick():
     assert got.delegation is not None and got.delegation.state is not None
 
 
-def test_state_and_ticks_messages_round_trip_and_foreign_bytes_are_refused():
+def test_the_state_travels_in_the_reply_and_its_copy_answers_as_the_original():
     commutator, _ = drive(3, 'current', 'torque_estimate', delegation=False)
     commutator.update(0.0, 0b101, (1.0, -1.0, 0.0))
-    state = dump_state(commutator)
-    assert decode_state(encode_state(7, 3, state)) == (7, 3, state)
-    copy = load_state(state)
-    assert copy.update(5e-5, 0b101, (1.0, -1.0, 0.0)) == \
-        commutator.update(5e-5, 0b101, (1.0, -1.0, 0.0))
-    rows = [(1000.0 * (k + 1), 5.0, 0.5 * k, -0.5, 0.25, 1.0, 0.0, 0.0, 0.0, 0.0, 0.5 * k,
-             1000.0 * (k + 2)) for k in range(3)]
-    decoder = HallDecoder()              # the node's: the layout of the last message kept
-    for raw in (HallEncoder(6).encode(5, 0b101011, 1, (1.0, -2.0, 1.0), 4),
-                HallEncoder(6).encode(10**10 + 7, 0b101010, 2, (0.5, -0.25, -0.25)),
-                HallEncoder(3).encode(9, 0b101, 3)):
-        state_ = decode_joint_state(raw)
-        expected = parse_stop(state_.stamp_ns, state_.name, state_.position)
-        assert decoder.decode(raw) == expected
-        assert decoder.decode(raw) == expected                     # from the kept layout
-    stop = decode_ticks(encode_ticks(5_000, 0b101, 11, (1.0, -0.5, -0.5), 3, rows))
-    assert stop == StopMessage(5_000, 0b101, 11, (1.0, -0.5, -0.5), 3, False, tuple(rows))
+    raw = encode_reply(Reply((0.5, 0, 0, 0, 0, 1), 50_000, (), Delegation(3,
+                             commutator.state())), 7, 0)
+    got = decode_gates(raw)
+    assert got.seq == 7 and got.delegation is not None and got.delegation.version == 3
+    copy = Commutator.from_state(got.delegation.state)
+    for k in range(1, 400):
+        currents = (math.sin(k / 7.0), -0.5, 0.25)
+        code = (0b101, 0b100, 0b110)[k // 150]
+        assert copy.update(5e-5 * k, code, currents) == commutator.update(5e-5 * k, code,
+                                                                          currents)
+        assert copy.status == commutator.status
 
-    class Payload:
-        def __reduce__(self):
-            import os
-            return (os.system, ('true',))
-    with pytest.raises(StateError, match='refused'):
-        load_state(pickle.dumps(Payload()))
-    with pytest.raises(StateError, match='not a Commutator'):
-        load_state(pickle.dumps({'a': 1}))
-    with pytest.raises(StateError, match='unreadable'):
-        load_state(state[:100])
+
+def test_a_stop_with_its_ticks_round_trips():
+    rows = tuple((1000.0 * (k + 1), 5.0, 0.5 * k, -0.5, 0.25, 1.0, 0.0, 0.0, 0.0, 0.0, 0.5 * k,
+                  1000.0 * (k + 2)) for k in range(3))
+    stop = decode_stop(encode_stop(5_000, 0b101, 11, 3, (1.0, -0.5, -0.5), 3, (), rows))
+    assert stop == StopMessage(5_000, 0b101, 11, (1.0, -0.5, -0.5), 3, (), rows)
+    predicted = ((9, 4_000, 0b101011, (0.5, -0.25, -0.25)),)
+    stop = decode_stop(encode_stop(10**10 + 7, 0b101010, 10, 6, (1.0, -2.0, 1.0), NO_STATE,
+                                   predicted))
+    assert stop == StopMessage(10**10 + 7, 0b101010, 10, (1.0, -2.0, 1.0), NO_STATE, predicted)
+
+
+def test_a_state_the_plant_cannot_build_a_shadow_from_is_refused_naming_why():
+    commutator, _ = drive(6, 'torque', 'dc_link', delegation=False)
+    state = commutator.state()
+    nan = dataclasses.replace(state, speed_loop=dataclasses.replace(state.speed_loop,
+                                                                    integral=math.nan))
+    with pytest.raises(WireError, match='speed_loop.integral is NaN'):
+        decode_gates(encode_reply(Reply((0.0,) * 6, -1, (), Delegation(1, nan)), 1, 0))
+    bad = dataclasses.replace(state, parameters={**state.parameters, 'hall_count': 5})
+    side = PlantSide(load_state=Commutator.from_state)
+    side.stop(0, 0b101011, (0.0, 0.0, 0.0), hall_edge=True, at_wake=False, at_end=False)
+    msg = decode_gates(encode_reply(Reply((0.0,) * 6, -1, (), Delegation(1, bad)), 0, 0))
+    with pytest.raises(ProtocolError, match='commutator state refused: .*hall_count'):
+        side.receive_gates(msg)
+    assert side.shadow is None
+    unknown = dataclasses.replace(state, parameters={**state.parameters, 'gain': 1.0})
+    with pytest.raises(ValueError, match='unknown parameter.*gain'):
+        Commutator.from_state(unknown)

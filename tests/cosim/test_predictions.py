@@ -14,9 +14,12 @@ from bldc_commutator_pkg.interface.lockstep import CommutatorSide
 from bldc_commutator_pkg.interface.wire import (
     NO_WAKE,
     TELEMETRY_COLUMNS,
-    GatesEncoder,
     Reply,
-    decode_gates_bytes,
+    StopMessage,
+    decode_gates,
+    decode_stop,
+    encode_reply,
+    encode_stop,
     ns_to_s,
     wake_ns,
 )
@@ -86,8 +89,9 @@ def test_a_run_with_predictions_is_the_run_without(halls):
     side = CommutatorSide(c8, depth=8)
     stops8 = run_in_process(ls8, side, DURATION)
     assert stops8 == stops0
-    assert ls8.side.predicted_stops > stops0 / 3 and ls8.side.mispredictions == 0
-    assert side.covered == ls8.side.predicted_stops and side.mispredicted == 0
+    assert ls8.side.predicted_stops > stops0 / 3
+    # The stops predictions answered after the last stop sent never reached the commutator.
+    assert 0 <= ls8.side.predicted_stops - side.covered <= 8 and side.mispredicted == 0
     assert np.array_equal(_table(ls8), _table(ls0))
 
 
@@ -97,7 +101,7 @@ def test_predictions_travel_in_the_reply_and_stop_at_no_wake():
     side = CommutatorSide(c, depth=3)
     reply = side.reply(0, 0b110)
     assert len(reply.predictions) == 3 and reply.wake != NO_WAKE
-    got = decode_gates_bytes(GatesEncoder().encode(reply, 7, 0))
+    got = decode_gates(encode_reply(reply, 7, 0))
     assert (got.duties, got.seq, got.wake, got.stamp_ns) == (tuple(reply.duties), 7,
                                                               reply.wake, 0)
     assert list(got.predictions) == reply.predictions
@@ -150,12 +154,21 @@ def test_retune_changes_the_live_parameters_only():
 
 
 @pytest.mark.parametrize('halls', [6, 3])
-def test_a_hall_message_says_whether_the_plant_applied_a_prediction(halls):
-    from bldc_commutator_pkg.interface.wire import HallDecoder, HallEncoder, hall_names, parse_stop
-    encoder, decoder = HallEncoder(halls), HallDecoder()
-    for predicted in (True, False):
-        stop = decoder.decode(encoder.encode(5, 0b101, 9, predicted=predicted))
-        assert (stop.seq, stop.predicted) == (9, predicted)
-    # A layout without the entry (an older recording) asks for a reply.
-    names = [n for n in hall_names(halls) if n != 'predicted']
-    assert not parse_stop(0, names, [0.0] * len(names)).predicted
+def test_the_stops_predictions_answered_travel_in_the_next_stop_and_are_run_there(halls):
+    c = Commutator(CommutatorParams(hall_count=halls))
+    c.set_duty(0.5)
+    code = 0b110 if halls == 3 else 0b101001
+    side = CommutatorSide(c, depth=3)
+    first = side.on_stop(StopMessage(0, code, 0, (0.0, 0.0, 0.0)))
+    assert first is not None and len(first.predictions) == 3
+    at = first.wake
+    answered = []
+    for k, (_, w) in enumerate(first.predictions[:2]):
+        answered.append((k + 1, at, code, (0.0, 0.0, 0.0)))
+        at = w
+    raw = encode_stop(at, code, 3, halls, (0.0, 0.0, 0.0), predicted=answered)
+    stop = decode_stop(raw)
+    assert stop.predicted == tuple(answered)
+    reply = side.on_stop(stop)
+    assert side.covered == 3 and side.mispredicted == 0 and side.updates == 4
+    assert reply is not None and reply.duties == first.predictions[2][0]

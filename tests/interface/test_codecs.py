@@ -1,138 +1,296 @@
-"""The one CDR codec and the wire's layouts against independent implementations: rclpy's
-serialisation (the one the nodes' peers use) and the rosbags typestore (no ROS code)."""
+"""The drive's messages and the one CDR codec against independent implementations: the ROS
+types the rosidl tool chain generated from the same .msg files (rclpy's serialisation, the one
+the nodes' peers use), `rosidl hash` and the rosbags typestore (no ROS code)."""
 
+from __future__ import annotations
+
+import array
+import importlib
+import json
 import math
+import os
+import random
 import struct
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.serialization import deserialize_message, serialize_message
-from rosbags.typesys import Stores, get_typestore
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String, UInt8MultiArray
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-from bldc_commutator_pkg.interface import cdr, wire
+from bldc_commutator_pkg.interface import cdr, msgdef, wire
 from bldc_commutator_pkg.interface.cdr import CdrError
-from bldc_commutator_pkg.interface.wire import Delegation, Reply, WireError
+from bldc_commutator_pkg.interface.wire import Delegation, Reply, StopMessage, WireError
 
+ROOT = Path(__file__).resolve().parents[2]
+OURS = sorted(f'bldc_interfaces/msg/{p.stem}' for p in (ROOT / 'bldc_interfaces' / 'msg')
+              .glob('*.msg'))
+# The standard types the drive speaks besides its own, through the same codec.
+STANDARD = ['tf2_msgs/msg/TFMessage', 'sensor_msgs/msg/JointState', 'rosgraph_msgs/msg/Clock',
+            'diagnostic_msgs/msg/DiagnosticArray', 'std_msgs/msg/String',
+            'geometry_msgs/msg/TwistStamped', 'nav_msgs/msg/Odometry', 'std_msgs/msg/Empty',
+            'std_msgs/msg/Float64MultiArray', 'std_msgs/msg/UInt8MultiArray']
+JAZZY_TF_MESSAGE = 'RIHS01_e369d0f05a23ae52508854b66f6aa0437f3449d652e8cbf22d5abe85d020f087'
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 
 
-def rosbags(data: bytes, msgtype: str):
-    return TYPESTORE.deserialize_cdr(data, msgtype)
+def ros_class(msgtype: str):
+    pkg, _, name = msgtype.split('/')
+    return getattr(importlib.import_module(f'{pkg}.msg'), name)
 
 
-@pytest.mark.parametrize('sensors', [3, 6])
+def random_message(msgtype: str, rnd: random.Random):
+    """An rclpy message of `msgtype` with every field random within its type."""
+    msg = ros_class(msgtype)()
+    for f in msgdef.INSTALLED(msgtype).fields:
+        def one(kind: str):
+            if kind == 'bool':
+                return rnd.random() < 0.5
+            if kind in ('float32', 'float64'):
+                value = rnd.choice([0.0, -1.5, 1e-300, 1e300, math.inf, -math.inf,
+                                    rnd.uniform(-1e3, 1e3)])
+                return float(np.float32(value)) if kind == 'float32' and math.isfinite(
+                    value) and abs(value) < 1e38 else (value if kind == 'float64' else 0.25)
+            if kind in ('string', 'wstring'):
+                return ''.join(rnd.choice('ab/_ äÖ€𝄞') for _ in range(rnd.randrange(6)))
+            if kind in msgdef.PRIMITIVES:
+                code, size = msgdef.PRIMITIVES[kind]
+                bits = 8 * size
+                low, high = ((0, 2 ** bits - 1) if code.isupper() or kind in ('byte', 'char')
+                             else (-2 ** (bits - 1), 2 ** (bits - 1) - 1))
+                return rnd.choice([low, high, 0, rnd.randint(low, high)])
+            return random_message(kind, rnd)
+        if f.sequence or f.length is not None:
+            n = f.length if f.length is not None else rnd.randrange(min(f.bound or 4, 4) + 1)
+            values = [one(f.type) for _ in range(n)]
+            if f.type == 'byte':
+                values = [bytes([v]) for v in values]
+            elif f.type == 'char' and not f.sequence:
+                values = [v for v in values]
+            setattr(msg, f.name, values)
+        else:
+            value = one(f.type)
+            if f.type == 'byte':
+                value = bytes([value])
+            setattr(msg, f.name, value)
+    return msg
+
+
+def same(record, msg) -> bool:
+    """A record of our codec holds exactly the rclpy message's values."""
+    if hasattr(msg, 'get_fields_and_field_types'):
+        return all(same(getattr(record, name), getattr(msg, name))
+                   for name in msg.get_fields_and_field_types())
+    if isinstance(msg, (bytes, bytearray)) and isinstance(record, (bytes, bytearray)):
+        return bytes(record) == bytes(msg)
+    if isinstance(msg, (list, tuple, array.array, np.ndarray)):
+        a, b = list(record), list(msg)
+        return len(a) == len(b) and all(same(x, y) for x, y in zip(a, b, strict=True))
+    if isinstance(msg, bytes):
+        return record == msg[0]
+    if isinstance(msg, float) or isinstance(record, float):
+        return (math.isnan(msg) and math.isnan(record)) or float(record) == float(msg)
+    return record == msg
+
+
+@pytest.mark.parametrize('msgtype', OURS + STANDARD)
+def test_every_type_round_trips_through_rclpys_serialisation(msgtype):
+    rnd = random.Random(msgtype)
+    codec = cdr.Codec(msgtype)
+    for _ in range(20):
+        msg = random_message(msgtype, rnd)
+        raw = serialize_message(msg)
+        record = codec.decode(raw)
+        assert same(record, msg)
+        back = deserialize_message(codec.encode(record), ros_class(msgtype))
+        assert back == msg or same(codec.decode(serialize_message(back)), msg)
+
+
+@pytest.mark.parametrize('msgtype', OURS + ['tf2_msgs/msg/TFMessage'])
+def test_every_type_hash_is_what_rosidl_hash_and_rosbags_compute(msgtype, tmp_path):
+    pkg, _, name = msgtype.split('/')
+    installed = msgdef.type_hash(msgtype)
+    assert installed.startswith('RIHS01_')
+    share = Path(sys.prefix) / 'share'
+    done = subprocess.run(
+        [str(Path(sys.prefix) / 'bin' / 'rosidl'), 'hash', '-o', str(tmp_path), '-I',
+         str(share), pkg, f'{share / pkg}:msg/{name}.idl'],
+        capture_output=True, text=True, env={**os.environ, 'AMENT_PREFIX_PATH': sys.prefix})
+    assert done.returncode == 0, done.stderr
+    computed = json.loads((tmp_path / 'msg' / f'{name}.json').read_text())
+    assert computed['type_hashes'][0]['hash_string'] == installed
+    store = get_typestore(Stores.ROS2_JAZZY)
+    for dep in [msgtype, *msgdef.nested_types(msgtype)]:
+        store.register(get_types_from_msg(msgdef.installed_text(dep), dep))
+    assert store.hash_rihs01(msgtype) == installed
+
+
+def test_the_built_tf_message_is_jazzys():
+    assert msgdef.type_hash('tf2_msgs/msg/TFMessage') == JAZZY_TF_MESSAGE
+    assert ros_class('tf2_msgs/msg/TFMessage').__module__.startswith('tf2_msgs.msg')
+
+
+def test_rosbags_decodes_our_bytes_as_we_do():
+    store = get_typestore(Stores.ROS2_JAZZY)
+    for dep in [wire.GATES_TYPE, *msgdef.nested_types(wire.GATES_TYPE)]:
+        store.register(get_types_from_msg(msgdef.installed_text(dep), dep))
+    reply = Reply((0.25, 0.0, 1.0, 0.0, 0.0, 1.0), 5_000, [((0.5,) * 6, 6_000),
+                                                             ((0.0,) * 6, -1)])
+    got = store.deserialize_cdr(wire.encode_reply(reply, 12, 4_000), wire.GATES_TYPE)
+    assert (got.reply, got.seq, got.wake_ns, got.header.stamp.nanosec) == (True, 12, 5_000,
+                                                                             4_000)
+    assert [tuple(p.duties) for p in got.predictions] == [(0.5,) * 6, (0.0,) * 6]
+
+
+@pytest.mark.parametrize('halls', [3, 6])
 @pytest.mark.parametrize('stamp', [0, 1, 999_999_999, 1_000_000_000, 123_456_789_012])
-def test_a_hall_message_reads_the_same_in_rclpy_and_rosbags(sensors, stamp):
-    encoded = wire.HallEncoder(sensors).encode(stamp, 0b101 if sensors == 3 else 0b101100, 42,
-                                               (1.5, -2.25, 0.75), wire.NO_STATE, True)
-    for msg in (deserialize_message(encoded, JointState),
-                rosbags(encoded, 'sensor_msgs/msg/JointState')):
-        assert msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec == stamp
-        assert msg.header.frame_id == 'hall'
-        assert list(msg.name) == wire.hall_names(sensors)
-        values = dict(zip(msg.name, msg.position, strict=True))
-        assert values['seq'] == 42 and values['predicted'] == 1.0
-        assert (values['ia'], values['ib'], values['ic']) == (1.5, -2.25, 0.75)
-        assert len(msg.velocity) == 0 and len(msg.effort) == 0
-    stop = wire.HallDecoder().decode(encoded)
-    assert (stop.stamp, stop.seq, stop.currents, stop.predicted) == (
-        stamp, 42, (1.5, -2.25, 0.75), True)
-
-
-def test_the_hall_decoder_reads_rclpys_bytes_and_its_own_fast_path_alike():
-    decoder = wire.HallDecoder()
-    for seq in range(3):
-        msg = JointState(name=wire.hall_names(6), position=wire.hall_positions(
-            0b110001, 6, seq, (0.1 * seq, 0.0, -0.1 * seq)))
-        msg.header.stamp.sec, msg.header.stamp.nanosec = 2, 5 + seq
-        stop = decoder.decode(serialize_message(msg))
-        assert (stop.stamp, stop.code, stop.seq) == (2_000_000_005 + seq, 0b110001, seq)
-        assert stop.currents == (0.1 * seq, 0.0, -0.1 * seq)
+def test_a_stop_reads_the_same_in_rclpy(halls, stamp):
+    from bldc_interfaces.msg import HallStop
+    code = 0b101 if halls == 3 else 0b101100
+    predicted = ((40, max(stamp - 1, 0), code, (0.5, 0.0, -0.5)),)
+    raw = wire.encode_stop(stamp, code, 42, halls, (1.5, -2.25, 0.75), wire.NO_STATE,
+                           predicted)
+    msg = deserialize_message(raw, HallStop)
+    assert msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec == stamp
+    assert (msg.header.frame_id, msg.seq, msg.hall_code, msg.hall_count) == ('hall', 42, code,
+                                                                            halls)
+    assert sum(b << (halls - 1 - k) for k, b in enumerate(msg.hall_levels[:halls])) == code
+    assert not any(msg.hall_levels[halls:])
+    assert (msg.ia, msg.ib, msg.ic, msg.state_version) == (1.5, -2.25, 0.75, -1)
+    assert [(p.seq, p.stamp_ns) for p in msg.predicted_stops] == [(40, max(stamp - 1, 0))]
+    assert wire.decode_stop(serialize_message(msg)) == StopMessage(
+        stamp, code, 42, (1.5, -2.25, 0.75), wire.NO_STATE, predicted)
 
 
 @pytest.mark.parametrize('rows', [0, 1, 7])
-def test_a_telemetry_batch_round_trips_through_rclpy(rows):
-    table = np.arange(rows * len(wire.TELEMETRY_COLUMNS), dtype=float).reshape(rows, 12) * 0.25
-    encoded = wire.encode_telemetry(table)
-    msg = deserialize_message(encoded, Float64MultiArray)
-    assert [(d.label, d.size, d.stride) for d in msg.layout.dim] == [
-        ('samples', rows, rows * 12), (wire.TELEMETRY_LABEL, 12, 12)]
-    assert np.array_equal(np.asarray(msg.data), table.reshape(-1))
-    assert np.array_equal(np.asarray(rosbags(encoded, 'std_msgs/msg/Float64MultiArray').data),
-                          table.reshape(-1))
+def test_a_telemetry_batch_round_trips_through_rclpy_column_by_column(rows):
+    from bldc_interfaces.msg import Telemetry
+    table = np.arange(rows * 12, dtype=float).reshape(rows, 12) * 0.25
+    table[:, -1] = np.arange(rows) % 64
+    raw = wire.encode_telemetry(table)
+    msg = deserialize_message(raw, Telemetry)
+    for k, name in enumerate(wire.TELEMETRY_COLUMNS):
+        assert np.array_equal(np.asarray(getattr(msg, name), dtype=float), table[:, k]), name
     columns, decoded = wire.decode_telemetry(serialize_message(msg))
     assert columns == wire.TELEMETRY_COLUMNS and np.array_equal(decoded, table)
 
 
-def test_a_float64_array_that_is_no_telemetry_batch_is_refused_by_name():
-    msg = Float64MultiArray(data=[1.0, 2.0])
-    msg.layout.dim = [MultiArrayDimension(label='x', size=2, stride=2)]
-    with pytest.raises(WireError, match='telemetry: not a telemetry batch'):
-        wire.decode_telemetry(serialize_message(msg))
-    msg.layout.dim = [MultiArrayDimension(label='samples', size=5, stride=10),
-                      MultiArrayDimension(label='a,b', size=2, stride=2)]
-    with pytest.raises(WireError, match='5 x 2 values holds only 2'):
+def test_a_telemetry_batch_whose_columns_differ_in_length_is_refused_by_name():
+    from bldc_interfaces.msg import Telemetry
+    msg = Telemetry(t=[0.0, 1.0], ia=[1.0])
+    with pytest.raises(WireError, match=r'columns differ in length \(t 2, ia 1'):
         wire.decode_telemetry(serialize_message(msg))
 
 
 @pytest.mark.parametrize('kind', ['plain', 'predictions', 'delegation'])
 def test_a_reply_reads_the_same_in_rclpy_and_back(kind):
+    from bldc_interfaces.msg import GateCommand
+    from bldc_commutator_pkg import Commutator
     duties = (0.25, 0.0, 1.0, 0.0, 0.0, 1.0)
+    state = Commutator().state()
     reply = {'plain': Reply(duties, 5_000),
              'predictions': Reply(duties, 5_000, [((0.5,) * 6, 6_000), ((0.0,) * 6, -1)]),
-             'delegation': Reply(duties, 5_000, (), Delegation(7, b'x'))}[kind]
-    encoded = wire.GatesEncoder().encode(reply, 12, 4_000)
-    msg = deserialize_message(encoded, Float64MultiArray)
-    assert list(msg.data) == wire.reply_values(reply, 12, 4_000)
-    assert msg.layout.dim[0].label == wire.GATES_LABEL
-    got = wire.decode_gates_bytes(serialize_message(msg))
+             'delegation': Reply(duties, 5_000, (), Delegation(7, state))}[kind]
+    msg = deserialize_message(wire.encode_reply(reply, 12, 4_000), GateCommand)
+    assert (tuple(msg.duties), msg.reply, msg.seq, msg.wake_ns) == (duties, True, 12, 5_000)
+    got = wire.decode_gates(serialize_message(msg))
     assert (got.duties, got.seq, got.wake, got.stamp_ns) == (duties, 12, 5_000, 4_000)
     assert list(got.predictions) == [tuple(p) for p in reply.predictions]
-    assert got.delegation == ((7, True) if kind == 'delegation' else None)
-
-
-def test_current_ticks_and_commutator_state_round_trip():
-    rows = [(1000.0, 5.0, 0.5, -0.5, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 2000.0)]
-    stop = wire.decode_ticks(wire.encode_ticks(3000, 5, 9, (0.1, 0.2, -0.3), 4, rows))
-    assert (stop.stamp, stop.code, stop.seq, stop.currents, stop.state_version) == (
-        3000, 5, 9, (0.1, 0.2, -0.3), 4)
-    assert stop.ticks == tuple(rows)
-    encoded = wire.encode_state(9, 4, b'\x00state\xff')
-    assert bytes(deserialize_message(encoded, UInt8MultiArray).data)[16:] == b'\x00state\xff'
-    assert wire.decode_state(encoded) == (9, 4, b'\x00state\xff')
+    if kind == 'delegation':
+        assert got.delegation.version == 7
+        assert got.delegation.state.parameters == state.parameters
+        assert Commutator.from_state(got.delegation.state).state() == state
+    else:
+        assert got.delegation is None
+    plain = wire.decode_gates(wire.encode_gates(duties))
+    assert (plain.duties, plain.seq) == (duties, None)
 
 
 def test_strings_and_diagnostics_as_rclpy_wrote_them():
-    assert cdr.decode_string(serialize_message(String(data='motor: {ke: 0.1}'))) == \
-        'motor: {ke: 0.1}'
-    assert deserialize_message(cdr.encode_string('ä b'), String).data == 'ä b'
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    from std_msgs.msg import String
+    assert cdr.decode('std_msgs/msg/String', serialize_message(String(data='motor: {ke: 1}'))
+                      ).data == 'motor: {ke: 1}'
+    assert deserialize_message(cdr.encode('std_msgs/msg/String', {'data': 'ä b'}),
+                               String).data == 'ä b'
     msg = DiagnosticArray(status=[DiagnosticStatus(
         level=DiagnosticStatus.WARN, name='/ns/bldc_plant: plant', message='waiting',
-        hardware_id='bldc_plant', values=[KeyValue(key='stops', value='12'),
-                                          KeyValue(key='rtf', value='1.5')])])
+        hardware_id='bldc_plant', values=[KeyValue(key='stops', value='12')])])
     msg.header.stamp.sec = 3
-    stamp, statuses = cdr.decode_diagnostic_array(serialize_message(msg))
-    assert stamp == 3_000_000_000
-    assert statuses == [cdr.DiagnosticStatus(1, '/ns/bldc_plant: plant', 'waiting',
-                                             'bldc_plant', {'stops': '12', 'rtf': '1.5'})]
+    got = cdr.decode('diagnostic_msgs/msg/DiagnosticArray', serialize_message(msg))
+    assert got.header.stamp.sec == 3 and got.status[0].level == 1
+    assert got.status[0].values[0] == ('stops', '12')
 
 
 def test_bad_bytes_say_what_is_wrong_and_never_index_out_of_range():
+    from std_msgs.msg import Float64MultiArray, String
+    string = cdr.codec('std_msgs/msg/String')
     with pytest.raises(CdrError, match='not a CDR message'):
-        cdr.decode_string(b'\x07\x07')
+        string.decode(b'\x07\x07')
     good = serialize_message(String(data='abcdef'))
-    with pytest.raises(CdrError, match='cut short|does not fit'):
-        cdr.decode_string(good[:8])
+    for cut in range(len(good)):
+        with pytest.raises(CdrError):
+            string.decode(good[:cut])
     huge = bytearray(serialize_message(Float64MultiArray(data=[1.0])))
     struct.pack_into('<I', huge, 12, 2**31)             # the data count
     with pytest.raises(CdrError, match='does not fit'):
-        cdr.decode_float64_multiarray(bytes(huge))
-    for cut in range(len(good)):
-        with pytest.raises(CdrError):
-            cdr.decode_string(good[:cut])
+        cdr.decode('std_msgs/msg/Float64MultiArray', bytes(huge))
+    raw = bytearray(good)
+    raw[-2] = 0xff                                      # not UTF-8
+    with pytest.raises(CdrError, match='not UTF-8'):
+        string.decode(bytes(raw))
+    stop = wire.encode_stop(5, 0b101, 1, 3)
+    for cut in range(len(stop)):
+        with pytest.raises(WireError):
+            wire.decode_stop(stop[:cut])
+
+
+def test_a_value_that_does_not_fit_its_field_is_named():
+    with pytest.raises(CdrError, match='hall_code'):
+        cdr.encode(wire.HALL_TYPE, {'hall_code': 300})
+    with pytest.raises(CdrError, match='duties must hold 6'):
+        cdr.encode(wire.GATES_TYPE, {'duties': (0.0,) * 5})
+    with pytest.raises(CdrError, match='predictions holds 65 items, at most 64'):
+        cdr.encode(wire.GATES_TYPE, {'predictions': [{}] * 65})
+    with pytest.raises(CdrError, match='has no field'):
+        cdr.encode(wire.GATES_TYPE, {'duty': 1.0})
+
+
+def _stop_bytes(**change) -> bytes:
+    values = {'header': {'stamp': {'sec': 1}}, 'seq': 2, 'hall_code': 0b101001,
+              'hall_count': 6, 'state_version': -1, **change}
+    return cdr.encode(wire.HALL_TYPE, values)
+
+
+@pytest.mark.parametrize(('change', 'field'), [
+    ({'hall_code': 99}, 'hall_code'), ({'ia': math.nan}, 'ia'), ({'ic': math.inf}, 'ic'),
+    ({'state_version': -5}, 'state_version'), ({'header': {'stamp': {'sec': -1}}}, 'stamp'),
+    ({'seq': 2 ** 64 - 1}, 'seq'),
+    ({'current_ticks': [{'duties': (2.0, 0, 0, 0, 0, 0)}]}, 'duty tick 0 Q1'),
+    ({'current_ticks': [{'ia': math.nan}]}, 'tick 0 ia'),
+    ({'current_ticks': [{'wake_ns': -7}]}, 'tick 0 wake_ns'),
+    ({'predicted_stops': [{'hall_code': 70}]}, 'predicted stop 0'),
+    ({'predicted_stops': [{'ib': math.nan}]}, 'predicted stop 0 ib'),
+])
+def test_the_stop_decoder_refuses_bad_values_naming_the_field(change, field):
+    with pytest.raises(WireError, match=f'hall message refused: {field}'):
+        wire.decode_stop(_stop_bytes(**change))
+
+
+@pytest.mark.parametrize(('change', 'field'), [
+    ({'duties': (math.nan, 0, 0, 0, 0, 0)}, 'duty Q1'),
+    ({'duties': (0, 0, 0, 0, 0, 1.5)}, 'duty Q6'),
+    ({'reply': True, 'wake_ns': -3}, 'wake_ns'),
+    ({'reply': True, 'predictions': [{'duties': (0, 0, -1, 0, 0, 0)}]}, 'duty prediction 1 Q3'),
+    ({'reply': True, 'predictions': [{'wake_ns': -9}]}, 'prediction 1 wake_ns'),
+    ({'reply': True, 'delegation': [{'state_version': -1}]}, 'delegation state_version'),
+    ({'reply': True, 'predictions': [{}], 'delegation': [{}]}, 'a reply holds predictions'),
+])
+def test_the_gates_decoder_refuses_bad_values_naming_the_field(change, field):
+    with pytest.raises(WireError, match=f'gates message refused: {field}'):
+        wire.decode_gates(cdr.encode(wire.GATES_TYPE, change))
 
 
 @pytest.mark.parametrize('t', [0.0, 1e-9, 0.1, 0.3, 1 / 3, 1.0000000005, 123.456789012345,
@@ -144,28 +302,30 @@ def test_wake_times_round_up_and_stop_times_to_the_nearest_ns(t):
     assert wire.wake_ns(math.inf) == wire.NO_WAKE
 
 
-def test_the_stream_decoders_check_every_value_on_their_fast_path():
-    hall, decoder = wire.HallEncoder(6), wire.HallDecoder()
-    decoder.decode(hall.encode(10, 0b101001, 1))                   # the layout is kept
-    bad = {'code': dict(code=99), 'seq': dict(seq=math.inf), 'ia': dict(currents=(
-        math.nan, 0.0, 0.0)), 'state_version': dict(state_version=-5)}
-    for field, change in bad.items():
-        args = {'code': 0b101001, 'seq': 2, 'currents': (0.0, 0.0, 0.0), **change}
-        raw = bytearray(hall.encode(20, 0, 0))
-        values = wire.hall_positions(args['code'], 6, 0, args['currents'],
-                                     args.get('state_version', wire.NO_STATE))
-        values[-1] = args['seq']
-        struct.pack_into(f'<{len(values)}d', raw, len(raw) - 8 - 8 * len(values), *values)
-        with pytest.raises(WireError, match=f'{field} must be'):
-            decoder.decode(bytes(raw))
-    gates = wire.GatesDecoder()
-    encoder = wire.GatesEncoder()
-    good = Reply((0.5,) * 6, 1000, [((0.25,) * 6, 2000)])
-    assert gates.decode(encoder.encode(good, 3, 500)).predictions == (((0.25,) * 6, 2000),)
-    for value, field in ((math.nan, 'Q1'), (2.0, 'Q1'), (math.inf, 'seq')):
-        reply = good if field != 'seq' else good
-        raw = bytearray(encoder.encode(reply, 3, 500))
-        at = len(raw) - 8 * 16 + (0 if field == 'Q1' else 6 * 8)
-        struct.pack_into('<d', raw, at, value)
-        with pytest.raises(WireError, match=f'{field} must be'):
-            gates.decode(bytes(raw))
+def test_the_protocol_constants_are_the_messages():
+    assert (wire.NO_WAKE, wire.NO_STATE, wire.NOT_DELEGATING) == (-1, -1, -2)
+    assert (wire.MAX_PREDICTIONS, wire.MAX_BATCHED_TICKS) == (64, 512)
+    assert wire.TELEMETRY_COLUMNS == ('t', 'ia', 'ib', 'ic', 'va', 'vb', 'vc', 'vn', 'torque',
+                                      'omega_m', 'theta_e', 'hall_code')
+
+
+def test_the_state_message_has_the_fields_of_the_state_dataclasses():
+    import dataclasses
+
+    from bldc_commutator_pkg.control import (
+        commutator_state,
+        hall_tracker,
+        interlock,
+        speed_estimator,
+        speed_loop,
+    )
+    pairs = {'CommutatorState': commutator_state.CommutatorState,
+             'CurrentRegulationState': commutator_state.CurrentRegulationState,
+             'HallTrackerState': hall_tracker.HallTrackerState,
+             'HallFault': hall_tracker.HallFaultState,
+             'InterlockState': interlock.InterlockState,
+             'SpeedEstimatorState': speed_estimator.SpeedEstimatorState,
+             'SpeedLoopState': speed_loop.SpeedLoopState}
+    for name, cls in pairs.items():
+        message = [f.name for f in msgdef.INSTALLED(f'bldc_interfaces/msg/{name}').fields]
+        assert message == [f.name for f in dataclasses.fields(cls)], name

@@ -2,8 +2,9 @@
 
 A scripted commutator (its duties a function of the code, its wake 100 us on) stands in for the
 real one, so each rule of the protocol is seen in isolation: numbering, predictions and their
-check, repeats and re-sends, parked replies, the shadow of the delegated loop, held commands
-and a restart when sim time goes back."""
+check, the stops predictions answered travelling with the next stop, repeats and re-sends,
+the shadow of the delegated loop and its state, held commands and a restart when sim time
+goes back."""
 
 from __future__ import annotations
 
@@ -22,6 +23,7 @@ from bldc_commutator_pkg.interface.wire import (
     NOT_DELEGATING,
     Delegation,
     GatesMessage,
+    PredictedRow,
     Reply,
     StopMessage,
     ns_to_s,
@@ -52,6 +54,9 @@ class Scripted:
     def restore(self, saved):
         self.calls, self.offset = saved
 
+    def state(self):
+        return 'state'
+
 
 def stop(stamp, code=5, seq=0, **kw) -> StopMessage:
     return StopMessage(stamp, code, seq, kw.pop('currents', ZERO), **kw)
@@ -67,18 +72,24 @@ def test_a_stop_gets_its_update_and_a_repeat_the_same_reply_without_one():
     assert len(c.calls) == 1 and side.updates == 1
 
 
-def test_predictions_cover_the_wake_times_and_a_stop_the_plant_answered_gets_no_reply():
+def answered(*rows: tuple[int, int]) -> tuple[PredictedRow, ...]:
+    """Stops (seq, stamp) the plant answered from predictions, code 5."""
+    return tuple((seq, stamp, 5, ZERO) for seq, stamp in rows)
+
+
+def test_predictions_cover_the_wake_times_and_the_stops_they_answered_come_with_the_next():
     c = Scripted()
     side = CommutatorSide(c, depth=3)
     reply = side.on_stop(stop(0))
     wakes = [w for _, w in reply.predictions]
     assert len(wakes) == 3 and wakes[0] == 200_000 and wakes == sorted(wakes)
     assert len(c.calls) == 1                           # predicted on a snapshot, restored
-    # The plant applied prediction 1 at the first wake time: it says so; no reply is due.
-    assert side.on_stop(stop(100_000, seq=1, predicted=True)) is None
-    assert side.covered == 1 and side.mispredicted == 0
-    # A stop it covers but the plant did not apply (a real-time plant) gets the prediction.
-    assert side.on_stop(stop(200_000, seq=2)) == Reply(*reply.predictions[1])
+    # The plant applied prediction 1 at the first wake time; that stop travels with stop 2,
+    # which prediction 2 covers: each is run here and checked, stop 2 gets prediction 2.
+    got = side.on_stop(stop(200_000, seq=2, predicted=answered((1, 100_000))))
+    assert got == Reply(*reply.predictions[1])
+    assert side.covered == 2 and side.mispredicted == 0 and len(c.calls) == 3
+    assert (side.last_seq, side.updates) == (2, 3)
 
 
 def test_a_prediction_the_update_disagrees_with_is_counted():
@@ -86,8 +97,19 @@ def test_a_prediction_the_update_disagrees_with_is_counted():
     side = CommutatorSide(c, depth=2)
     side.on_stop(stop(0))
     c.offset = 0.5                                     # the commutator changed behind our back
-    side.on_stop(stop(100_000, seq=1, predicted=True))
+    side.on_stop(stop(150_000, code=4, seq=2, predicted=answered((1, 100_000))))
     assert side.mispredicted == 1
+
+
+def test_predicted_stops_out_of_order_are_refused():
+    side = CommutatorSide(Scripted(), depth=2)
+    side.on_stop(stop(1000))
+    with pytest.raises(ProtocolError, match='predicted stop 1 .* not in order'):
+        side.on_stop(stop(200_000, seq=3, predicted=answered((1, 300_000))))
+    with pytest.raises(ProtocolError, match='predicted stop 5 .* not in order'):
+        side.on_stop(stop(200_000, seq=3, predicted=answered((5, 100_000))))
+    with pytest.raises(ProtocolError, match='before the last one'):
+        side.on_stop(stop(200_000, seq=3, predicted=answered((1, 500))))
 
 
 def test_commands_wait_for_the_next_stop_no_prediction_covers():
@@ -96,9 +118,7 @@ def test_commands_wait_for_the_next_stop_no_prediction_covers():
     side.on_stop(stop(0))
     ran = []
     assert not side.defer(lambda: ran.append('speed'))
-    side.on_stop(stop(100_000, seq=1, predicted=True))
-    assert ran == []                                    # still covered
-    side.on_stop(stop(150_000, code=4, seq=2))          # a Hall edge: not covered
+    side.on_stop(stop(150_000, code=4, seq=2, predicted=answered((1, 100_000))))
     assert ran == ['speed'] and side.version == 1
     assert CommutatorSide(Scripted()).defer(lambda: ran.append('now'))   # nothing outstanding
 
@@ -124,11 +144,11 @@ def test_a_stop_without_the_currents_a_current_loop_needs_is_refused():
 
 def test_a_regulated_commutator_delegates_to_a_plant_that_offers_and_sends_its_state_once():
     c = Scripted(regulated=True)
-    side = CommutatorSide(c, delegate=True, dump_state=lambda com: b'state')
+    side = CommutatorSide(c, delegate=True)
     declined = side.on_stop(stop(0, state_version=NOT_DELEGATING))
     assert declined.delegation is None
     first = side.on_stop(stop(1000, seq=1, state_version=NO_STATE))
-    assert first.delegation == Delegation(side.version, b'state')
+    assert first.delegation == Delegation(side.version, 'state')
     held = side.on_stop(stop(2000, seq=2, state_version=side.version))
     assert held.delegation == Delegation(side.version, None) and side.states_sent == 1
     # The ticks the plant ran come back with the next stop and are replayed here.
@@ -138,7 +158,7 @@ def test_a_regulated_commutator_delegates_to_a_plant_that_offers_and_sends_its_s
     assert side.replayed == 1 and side.replay_mismatches == 0
     bad = [(4500.0, *rows[0][1:5], 0.9, *rows[0][6:])]
     again = side.on_stop(stop(5000, seq=4, state_version=side.version, ticks=tuple(bad)))
-    assert side.replay_mismatches == 1 and again.delegation.state == b'state'   # sent again
+    assert side.replay_mismatches == 1 and again.delegation.state == 'state'    # sent again
 
 
 def test_a_shared_shadow_is_the_commutator_itself_and_each_tick_runs_once():
@@ -175,50 +195,51 @@ def test_stops_are_numbered_and_only_the_awaited_reply_applies():
     assert plant.awaiting is None and plant.wake == 100
 
 
-def test_a_predicted_stop_is_applied_at_once_and_its_late_reply_only_checked():
+def test_a_predicted_stop_is_applied_at_once_and_travels_with_the_next_awaited_stop():
     plant = PlantSide(delegation=False)
     plant.stop(0, 5, ZERO, hall_edge=False, at_wake=False, at_end=False)
     plant.take_reply(0, Reply((0.1,) * 6, 100, [((0.2,) * 6, 200), ((0.3,) * 6, 300)]))
-    s = plant.stop(100, 5, ZERO, hall_edge=False, at_wake=True, at_end=False)
-    assert s.predicted and s.apply == ((0.2,) * 6, 200) and plant.awaiting is None
-    assert plant.take_reply(1, Reply((0.2,) * 6, 200)) is None and plant.mispredictions == 0
+    s = plant.stop(100, 5, (1.0, 0.0, -1.0), hall_edge=False, at_wake=True, at_end=False)
+    assert s.predicted and not s.awaited and s.apply == ((0.2,) * 6, 200)
+    assert plant.awaiting is None
     s = plant.stop(200, 5, ZERO, hall_edge=False, at_wake=True, at_end=False)
-    assert plant.take_reply(2, Reply((0.9,) * 6, 300)) is None and plant.mispredictions == 1
-    # A Hall edge ends the predictions: the stop waits for its reply.
+    assert s.predicted and plant.predicted_stops == 2
+    # A Hall edge ends the predictions: the stop waits for its reply and carries the two.
     s = plant.stop(250, 4, ZERO, hall_edge=True, at_wake=False, at_end=False)
-    assert not s.predicted and plant.awaiting == 3
+    assert s.awaited and plant.awaiting == 3
+    assert s.predicted_stops == ((1, 100, 5, (1.0, 0.0, -1.0)), (2, 200, 5, ZERO))
+    assert s.message().predicted == s.predicted_stops
+    plant.take_reply(3, Reply((0.1,) * 6, 300))
+    s = plant.stop(300, 4, ZERO, hall_edge=False, at_wake=True, at_end=False)
+    assert s.predicted_stops == ()                        # sent once
 
 
-def test_a_delegated_reply_waits_for_the_state_it_announces_in_either_order():
+def test_a_delegated_reply_carries_the_state_the_plant_builds_its_shadow_from():
     shadows = []
 
-    def load_state(data):
-        shadows.append(SimpleNamespace(data=data))
+    def load_state(state):
+        if state == 'foreign':
+            raise ValueError('not a commutator state')
+        shadows.append(SimpleNamespace(state=state))
         return shadows[-1]
     plant = PlantSide(load_state=load_state)
     s = plant.stop(0, 5, ZERO, hall_edge=False, at_wake=False, at_end=False)
     assert s.state_version == NO_STATE
-    reply = GatesMessage((0.1,) * 6, 0, 1000, 0, (), (4, True))
-    assert plant.receive_gates(reply) is None                           # parked
-    assert plant.receive_state(0, 4, b'abc') == ((0.1,) * 6, 1000)
+    reply = GatesMessage((0.1,) * 6, 0, 1000, 0, (), Delegation(4, 'state'))
+    assert plant.receive_gates(reply) == ((0.1,) * 6, 1000)
     assert plant.shadow is shadows[0] and plant.shadow_version == 4
-    # The state first, then the reply: applied at once.
+    # A state the plant cannot build a shadow from is refused, naming why; no shadow.
     plant2 = PlantSide(load_state=load_state)
     plant2.stop(0, 5, ZERO, hall_edge=False, at_wake=False, at_end=False)
-    assert plant2.receive_state(0, 4, b'abc') is None
-    assert plant2.receive_gates(reply) == ((0.1,) * 6, 1000)
-    # A reply whose state is of another version is refused, naming it.
-    plant3 = PlantSide(load_state=load_state)
-    plant3.stop(0, 5, ZERO, hall_edge=False, at_wake=False, at_end=False)
-    plant3.receive_state(0, 3, b'abc')
-    with pytest.raises(ProtocolError, match='version 4'):
-        plant3.receive_gates(reply)
+    with pytest.raises(ProtocolError, match='commutator state refused: not a commutator'):
+        plant2.receive_gates(reply._replace(delegation=Delegation(4, 'foreign')))
+    assert plant2.shadow is None and plant2.shadow_version == NO_STATE
 
 
 def test_the_shadow_runs_the_ticks_between_hall_edges_and_they_travel_with_the_next_stop():
     plant = PlantSide(load_state=lambda data: Scripted(regulated=True), clock=EXACT_CLOCK)
     plant.stop(0.0, 5, ZERO, hall_edge=False, at_wake=False, at_end=False)
-    plant.take_reply(0, Reply((5 / 64,) + (0.0,) * 5, STEP, (), Delegation(1, b'x')))
+    plant.take_reply(0, Reply((5 / 64,) + (0.0,) * 5, STEP, (), Delegation(1, 'x')))
     ticks = [plant.stop(k * STEP, 5, ZERO, hall_edge=False, at_wake=True, at_end=False)
              for k in (1, 2, 3)]
     assert all(t.local for t in ticks) and plant.local_ticks == 3
@@ -244,8 +265,7 @@ def test_both_sides_together_make_the_same_stops_with_and_without_predictions():
         applied, stamp = [], 0
         s = plant.stop(stamp, 5, ZERO, hall_edge=False, at_wake=False, at_end=False)
         for k in range(30):
-            reply = side.on_stop(s.message())
-            got = s.apply if s.predicted else plant.take_reply(s.seq, reply)
+            got = s.apply if s.predicted else plant.take_reply(s.seq, side.on_stop(s.message()))
             applied.append(got)
             stamp = got[1]
             code = 4 if k == 20 else 5              # one Hall edge on the way
@@ -258,25 +278,17 @@ def test_both_sides_together_make_the_same_stops_with_and_without_predictions():
     assert ns_to_s(plain[-1][1]) > 0
 
 
-def test_a_lost_predicted_stop_is_run_all_the_same_and_a_gap_nothing_covers_is_counted():
-    # Only a stop the plant answered from a prediction can be lost (a stop it waits for is
-    # sent again); its time and code are the prediction's, so the commutator runs it exactly.
-    def run(lose: set[int]):
-        c, plant = Scripted(), PlantSide(delegation=False)
-        side = CommutatorSide(c, depth=4)
-        s = plant.stop(0, 5, ZERO, hall_edge=False, at_wake=False, at_end=False)
-        applied = []
-        for _ in range(12):
-            if s.seq not in lose:
-                reply = side.on_stop(s.message())
-            got = s.apply if s.predicted else plant.take_reply(s.seq, reply)
-            applied.append(got)
-            s = plant.stop(got[1], 5, ZERO, hall_edge=False, at_wake=True, at_end=False)
-        return applied, list(c.calls), side
-    full, calls, _ = run(set())
-    lossy, lossy_calls, side = run({1, 2, 6})
-    assert lossy == full and lossy_calls == calls
-    assert side.recovered == 3 and side.missed == 0
+def test_stops_lost_from_a_recording_are_run_where_predictions_cover_them_else_counted():
+    # A replayed recording that lost messages has gaps in seq. Stops the outstanding
+    # predictions cover are known exactly (their time and code are the prediction's) and run;
+    # the others are counted as missed.
+    c = Scripted()
+    side = CommutatorSide(c, depth=4)
+    first = side.on_stop(stop(0, seq=0))
+    at = first.predictions[1][1]                 # stops 1 and 2 never came
+    side.on_stop(stop(at, seq=3))
+    assert side.recovered == 2 and side.missed == 0 and side.covered == 3
+    assert len(c.calls) == 4 and c.calls[-1][0] == ns_to_s(at)
     side = CommutatorSide(Scripted())
     side.on_stop(stop(0, seq=0))
     side.on_stop(stop(1000, seq=4))

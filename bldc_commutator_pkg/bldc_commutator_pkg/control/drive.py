@@ -35,7 +35,6 @@ from .params import (
     CurrentLoopParams,
     SpeedLoopParams,
 )
-from .state_transfer import dump_state
 
 MAX_SPEED = 1e4          # rad/s mechanical (95,000 rpm): beyond any motor this drives
 MAX_TORQUE = 1e3         # N*m
@@ -89,7 +88,7 @@ class CommutatorDrive:
         self.side = CommutatorSide(
             self.power_on(), depth=0 if local else values['prediction_depth'],
             delegate=values['current_loop_in_plant'], power_on=self.power_on,
-            dump_state=dump_state, shared=local)
+            shared=local)
         self._faults_seen = 0
         self._mismatches_seen = 0
         self._mispredicted_seen = 0

@@ -5,12 +5,13 @@ end of the run), sends the stop, and waits for the reply that carries the stop's
 number; the commutator replies with the six duties and its next wake time. Nothing depends on
 when a message arrives, so a run is repeatable number for number.
 
-- `PlantSide`: numbering the stops, the awaited reply, the predictions of the last reply, the
-  shadow commutator of the delegated current loop and its ticks, replies parked until their
-  state arrives, and re-sends.
+- `PlantSide`: numbering the stops, the awaited reply, the predictions of the last reply and
+  the stops they answered (sent with the next awaited stop), the shadow commutator of the
+  delegated current loop and its ticks, and re-sends.
 - `CommutatorSide`: replies (with predictions, or a delegation), the outstanding predictions
-  and their check, the replay of the shadow's ticks, repeated stops, commands held back while
-  a prediction or a delegation is outstanding, and a restart when sim time goes back.
+  and their check, the predicted stops and the shadow's ticks run again, repeated stops,
+  commands held back while a prediction or a delegation is outstanding, and a restart when sim
+  time goes back.
 
 The transport is the caller's: the nodes move the wire's bytes (wire.py) between them over
 DDS, a composed process and the in-process driver hand StopMessage and Reply objects across
@@ -18,7 +19,7 @@ directly. A `Clock` says how times cross: as integer nanoseconds (the wire's), o
 (the in-process closed loop), so both runs share this code.
 
 The commutator is duck-typed: update(t, code[, currents]) -> (duties, wake_time, ...),
-snapshot(), restore(), current_params.regulated, status.
+snapshot(), restore(), state(), current_params.regulated, status.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ from typing import Any, NamedTuple, Protocol
 
 from .wire import (
     MAX_BATCHED_TICKS,
+    MAX_PREDICTED_STOPS,
     MAX_PREDICTIONS,
     NO_STATE,
     NO_WAKE,
@@ -38,6 +40,7 @@ from .wire import (
     Delegation,
     GatesMessage,
     Prediction,
+    PredictedRow,
     Reply,
     StopMessage,
     TickRow,
@@ -151,29 +154,25 @@ class CommutatorSide:
 
     commutator: a Commutator (the attribute may be replaced); depth: the most predictions per
     reply (0: one round trip per stop); delegate: in the current and torque modes, let a
-    plant that offers it run the current loop between Hall edges; power_on: makes a fresh
-    commutator when sim time goes back (a restarted plant); dump_state: the commutator as
-    bytes for the plant's shadow (control.state_transfer.dump_state); shared: the plant is in
-    this process and takes the replies directly, so its shadow is this commutator itself: no
-    state copied, and the ticks it ran are not run again here (each tick computed once).
+    plant that offers it run the current loop between Hall edges (the reply then carries
+    commutator.state() when the plant's shadow lacks it); power_on: makes a fresh commutator
+    when sim time goes back (a restarted plant); shared: the plant is in this process and
+    takes the replies directly, so its shadow is this commutator itself: no state copied, and
+    the ticks it ran are not run again here (each tick computed once).
     """
 
     def __init__(self, commutator: Any, *, depth: int = 0, delegate: bool = False,
                  clock: Clock = NS_CLOCK, power_on: Callable[[], Any] | None = None,
-                 dump_state: Callable[[Any], bytes] | None = None,
                  shared: bool = False) -> None:
         if not (isinstance(depth, int) and 0 <= depth <= MAX_PREDICTIONS):
             raise ValueError(f'prediction depth must be a whole number in [0, '
                              f'{MAX_PREDICTIONS}], got {depth!r}')
-        if delegate and dump_state is None and not shared:
-            raise ValueError('delegate needs dump_state (the state for the shadow)')
         self.shared = shared
         self.commutator = commutator
         self.depth = depth
         self.delegate = delegate
         self.clock = clock
         self.power_on = power_on
-        self.dump_state = dump_state
         self.gates_on = True               # False: every reply all off (the enable service)
         # (stamp, code, duties, wake) of each prediction the plant may apply, in order.
         self.outstanding: deque[tuple[Any, int, tuple[float, ...], Any]] = deque()
@@ -219,12 +218,12 @@ class CommutatorSide:
         return bool(pending) and pending[0][0] == stamp and pending[0][1] == code
 
     def on_stop(self, stop: StopMessage) -> Reply | None:
-        """The reply to a stop; None where the plant applied the prediction that covers it
-        (updated and checked here, no reply due). A stop asked again (the seq of the last
-        one) gets the same reply again; seq 0 at t = 0 is a new run (a restarted plant): the
-        commutator starts again from power-on, the commands in force kept. ProtocolError for
-        a stop that cannot be answered: before the last one, implausibly far after it, or
-        without the currents a current loop needs."""
+        """The reply to a stop, after the stops the plant answered from predictions since
+        the last one (stop.predicted: each updated here and checked). A stop asked again (the
+        seq of the last one) gets the same reply again; seq 0 at t = 0 is a new run (a
+        restarted plant): the commutator starts again from power-on, the commands in force
+        kept. ProtocolError for a stop that cannot be answered: before the last one,
+        implausibly far after it, or without the currents a current loop needs."""
         if stop.seq is not None and stop.seq == self.last_seq and self.last_reply is not None:
             self.repeats += 1
             return self.last_reply
@@ -232,32 +231,42 @@ class CommutatorSide:
             self.refused += 1
             raise ProtocolError(f'control_mode {self.commutator.current_params.control_mode!r}'
                                 ' needs the phase currents (entries ia, ib, ic)')
-        new_run = stop.seq == 0 and self.clock.seconds(stop.stamp) == 0.0 and self.updates
+        first = stop.predicted[0] if stop.predicted else None
+        first_seq = first[0] if first is not None else stop.seq
+        first_stamp = first[1] if first is not None else stop.stamp
+        new_run = (first_seq == 0 and self.clock.seconds(first_stamp) == 0.0
+                   and bool(self.updates))
         if self.updates and not new_run:
-            self._check_time(stop)
-        if stop.ticks:
-            self._check_ticks(stop, bool(new_run))
+            self._check_time(first_seq, first_stamp)
+        if stop.predicted or stop.ticks:
+            self._check_batch(stop, new_run)
         t0 = time.perf_counter()
         self.last_stop_at = time.monotonic()
         if new_run:
             self.restart()
-        elif stop.seq is not None and self.last_seq is not None and stop.seq > self.last_seq + 1:
-            self._catch_up(stop.seq - self.last_seq - 1, stop.stamp)
-        applied = stop.predicted and not stop.ticks and self.covers(stop.stamp, stop.code)
+        for seq, stamp, code, currents in stop.predicted:
+            self._gap(seq, stamp)
+            self._update(stamp, code, currents)
+            self.last_seq, self.last_stamp = seq, stamp
+            self.updates += 1
+        self._gap(stop.seq, stop.stamp)
         reply = self.reply(stop.stamp, stop.code, stop.currents, stop.ticks,
                            stop.state_version)
         self.update_s += time.perf_counter() - t0
         self.last_seq, self.last_stamp = stop.seq, stop.stamp
         self.updates += 1
-        self.last_reply = None if applied else reply
-        return self.last_reply
+        self.last_reply = reply
+        return reply
+
+    def _gap(self, seq: int | None, stamp: Any) -> None:
+        if seq is not None and self.last_seq is not None and seq > self.last_seq + 1:
+            self._catch_up(seq - self.last_seq - 1, stamp)
 
     def _catch_up(self, lost: int, before: Any) -> None:
-        """Stops that never came (a gap in seq) before a stop at `before`. Only a stop the
-        plant answered with a prediction can be lost for good (one it waits for is sent
-        again), and such a stop is known here exactly, its time and code being the
-        prediction's: its update runs now, as it would have. What no prediction covers is
-        counted as missed."""
+        """Stops that never came (a gap in seq: a recording that lost some, replayed) before
+        a stop at `before`. A stop the plant answered with a prediction is known here exactly,
+        its time and code being the prediction's: its update runs now, as it would have. What
+        no prediction covers is counted as missed."""
         while lost and self.outstanding and self.outstanding[0][0] <= before:
             stamp, code, _, _ = self.outstanding[0]
             self._update(stamp, code, None)
@@ -265,10 +274,22 @@ class CommutatorSide:
             lost -= 1
         self.missed += lost
 
-    def _check_ticks(self, stop: StopMessage, new_run: bool) -> None:
-        """The shadow's ticks lie between the last stop and this one, in order."""
+    def _check_batch(self, stop: StopMessage, new_run: bool) -> None:
+        """The predicted stops and the shadow's ticks lie between the last stop and this
+        one, in order (ticks strictly after the stop before them; predicted stops, like any
+        stops, at or after)."""
         seconds = self.clock.seconds(stop.stamp)
         at = self.clock.seconds(self.last_stamp) if self.updates and not new_run else -math.inf
+        seq = self.last_seq if self.updates and not new_run else None
+        for p in stop.predicted:
+            when = self.clock.seconds(p[1])
+            if not at <= when <= seconds or (seq is not None and p[0] <= seq) \
+                    or (stop.seq is not None and p[0] >= stop.seq):
+                self.stale += 1
+                raise ProtocolError(f'stop {stop.seq}: predicted stop {p[0]} at t = '
+                                    f'{when:.9f} s is not in order between the one before it '
+                                    f'({at:.9f} s) and the stop ({seconds:.9f} s)')
+            at, seq = when, p[0]
         for row in stop.ticks:
             tick = self.clock.seconds(row[0])
             if not at < tick <= seconds:
@@ -278,16 +299,16 @@ class CommutatorSide:
                                     f'stop\'s ({seconds:.9f} s)')
             at = tick
 
-    def _check_time(self, stop: StopMessage) -> None:
-        seconds, last = self.clock.seconds(stop.stamp), self.clock.seconds(self.last_stamp)
+    def _check_time(self, seq: int | None, stamp: Any) -> None:
+        seconds, last = self.clock.seconds(stamp), self.clock.seconds(self.last_stamp)
         if seconds < last:
             self.stale += 1
-            raise ProtocolError(f'stop {stop.seq} at t = {seconds:.9f} s is before the last one '
+            raise ProtocolError(f'stop {seq} at t = {seconds:.9f} s is before the last one '
                                 f'({last:.9f} s): stale (a restarted plant begins at seq 0, '
                                 't = 0)')
         if seconds > last + MAX_STOP_GAP_S:
             self.future += 1
-            raise ProtocolError(f'stop {stop.seq} at t = {seconds:.9f} s is {seconds - last:.3g} '
+            raise ProtocolError(f'stop {seq} at t = {seconds:.9f} s is {seconds - last:.3g} '
                                 f's after the last one: no plant leaves its commutator that '
                                 f'long (at most {MAX_STOP_GAP_S:g} s)')
 
@@ -310,11 +331,7 @@ class CommutatorSide:
         self.delegated = True
         state = None
         if plant_version != self.version:
-            if self.shared:
-                state = self.commutator
-            else:
-                assert self.dump_state is not None
-                state = self.dump_state(self.commutator)
+            state = self.commutator if self.shared else self.commutator.state()
             self.states_sent += 1
         return Reply(reply.duties, reply.wake, (), Delegation(self.version, state, self.shared))
 
@@ -395,34 +412,37 @@ class CommutatorSide:
 class PlantStop(NamedTuple):
     """What the plant does at one of its stops (`PlantSide.stop`)."""
 
-    seq: int                 # 0, 1, 2, ... in the order of the stops sent; -1: a local tick
+    seq: int                 # 0, 1, 2, ... in the order of the stops; -1: a local tick
     stamp: Any               # the stop time as the clock carries it
     code: int
     currents: Currents
-    predicted: bool = False  # answered by a prediction: sent, no reply to wait for
-    local: bool = False      # a tick run on the shadow: nothing to send, nothing to wait for
+    predicted: bool = False  # answered by a prediction: sent with the next awaited stop
+    local: bool = False      # a tick run on the shadow: sent with the next awaited stop
     state_version: int = NOT_DELEGATING     # the shadow the plant holds (NO_STATE: none)
     ticks: tuple[TickRow, ...] = ()         # the ticks run on the shadow since the last stop
     apply: tuple[Sequence[float], Any] | None = None    # (duties, wake) to apply now
+    predicted_stops: tuple[PredictedRow, ...] = ()      # answered by predictions before it
+
+    @property
+    def awaited(self) -> bool:
+        """A stop to send and to wait for the reply of."""
+        return not (self.predicted or self.local)
 
     def message(self) -> StopMessage:
         """The stop as the commutator receives it."""
         return StopMessage(self.stamp, self.code, self.seq, self.currents, self.state_version,
-                           self.predicted, self.ticks)
+                           self.predicted_stops, self.ticks)
 
 
 class PlantSide:
     """The plant's half of the protocol (see the module docstring).
 
     delegation: offer to run the commutator's current loop (the commutator decides);
-    load_state: bytes -> shadow commutator (control.state_transfer.load_state).
+    load_state: a delegated reply's state -> shadow commutator (Commutator.from_state).
     """
 
-    KEPT_STATES = 8          # states received ahead of their reply
-    KEPT_PREDICTED = 4096    # predicted stops whose reply (a check only) is still to come
-
     def __init__(self, *, delegation: bool = True,
-                 load_state: Callable[[bytes], Any] | None = None,
+                 load_state: Callable[[Any], Any] | None = None,
                  clock: Clock = NS_CLOCK) -> None:
         self.clock = clock
         self.seq = -1
@@ -430,9 +450,8 @@ class PlantSide:
         self.wake: Any = clock.never          # the last reply's wake time
         self.code = -1                        # Hall code of the last stop sent
         self._predicted: deque[tuple[Any, int, tuple[float, ...], Any]] = deque()
-        self._applied: dict[int, tuple[tuple[float, ...], Any]] = {}   # seq -> prediction
+        self._answered: list[PredictedRow] = []   # stops answered by predictions, to send
         self.predicted_stops = 0
-        self.mispredictions = 0               # replies to predicted stops that differ (0)
         self.delegation = delegation and load_state is not None
         self.load_state = load_state
         self.shadow: Any = None
@@ -442,8 +461,6 @@ class PlantSide:
         self.local_ticks = 0                  # ticks run on the shadow
         self.states_received = 0
         self.shadow_mismatches = 0            # shadow replies unlike the commutator's (0)
-        self._states: dict[int, tuple[int, bytes]] = {}     # seq -> (version, state)
-        self._awaiting_state: GatesMessage | None = None            # a reply whose state is due
         self.sent_at = 0.0                    # wall time the awaited stop was last sent
         self.resends = 0
         self._resends_of_stop = 0
@@ -463,11 +480,10 @@ class PlantSide:
         self.seq += 1
         self.code = code
         predicted = self._predicted
-        if predicted and predicted[0][0] == stamp and predicted[0][1] == code:
+        if (predicted and predicted[0][0] == stamp and predicted[0][1] == code
+                and len(self._answered) < MAX_PREDICTED_STOPS):
             _, _, duties, wake = predicted.popleft()
-            self._applied[self.seq] = (duties, wake)
-            if len(self._applied) > self.KEPT_PREDICTED:     # replies never checked (lost)
-                self._applied.pop(next(iter(self._applied)))
+            self._answered.append((self.seq, stamp, code, currents))
             self.predicted_stops += 1
             self.wake = wake
             return PlantStop(self.seq, stamp, code, currents, predicted=True,
@@ -477,18 +493,17 @@ class PlantSide:
         self._resends_of_stop = 0
         ticks = tuple(self._ticks)
         self._ticks.clear()
+        answered = tuple(self._answered)
+        self._answered.clear()
         self._awaited = (stamp, code, currents)
         version = self.shadow_version if self.delegation else NOT_DELEGATING
-        return PlantStop(self.seq, stamp, code, currents, state_version=version, ticks=ticks)
+        return PlantStop(self.seq, stamp, code, currents, state_version=version, ticks=ticks,
+                         predicted_stops=answered)
 
     def take_reply(self, seq: int | None, reply: Reply) -> tuple[Sequence[float], Any] | None:
         """The (duties, wake) to apply for the reply to stop `seq`, whose predictions or
-        delegation are kept; None if it is not the awaited reply (a repeat, or the reply to a
-        predicted stop, which is only checked)."""
+        delegation are kept; None if it is not the awaited reply (a repeat)."""
         if seq is None or seq != self.awaiting:
-            promised = self._applied.pop(seq, None) if seq is not None else None
-            if promised is not None and promised != (tuple(reply.duties), reply.wake):
-                self.mispredictions += 1
             return None
         self.awaiting = None
         self._predicted.clear()
@@ -512,7 +527,12 @@ class PlantSide:
                 self.shadow = delegation.state
             else:
                 assert self.load_state is not None
-                self.shadow = self.load_state(delegation.state)
+                try:
+                    self.shadow = self.load_state(delegation.state)
+                except (ValueError, LookupError, TypeError, OverflowError) as exc:
+                    # A state this code cannot build (not one it made): no shadow.
+                    self.shadow, self.shadow_version = None, NO_STATE
+                    raise ProtocolError(f'commutator state refused: {exc}') from None
             self.shadow_version = delegation.version
             self.states_received += 1
             return
@@ -533,43 +553,12 @@ class PlantSide:
             return
         self.shadow, self.shadow_version = shadow, delegation.version
 
-    # -- replies and states as they arrive (in any order) -----------------------------------
     def receive_gates(self, msg: GatesMessage) -> tuple[Sequence[float], Any] | None:
-        """A decoded gates message: the (duties, wake) to apply, or None (a reply not awaited,
-        or one parked until the state it announces arrives). ProtocolError for a delegated
-        reply whose state never came."""
-        if msg.delegation is not None and msg.seq == self.awaiting:
-            version, sent = msg.delegation
-            if sent and msg.seq not in self._states:
-                self._awaiting_state = msg
-                return None
-        return self.take_reply(msg.seq, self._reply_of(msg))
-
-    def receive_state(self, seq: int, version: int, state: bytes
-                      ) -> tuple[Sequence[float], Any] | None:
-        """A commutator state for the shadow (sent just before the reply of the same seq):
-        kept, and the parked reply it completes applied."""
-        self._states[seq] = (version, state)
-        while len(self._states) > self.KEPT_STATES:
-            self._states.pop(next(iter(self._states)))
-        waiting = self._awaiting_state
-        if waiting is not None and waiting.seq == seq:
-            self._awaiting_state = None
-            return self.take_reply(waiting.seq, self._reply_of(waiting))
-        return None
-
-    def _reply_of(self, msg: GatesMessage) -> Reply:
-        if msg.delegation is None:
-            return Reply(msg.duties, msg.wake, msg.predictions)
-        version, sent = msg.delegation
-        state = None
-        if sent:
-            got = self._states.pop(msg.seq, None) if msg.seq is not None else None
-            if got is None or got[0] != version:
-                raise ProtocolError(f'reply {msg.seq}: no commutator state of version '
-                                    f'{version}')
-            state = got[1]
-        return Reply(msg.duties, msg.wake, (), Delegation(version, state))
+        """A decoded gates message: the (duties, wake) to apply, or None (a reply not
+        awaited). A state it carries that the plant cannot build a shadow from raises (the
+        caller's fault: the bridge off)."""
+        return self.take_reply(msg.seq, Reply(msg.duties, msg.wake, msg.predictions,
+                                              msg.delegation))
 
     def resend_due(self, now: float, period: float) -> bool:
         """Whether the awaited stop should be sent again (a reply lost before the two sides
@@ -583,5 +572,4 @@ class PlantSide:
     def drop(self) -> None:
         """Forget predictions and the shadow (the bridge went off for good)."""
         self._predicted.clear()
-        self._awaiting_state = None
         self.shadow, self.shadow_version = None, NO_STATE

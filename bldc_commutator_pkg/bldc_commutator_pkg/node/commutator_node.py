@@ -1,10 +1,10 @@
 """commutator_node: the commutator on ROS 2 (Hall in, gate duties out).
 
-Subscribes `hall` and `current_ticks` (the stops of the lock-step protocol), `speed_command`
+Subscribes `hall` (the stops of the lock-step protocol), `speed_command`
 (std_msgs/Float64, rad/s mechanical; voltage and current modes), `duty_command` (signed
 open-loop duty; voltage mode) and `torque_command` (N*m; torque mode); with `vesc_topics` also
 `commands/motor/speed` (electrical RPM) and `commands/motor/duty_cycle` ([-1, 1]). Publishes
-`gates` (the replies), `commutator_state` (its state for a plant's shadow),
+`gates` (the replies, with its state for a plant's shadow when it delegates the current loop),
 `commutator_description` and `/diagnostics`. Services `~/reset` (std_srvs/Trigger: clears a
 latched fault) and `~/enable` (std_srvs/SetBool). docs/nodes-and-protocol.md has the layouts.
 Time is the stop's stamp, never the receive time, so a replay of recorded hall messages gives
@@ -16,30 +16,26 @@ from __future__ import annotations
 import sys
 from typing import Any
 
+from bldc_interfaces.msg import GateCommand, HallStop
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64, Float64MultiArray, String, UInt8MultiArray
+from std_msgs.msg import Float64, String
 from std_srvs.srv import SetBool, Trigger
 
 from ..control.drive import ALL_SPECS, CommutatorDrive
-from ..control.state_transfer import dump_state
 from ..interface.lockstep import ProtocolError
 from ..interface.wire import (
     COMMUTATOR_DESCRIPTION,
     ERROR,
     GATES_TOPIC,
     HALL_TOPIC,
-    STATE_TOPIC,
-    TICKS_TOPIC,
-    GatesEncoder,
-    HallDecoder,
+    Delegation,
     Reply,
     StopMessage,
     WireError,
-    decode_ticks,
-    encode_state,
+    decode_stop,
+    encode_reply,
 )
 from . import ros_params
 from .messages import DESCRIPTION_QOS, LOCKSTEP_QOS, diagnostic_array
@@ -54,10 +50,7 @@ class CommutatorNode(DriveNode):
         values = ros_params.declare(self, ALL_SPECS.values())
         self.drive = CommutatorDrive(values, local=local)
         self.bad_messages = 0
-        self._encoder = GatesEncoder()
-        self._decoder = HallDecoder()
-        self.gates_pub = self.create_publisher(Float64MultiArray, GATES_TOPIC, LOCKSTEP_QOS)
-        self.state_pub = self.create_publisher(UInt8MultiArray, STATE_TOPIC, LOCKSTEP_QOS)
+        self.gates_pub = self.create_publisher(GateCommand, GATES_TOPIC, LOCKSTEP_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.description_pub = self.create_publisher(String, COMMUTATOR_DESCRIPTION,
                                                      DESCRIPTION_QOS)
@@ -65,8 +58,7 @@ class CommutatorNode(DriveNode):
         self._described_version = -1
         self.publish_description()
         if not local:
-            self.take_directly(JointState, HALL_TOPIC, self._on_hall, LOCKSTEP_QOS)
-            self.take_directly(Float64MultiArray, TICKS_TOPIC, self._on_ticks, LOCKSTEP_QOS)
+            self.take_directly(HallStop, HALL_TOPIC, self._on_hall, LOCKSTEP_QOS)
         commands = [('speed_command', self.drive.command_speed),
                     ('duty_command', self.drive.command_duty),
                     ('torque_command', self.drive.command_torque)]
@@ -97,15 +89,7 @@ class CommutatorNode(DriveNode):
     # -- stops ------------------------------------------------------------------------------
     def _on_hall(self, raw: bytes) -> None:
         try:
-            stop = self._decoder.decode(raw)
-        except WireError as exc:
-            self._refused(exc)
-            return
-        self.publish_reply(stop, self.reply_local(stop))
-
-    def _on_ticks(self, raw: bytes) -> None:
-        try:
-            stop = decode_ticks(raw)
+            stop = decode_stop(raw)
         except WireError as exc:
             self._refused(exc)
             return
@@ -140,12 +124,12 @@ class CommutatorNode(DriveNode):
     def publish_reply(self, stop: StopMessage, reply: Reply | None) -> None:
         if reply is None:
             return
-        seq = -1 if stop.seq is None else stop.seq
         delegation = reply.delegation
-        if delegation is not None and delegation.state is not None:
-            state = dump_state(delegation.state) if delegation.shared else delegation.state
-            self.state_pub.publish(encode_state(seq, delegation.version, state))
-        self.gates_pub.publish(self._encoder.encode(reply, seq, stop.stamp))
+        if delegation is not None and delegation.shared and delegation.state is not None:
+            # Composed: the plant's shadow is this commutator; a recorder gets its state.
+            reply = reply._replace(delegation=Delegation(delegation.version,
+                                                         delegation.state.state()))
+        self.gates_pub.publish(encode_reply(reply, stop.seq or 0, stop.stamp))
 
     # -- commands, services and parameters -----------------------------------------------------
     def _commanded(self, command):
@@ -211,7 +195,7 @@ class CommutatorNode(DriveNode):
         if summary:
             print(f'commutator_node: {summary}', flush=True)
         self.publish_diagnostics()
-        wait_until_acked((self.diag_pub, self.gates_pub, self.state_pub))
+        wait_until_acked((self.diag_pub, self.gates_pub))
 
 
 def main(args: list[str] | None = None) -> int:

@@ -24,7 +24,7 @@ from collections import deque
 from collections.abc import Callable, Sequence
 from typing import Any, Protocol
 
-from bldc_commutator_pkg.control.state_transfer import load_state
+from bldc_commutator_pkg.control.commutator import Commutator
 from bldc_commutator_pkg.interface.lockstep import (
     NS_CLOCK,
     Clock,
@@ -63,7 +63,8 @@ class LockstepPlant:
         self.plant = plant
         self.delay = commutation_delay
         self.clock = clock
-        self.side = PlantSide(delegation=delegation, load_state=load_state, clock=clock)
+        self.side = PlantSide(delegation=delegation, load_state=Commutator.from_state,
+                              clock=clock)
         self._pending: deque[tuple[float, Sequence[float]]] = deque()
         self.bridge_on = True
         self.measurement: Measurement = plant.measurement()
@@ -126,8 +127,7 @@ class LockstepPlant:
                                  'onto the present: the loop cannot advance')
 
     def take_reply(self, seq: int | None, reply: Reply) -> bool:
-        """Apply the reply to stop `seq`; False if it was not awaited (a repeat, or a reply
-        to a predicted stop, which is only checked)."""
+        """Apply the reply to stop `seq`; False if it was not awaited (a repeat)."""
         got = self.side.take_reply(seq, reply)
         if got is None:
             return False
@@ -137,13 +137,6 @@ class LockstepPlant:
     def receive_gates(self, msg: GatesMessage) -> bool:
         """A gates message from the wire; True if it was the awaited reply, now applied."""
         got = self.side.receive_gates(msg)
-        if got is None:
-            return False
-        self._apply(*got)
-        return True
-
-    def receive_state(self, seq: int, version: int, state: bytes) -> bool:
-        got = self.side.receive_state(seq, version, state)
         if got is None:
             return False
         self._apply(*got)
@@ -177,7 +170,8 @@ def run_in_process(lockstep: LockstepPlant, side: CommutatorSide, t_end: float, 
 
     harness: the wires from the plant's sensors to the commutator's inputs (the commutator
     sees harness.apply(t, code), and is woken at its events); on_stop / on_reply: called
-    with each stop sent / with the stop and the reply applied."""
+    with each stop sent (one the plant waits for: the stops predictions answered travel in
+    it) / with the stop and the reply applied."""
     clock = lockstep.clock
     started = lockstep.side.seq >= 0
     if (started and not stop_here and harness is None and on_stop is None and on_reply is None
@@ -187,7 +181,8 @@ def run_in_process(lockstep: LockstepPlant, side: CommutatorSide, t_end: float, 
     stop = lockstep.next_stop(t_end) if started and not stop_here else lockstep.stop_now()
     stops = 0
     while stop is not None:
-        if stop.local:
+        if not stop.awaited:
+            stops += stop.predicted
             stop = lockstep.next_stop(t_end)
             continue
         if on_stop is not None:

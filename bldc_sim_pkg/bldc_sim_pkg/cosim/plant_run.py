@@ -16,7 +16,6 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from bldc_commutator_pkg.control.state_transfer import StateError
 from bldc_commutator_pkg.interface.lockstep import PlantStop, ProtocolError
 from bldc_commutator_pkg.interface.specs import Spec, by_name
 from bldc_commutator_pkg.interface.wire import (
@@ -138,7 +137,6 @@ class PlantRun:
         self.fault = ''
         self.stops = 0
         self.refused_gates = 0
-        self.refused_states = 0
         self.last_gates_at: float | None = None
         self.awaited: PlantStop | None = None      # the last stop sent that awaits a reply
         self._told_fault = False
@@ -204,8 +202,7 @@ class PlantRun:
         if self.lockstep is not None:       # from here: a reply may come before publish returns
             self.lockstep.side.sent_at = time.perf_counter()
         self.out.stop(stop)
-        if not stop.predicted:
-            self.awaited = stop
+        self.awaited = stop
         self.stops += 1
         self.publish_s += time.perf_counter() - t0
 
@@ -245,14 +242,6 @@ class PlantRun:
         if self._guarded(self.lockstep.receive_gates, msg):
             self._replied(now)
 
-    def receive_state(self, seq: int, version: int, state: bytes) -> None:
-        """A commutator state for the shadow (the reply it belongs to may be parked)."""
-        lockstep = self.lockstep
-        if self.state != 'running' or lockstep is None:
-            return
-        if self._guarded(lockstep.receive_state, seq, version, state):
-            self._replied(time.perf_counter())
-
     def _replied(self, now: float) -> None:
         """The awaited reply was applied: on to the next stop that waits."""
         assert self.lockstep is not None
@@ -262,12 +251,12 @@ class PlantRun:
         self.run_on()
 
     def _guarded(self, apply: Callable[..., Any], *args: Any) -> Any:
-        """apply(*args) (a reply or a state taken); a fault with the bridge off if the reply
-        is unsafe or its state unusable."""
+        """apply(*args) (a reply taken); a fault with the bridge off if the reply is unsafe
+        or the state it carries unusable."""
         try:
             return apply(*args)
-        except (StateError, ProtocolError) as exc:
-            self.set_fault(f'commutator state refused: {exc}')
+        except ProtocolError as exc:
+            self.set_fault(str(exc))
         except ValueError as exc:                 # e.g. a shoot-through command
             self.set_fault(f'gate command refused: {exc}')
         return None
@@ -286,12 +275,12 @@ class PlantRun:
                 if stop is None:
                     self.finish()
                     return None
-                if stop.local:
+                if not stop.awaited:          # travels with the next stop that waits
                     self._periodic(lockstep.measurement)
+                    self.stops += stop.predicted
                     continue
                 self._send(stop)
-                if not stop.predicted:
-                    return stop
+                return stop
         except PlantError as exc:
             self.set_fault(str(exc))
             return None
@@ -462,7 +451,6 @@ class PlantRun:
                  'resends': str(side.resends if side else 0),
                  'bad_gates': str(self.refused_gates),
                  'predicted_stops': str(self.predicted),
-                 'mispredictions': str(side.mispredictions if side else 0),
                  'shadow_ticks': str(side.local_ticks if side else 0),
                  'shadow_states_received': str(side.states_received if side else 0),
                  'shadow_mismatches': str(side.shadow_mismatches if side else 0),

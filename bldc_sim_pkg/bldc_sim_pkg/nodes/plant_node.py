@@ -1,9 +1,9 @@
 """plant_node: the BLDC plant on ROS 2; it owns sim time and publishes /clock.
 
 Lock-step mode (default): the plant advances to the next stop (a Hall edge, the wake time of
-the last reply), publishes it on `hall` (or, after ticks its shadow of a delegated current
-loop ran, on `current_ticks`) and waits for the `gates` reply carrying the same sequence
-number. Nothing depends on when a message arrives: the same parameters give the same
+the last reply), publishes it on `hall` (with the stops a prediction answered and the ticks
+its shadow of a delegated current loop ran since the last one) and waits for the `gates` reply
+carrying the same sequence number. Nothing depends on when a message arrives: the same parameters give the same
 telemetry every run. Watchdog: no reply within `watchdog_timeout` wall seconds turns the
 bridge off and reports the fault; the stop is sent again every `resend_period` meanwhile.
 
@@ -24,35 +24,29 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+from bldc_interfaces.msg import GateCommand, HallStop, PhaseCurrents, Telemetry
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import Vector3Stamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64, Float64MultiArray, String, UInt8MultiArray
+from std_msgs.msg import Float64, String
 from std_srvs.srv import Trigger
 
-from bldc_commutator_pkg.interface.cdr import JointState as CdrJointState
-from bldc_commutator_pkg.interface.cdr import (
-    encode_clock,
-    encode_joint_state,
-    encode_vector3_stamped,
-)
+from bldc_commutator_pkg.interface.cdr import codec
 from bldc_commutator_pkg.interface.lockstep import PlantStop
 from bldc_commutator_pkg.interface.wire import (
     GATES_TOPIC,
     HALL_TOPIC,
+    PHASE_CURRENTS_TOPIC,
     PLANT_DESCRIPTION,
-    STATE_TOPIC,
-    TICKS_TOPIC,
-    GatesDecoder,
-    HallEncoder,
+    TELEMETRY_TOPIC,
     WireError,
-    decode_state,
+    decode_gates,
     description,
+    encode_phase_currents,
+    encode_stop,
     encode_telemetry,
-    encode_ticks,
     stop_ns,
 )
 from bldc_commutator_pkg.node import ros_params
@@ -72,6 +66,8 @@ from ..plant import PARAM_SPECS, Measurement, load_params
 from ..plant.params import SPECS_BY_NAME
 
 WATCH_PERIOD = 0.1         # s of wall time between looks for readers of the stops (composed)
+CLOCK = codec('rosgraph_msgs/msg/Clock')
+JOINT_STATE = codec('sensor_msgs/msg/JointState')
 ALL_SPECS = {**SPECS_BY_NAME, **{s.name: s for s in NODE_OPTIONS}, **NODE_SPECS}
 
 
@@ -89,20 +85,17 @@ class PlantNode(DriveNode):
         self.run = PlantRun(PlantRun.make_plant(params, opts), opts, self, local=local)
         self.local = local
         self._local_gates_readers = local_gates_readers
-        self._hall_encoder = HallEncoder(opts['hall_count'])
-        self._gates_decoder = GatesDecoder()
+        self._hall_count = opts['hall_count']
         self._stop_msg = b''                      # the last stop as sent, for re-sending
         self._joint_name = (opts['joint_name'],)
         self._clock_ns = 0
         stops_qos = RECORDED_LOCKSTEP_QOS if opts['hall_readers'] > 1 else LOCKSTEP_QOS
-        self.hall_pub = self.create_publisher(JointState, HALL_TOPIC, stops_qos)
-        self.ticks_pub = self.create_publisher(Float64MultiArray, TICKS_TOPIC, stops_qos)
-        self._stop_pub = self.hall_pub
+        self.hall_pub = self.create_publisher(HallStop, HALL_TOPIC, stops_qos)
         self.clock_pub = self.create_publisher(ClockMsg, '/clock', 10)
         self.joint_pub = self.create_publisher(JointState, 'joint_states', 10)
-        self.currents_pub = self.create_publisher(Vector3Stamped, 'phase_currents', 10)
+        self.currents_pub = self.create_publisher(PhaseCurrents, PHASE_CURRENTS_TOPIC, 10)
         self.telemetry_pub = self.create_publisher(
-            Float64MultiArray, 'telemetry',
+            Telemetry, TELEMETRY_TOPIC,
             RECORDED_TELEMETRY_QOS if opts['telemetry_readers'] else TELEMETRY_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.description_pub = self.create_publisher(String, PLANT_DESCRIPTION, DESCRIPTION_QOS)
@@ -111,11 +104,10 @@ class PlantNode(DriveNode):
         self.lockstep = opts['mode'] == 'lockstep' or local is not None
         self.gates_sub = None
         if self.lockstep and local is None:      # the replies, taken as they arrive
-            self.gates_sub = self.take_directly(Float64MultiArray, GATES_TOPIC, self._on_gates,
+            self.gates_sub = self.take_directly(GateCommand, GATES_TOPIC, self._on_gates,
                                                 LOCKSTEP_QOS)
-            self.take_directly(UInt8MultiArray, STATE_TOPIC, self._on_state, LOCKSTEP_QOS)
         elif not self.lockstep:                  # real time: gates whenever they come
-            self.gates_sub = self.create_subscription(Float64MultiArray, GATES_TOPIC,
+            self.gates_sub = self.create_subscription(GateCommand, GATES_TOPIC,
                                                       self._on_gates, LOCKSTEP_QOS, raw=True)
         self.create_subscription(Float64, 'load_torque', self._on_load_torque, 10)
         self.create_service(Trigger, '~/clear_fault', self._on_clear_fault)
@@ -132,8 +124,7 @@ class PlantNode(DriveNode):
     def _watch(self) -> None:
         """Composed: whether a recorder or a tool subscribes to the stops (counting at every
         stop would cost more than the stop)."""
-        self._watched = bool(self.hall_pub.get_subscription_count()
-                             or self.ticks_pub.get_subscription_count())
+        self._watched = bool(self.hall_pub.get_subscription_count())
 
     # -- start and the run ---------------------------------------------------------------------
     def _try_start(self) -> None:
@@ -169,7 +160,7 @@ class PlantNode(DriveNode):
 
     def _check_watchdog(self) -> None:
         if self.run.check_watchdog():
-            self._stop_pub.publish(self._stop_msg)
+            self.hall_pub.publish(self._stop_msg)
         if self.run.state == 'fault' and self.lockstep and self.local is None:
             self.run.commutators_seen(self.count_publishers(self._gates_topic()))
 
@@ -187,21 +178,12 @@ class PlantNode(DriveNode):
     # -- messages in ---------------------------------------------------------------------------
     def _on_gates(self, raw: bytes) -> None:
         try:
-            msg = self._gates_decoder.decode(raw)
+            msg = decode_gates(raw)
         except WireError as exc:
             self.run.refused_gates += 1
             self.get_logger().warning(str(exc), throttle_duration_sec=5.0)
             return
         self.run.receive_gates(msg, time.perf_counter())
-
-    def _on_state(self, raw: bytes) -> None:
-        try:
-            seq, version, state = decode_state(raw)
-        except WireError as exc:
-            self.run.refused_states += 1
-            self.get_logger().warning(str(exc), throttle_duration_sec=5.0)
-            return
-        self.run.receive_state(seq, version, state)
 
     def _on_load_torque(self, msg: Float64) -> None:
         try:
@@ -234,24 +216,19 @@ class PlantNode(DriveNode):
     def stop(self, stop: PlantStop) -> None:
         if self.local is not None and not self._watched:
             return                  # composed, and no one else reads the stops
-        if stop.ticks:              # one message: the stop and the ticks the shadow ran
-            self._stop_pub = self.ticks_pub
-            self._stop_msg = encode_ticks(stop.stamp, stop.code, stop.seq, stop.currents,
-                                          stop.state_version, stop.ticks)
-        else:
-            self._stop_pub = self.hall_pub
-            self._stop_msg = self._hall_encoder.encode(stop.stamp, stop.code, stop.seq,
-                                                       stop.currents, stop.state_version,
-                                                       stop.predicted)
-        if self.local is None or self._watched:
-            self._stop_pub.publish(self._stop_msg)
+        self._stop_msg = encode_stop(stop.stamp, stop.code, stop.seq, self._hall_count,
+                                     stop.currents, stop.state_version, stop.predicted_stops,
+                                     stop.ticks)
+        self.hall_pub.publish(self._stop_msg)
 
     def state(self, m: Measurement) -> None:
         stamp = self._clock_ns = stop_ns(m.t)
-        self.clock_pub.publish(encode_clock(stamp))
-        self.joint_pub.publish(encode_joint_state(CdrJointState(
-            stamp, '', self._joint_name, (m.theta_m,), (m.omega_m,), (m.torque,))))
-        self.currents_pub.publish(encode_vector3_stamped(stamp, 'phases_abc', m.ia, m.ib, m.ic))
+        sec_nanosec = divmod(stamp, 1_000_000_000)
+        self.clock_pub.publish(CLOCK.encode({'clock': sec_nanosec}))
+        self.joint_pub.publish(JOINT_STATE.encode({
+            'header': (sec_nanosec, ''), 'name': self._joint_name, 'position': (m.theta_m,),
+            'velocity': (m.omega_m,), 'effort': (m.torque,)}))
+        self.currents_pub.publish(encode_phase_currents(stamp, m.ia, m.ib, m.ic))
 
     def telemetry(self, table: np.ndarray) -> None:
         self.telemetry_pub.publish(encode_telemetry(table))
@@ -266,7 +243,7 @@ class PlantNode(DriveNode):
     def finish(self) -> None:
         """Wait (bounded) until the reliable readers acknowledged everything sent."""
         self.status()
-        wait_until_acked((self.telemetry_pub, self.hall_pub, self.ticks_pub, self.diag_pub))
+        wait_until_acked((self.telemetry_pub, self.hall_pub, self.diag_pub))
 
 
 def main(args: list[str] | None = None) -> int:
