@@ -16,8 +16,8 @@ from rclpy.serialization import serialize_message
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 
+from bldc_commutator_pkg.interface.msgdef import SEPARATOR, message_definition
 from bldc_sim_pkg.bag import BagError, BagWriter, check_bag, open_bag, reindex_bag
-from bldc_sim_pkg.bag.msgdefs import SEPARATOR, message_definition
 
 BAG_CMD = str(Path(sys.executable).parent / 'bldc_bag')
 

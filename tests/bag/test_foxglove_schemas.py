@@ -29,7 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'nodes'))
 from node_harness import LAUNCH, Output, Processes  # noqa: E402
 
 from bldc_commutator_pkg.interface import cdr, wire  # noqa: E402
-from bldc_sim_pkg.bag.msgdefs import message_definition  # noqa: E402
+from bldc_commutator_pkg.interface.msgdef import message_definition  # noqa: E402
 
 BAGS = Path(__file__).resolve().parents[2] / 'bags'
 SEPARATOR = '=' * 80

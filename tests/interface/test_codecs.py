@@ -186,8 +186,8 @@ def test_a_telemetry_batch_whose_columns_differ_in_length_is_refused_by_name():
 
 @pytest.mark.parametrize('kind', ['plain', 'predictions', 'delegation'])
 def test_a_reply_reads_the_same_in_rclpy_and_back(kind):
-    from bldc_interfaces.msg import GateCommand
     from bldc_commutator_pkg import Commutator
+    from bldc_interfaces.msg import GateCommand
     duties = (0.25, 0.0, 1.0, 0.0, 0.0, 1.0)
     state = Commutator().state()
     reply = {'plain': Reply(duties, 5_000),

@@ -226,7 +226,7 @@ class _Layout:
         self.hidden = not definition.fields    # rosidl gives an empty message one uint8
         self.fields = list(definition.fields) or [
             Field('structure_needs_at_least_one_member', 'uint8')]
-        self.record = namedtuple(  # type: ignore[misc]
+        self.record: Any = namedtuple(  # type: ignore[misc]
             definition.name.rsplit('/', 1)[-1], [f.name for f in definition.fields],
             defaults=[_default(f) for f in definition.fields])
         self.layouts = layouts
@@ -503,7 +503,7 @@ class Codec:
         layouts = _INSTALLED_LAYOUTS if definitions is None else _Layouts(definitions)
         self.layout = layouts.get(msgtype)
         self.name = self.layout.name
-        self.record = self.layout.record
+        self.record: Any = self.layout.record
         self.numpy = numpy
         self._read = self.layout.read
         self._write = self.layout.write

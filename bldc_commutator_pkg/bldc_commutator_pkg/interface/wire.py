@@ -281,15 +281,19 @@ def stop_of(msg: Any, topic: str = HALL_TOPIC) -> StopMessage:
     return StopMessage(stamp, code, msg.seq, currents, version, predicted, ticks)
 
 
-def decode_stop(buf: bytes, topic: str = HALL_TOPIC) -> StopMessage:
-    """The checked StopMessage of a serialised HallStop."""
+def decode_stop_message(buf: bytes, topic: str = HALL_TOPIC) -> Any:
+    """The HallStop record of serialised bytes (unchecked values; WireError if not one)."""
     try:
-        msg = _hall.decode(buf, f'{topic} message refused')
+        return _hall.decode(buf, f'{topic} message refused')
     except WireError:
         raise
     except CdrError as exc:
         raise WireError(str(exc)) from None
-    return stop_of(msg, topic)
+
+
+def decode_stop(buf: bytes, topic: str = HALL_TOPIC) -> StopMessage:
+    """The checked StopMessage of a serialised HallStop."""
+    return stop_of(decode_stop_message(buf, topic), topic)
 
 
 # -- gates: a reply, or plain duties ------------------------------------------------------------
@@ -297,6 +301,7 @@ _gates = codec(GATES_TYPE)
 _GateCommand = _gates.record
 _Prediction = codec(f'{PACKAGE}/msg/GatePrediction').record
 _Delegation = codec(f'{PACKAGE}/msg/Delegation').record
+_state = codec(f'{PACKAGE}/msg/CommutatorState')
 _Parameter = codec('rcl_interfaces/msg/Parameter').record
 _ParameterValue = codec('rcl_interfaces/msg/ParameterValue').record
 NOT_SET, BOOL, INTEGER, DOUBLE, STRING = 0, 1, 2, 3, 4     # rcl_interfaces/ParameterType
@@ -328,12 +333,19 @@ def _parameter_value(p: Any, topic: str) -> Any:
 
 
 def _state_fields(state: Any) -> Any:
-    """A CommutatorState (dataclass) as the message wants it: the parameters as a list."""
-    if not is_dataclass(state):
-        return state
-    values = {f.name: getattr(state, f.name) for f in fields(state)}
-    values['parameters'] = [_parameter(k, v) for k, v in sorted(state.parameters.items())]
+    """A commutator state (a CommutatorState dataclass, or a decoded one whose parameters
+    are a mapping) as the message wants it: the parameters as a list, sorted by name."""
+    if is_dataclass(state) and not isinstance(state, type):
+        values = {f.name: getattr(state, f.name) for f in fields(state)}
+    else:
+        values = dict(state._asdict())
+    values['parameters'] = [_parameter(k, v) for k, v in sorted(values['parameters'].items())]
     return values
+
+
+def encode_state(state: Any) -> bytes:
+    """A commutator state as a serialised CommutatorState (two equal states, equal bytes)."""
+    return _state.encode(_state_fields(state))
 
 
 def encode_reply(reply: Reply, seq: int, stamp: int) -> bytes:

@@ -16,12 +16,13 @@ from __future__ import annotations
 import sys
 from typing import Any
 
-from bldc_interfaces.msg import GateCommand, HallStop
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from std_msgs.msg import Float64, String
 from std_srvs.srv import SetBool, Trigger
+
+from bldc_interfaces.msg import GateCommand, HallStop
 
 from ..control.drive import ALL_SPECS, CommutatorDrive
 from ..interface.lockstep import ProtocolError

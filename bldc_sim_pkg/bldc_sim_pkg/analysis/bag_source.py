@@ -1,8 +1,8 @@
 """Runs from bags: the plant node's telemetry batches and the two nodes' descriptions.
 
 A bag of one drive holds (relative to the drive's namespace):
-- `telemetry` (std_msgs/Float64MultiArray batches: dim[0] the samples, dim[1].label the
-  comma-separated column names, row-major) — the 20 kHz samples;
+- `telemetry` (bldc_interfaces/Telemetry batches, a column per quantity; the legacy
+  Float64MultiArray batches of older recordings too) — the 20 kHz samples;
 - `plant_description` and `commutator_description` (std_msgs/String, JSON, which YAML reads,
   transient-local, republished on change): the parameters the run was made with;
 - `/diagnostics` (diagnostic_msgs/DiagnosticArray), where the nodes' last status says what
@@ -20,11 +20,12 @@ from typing import Any
 import numpy as np
 import yaml
 
-from bldc_commutator_pkg.interface.cdr import CdrError, decode_diagnostic_array, decode_string
+from bldc_commutator_pkg.interface import legacy
+from bldc_commutator_pkg.interface.cdr import CdrError, codec
 from bldc_commutator_pkg.interface.wire import (
     COMMUTATOR_DESCRIPTION,
     PLANT_DESCRIPTION,
-    decode_telemetry,
+    TELEMETRY_TYPE,
 )
 
 from ..bag import BagError, open_bag
@@ -32,8 +33,9 @@ from .runs import Run, RunError
 
 TELEMETRY = 'telemetry'
 DIAGNOSTICS = '/diagnostics'
-FLOAT64_MULTIARRAY = 'std_msgs/msg/Float64MultiArray'
-STRING = 'std_msgs/msg/String'
+TELEMETRY_TYPES = (TELEMETRY_TYPE, legacy.FLOAT64_MULTIARRAY)
+STRING = codec('std_msgs/msg/String')
+DIAGNOSTIC_ARRAY = codec('diagnostic_msgs/msg/DiagnosticArray')
 
 
 def _topic(topics: dict[str, Any], name: str, namespace: str | None, source: str) -> str | None:
@@ -62,7 +64,7 @@ def _description(bag: Any, topic: str | None, source: str) -> dict[str, Any]:
     if topic is None:
         return {}
     for message in bag.messages([topic]):
-        text = _decoded(decode_string, message, source)
+        text = _decoded(STRING.decode, message, source).data
         try:
             document = yaml.safe_load(text)
         except (yaml.YAMLError, RecursionError, ValueError, TypeError) as exc:
@@ -80,11 +82,10 @@ def last_statuses(bag: Any, namespace: str | None, source: str) -> dict[str, dic
     found: dict[str, dict[str, str]] = {}
     prefix = None if namespace is None else namespace.rstrip('/') + '/'
     for message in bag.messages([DIAGNOSTICS]):
-        _, statuses = _decoded(decode_diagnostic_array, message, source)
-        for status in statuses:
+        for status in _decoded(DIAGNOSTIC_ARRAY.decode, message, source).status:
             if prefix is not None and not status.name.startswith(prefix):
                 continue
-            found[status.hardware_id] = {**status.values, 'message': status.message}
+            found[status.hardware_id] = {**dict(status.values), 'message': status.message}
     return found
 
 
@@ -99,12 +100,13 @@ def run_from_bag(path: str | Path, *, label: str | None = None,
     if telemetry is None:
         raise RunError(f'{source}: no torque data: the bag has no {TELEMETRY} topic (topics: '
                        f'{", ".join(sorted(topics)) or "none"})')
-    if topics[telemetry].type != FLOAT64_MULTIARRAY:
-        raise RunError(f'{source}: {telemetry} is {topics[telemetry].type}, not '
-                       f'{FLOAT64_MULTIARRAY}')
+    msgtype = topics[telemetry].type
+    if msgtype not in TELEMETRY_TYPES:
+        raise RunError(f'{source}: {telemetry} is {msgtype}, not {TELEMETRY_TYPE}')
     columns, blocks = None, []
     for message in bag.messages([telemetry]):
-        names, block = _decoded(decode_telemetry, message, source)
+        names, block = _decoded(lambda raw, topic: legacy.read_telemetry(msgtype, raw, topic),
+                                message, source)
         if columns is None:
             columns = names
         elif names != columns:

@@ -5,8 +5,9 @@ A bag is a directory holding `metadata.yaml` (rosbag2 version 9, storage `mcap`)
 definitions, messages `cdr`). A bare `.mcap` file is accepted wherever a bag is read.
 """
 
+from bldc_commutator_pkg.interface.msgdef import message_definition, type_hash
+
 from .errors import BagError
-from .msgdefs import message_definition, type_hash
 from .qos import default_qos, qos_from_yaml, qos_to_yaml
 from .reader import BagInfo, BagMessage, check_bag, open_bag
 from .reindex import reindex_bag

@@ -1,27 +1,28 @@
 """Replaying a recorded drive into a fresh commutator, and comparing its answers with the
 recorded ones (`bldc_bag replay`), no rclpy.
 
-A lock-step recording holds every stop the plant sent (`hall`, and `current_ticks` for a stop
-that ends a delegated current loop) and every reply (`gates`), plus the commutator's
-description (its parameters and set-point). `Recording` reads them back:
+A lock-step recording holds every stop the plant waited for (`hall`: each with the stops
+predictions answered before it and the current-loop ticks its shadow ran) and every reply
+(`gates`), plus the commutator's description (its parameters and set-point). `Recording`
+reads them back, recordings made before bldc_interfaces too (interface/legacy.py: a stop per
+`hall` message, `current_ticks` for a stop that ends a delegated current loop):
 
-- the stops in the order of their sequence numbers (not of their arrival: a reorder buffer of
-  REORDER_WINDOW stops), a stop sent twice (a re-send) once, a new run (seq 0 at t = 0 published
-  after later stops: a restarted plant) as the plant numbered it;
+- every stop one by one in the order of the sequence numbers (not of their arrival: a
+  reorder buffer of REORDER_WINDOW stops), a stop sent twice (a re-send) once, a new run (seq
+  0 at t = 0 published after later stops: a restarted plant) as the plant numbered it;
 - the recorded answer of each stop: its reply's duties and wake time, or, for a stop the
-  plant answered from a prediction (`predicted` 1, no reply sent), the prediction the plant
-  applied, found as the plant finds it (PlantSide: the predictions of the last reply, in
-  order, each for its wake time and the same Hall code).
+  plant answered from a prediction (no reply sent), the prediction the plant applied, found
+  as the plant finds it (PlantSide: the predictions of the last reply, in order, each for its
+  wake time and the same Hall code).
 
 `InProcessCommutator` answers the stops with the code the commutator node runs
 (control.drive.CommutatorDrive, which wraps the protocol's CommutatorSide), started at
 power-on from the recorded description and any overrides (`starting_values`, every value
-checked by the node's specs). Each stop is handed over as one that awaits its reply, so the
-answer to a predicted stop is returned rather than withheld; the commutator's state evolves
-exactly as in the node (the `predicted` flag decides only whether the node publishes the
-reply). The ticks a plant ran on its shadow commutator are replayed by that same code and
-checked against what the plant applied; the first tick that differs is found again from a
-snapshot of the commutator taken before the stop.
+checked by the node's specs). Each stop is handed over on its own, so the answer to a
+predicted stop is returned (the node runs the same updates, the predicted ones first, when
+they come with the stop after them). The ticks a plant ran on its shadow commutator are
+replayed by that same code and checked against what the plant applied; the first tick that
+differs is found again from a snapshot of the commutator taken before the stop.
 
 `compare` joins the two: one `StopComparison` per stop; `Summary` counts them. Another
 commutator (a running commutator_node over DDS: nodes/replay_node.py) answers through the
@@ -42,23 +43,22 @@ from pathlib import Path
 from typing import Any, Generic, Protocol, TypeVar
 
 from bldc_commutator_pkg.control.drive import ALL_SPECS, CommutatorDrive
-from bldc_commutator_pkg.interface.cdr import CdrError, decode_string
+from bldc_commutator_pkg.interface import legacy
+from bldc_commutator_pkg.interface.cdr import CdrError, codec
+from bldc_commutator_pkg.interface.legacy import STATE_TOPIC, TICKS_TOPIC
 from bldc_commutator_pkg.interface.lockstep import NS_CLOCK, ProtocolError, timed_update
 from bldc_commutator_pkg.interface.specs import ParameterError, check_mapping
 from bldc_commutator_pkg.interface.wire import (
     COMMUTATOR_DESCRIPTION,
     GATES_TOPIC,
+    GATES_TYPE,
     HALL_TOPIC,
+    HALL_TYPE,
     NO_WAKE,
-    STATE_TOPIC,
-    TICKS_TOPIC,
-    GatesDecoder,
     GatesMessage,
-    HallDecoder,
     StopMessage,
     WireError,
-    decode_state,
-    decode_ticks,
+    encode_state,
 )
 
 from .errors import BagError
@@ -71,11 +71,12 @@ __all__ = ['REORDER_WINDOW', 'Answer', 'Answerer', 'InProcessCommutator', 'Outco
 K = TypeVar('K')
 V = TypeVar('V')
 REORDER_WINDOW = 4096        # stops held back to put them in seq order (they arrive nearly so)
-JOINT_STATE = 'sensor_msgs/msg/JointState'
-FLOAT64_MULTIARRAY = 'std_msgs/msg/Float64MultiArray'
-UINT8_MULTIARRAY = 'std_msgs/msg/UInt8MultiArray'
-STRING = 'std_msgs/msg/String'
+STRING = codec('std_msgs/msg/String')
+STATE = codec('bldc_interfaces/msg/CommutatorState')
 REGULATED_MODES = ('current', 'torque')
+# The types a drive's lock-step topics are recorded as: today's, and before bldc_interfaces.
+HALL_TYPES = (HALL_TYPE, legacy.JOINT_STATE)
+GATES_TYPES = (GATES_TYPE, legacy.FLOAT64_MULTIARRAY)
 
 
 # -- what is compared -------------------------------------------------------------------------
@@ -244,15 +245,17 @@ class Runs:
 
 @dataclass(frozen=True)
 class RecordedStop:
-    """A stop as recorded: decoded, its bytes, its topic, the answer the plant applied."""
+    """A stop as recorded: decoded (on its own: the stops predictions answered before it
+    are stops of their own), the answer the plant applied, whether a prediction answered it
+    (no reply was sent), and the Hall sensors the plant has (0: not said)."""
 
     seq: int
     stop: StopMessage
-    data: bytes
-    topic: str
     recorded: Answer | None
     run: int = 0
     published: int = 0          # ns, the stop's publish time in the bag
+    predicted: bool = False
+    hall_count: int = 0
 
 
 @dataclass
@@ -290,9 +293,10 @@ def drive_topics(topics: Mapping[str, Any], namespace: str | None, source: str) 
                        f'a replay needs the lock-step {HALL_TOPIC} and {GATES_TOPIC} traffic: '
                        'record them too (bldc_bag record -a, or --topics including them; the '
                        'reference bags in bags/ carry them)')
-    for name, wanted in ((hall, JOINT_STATE), (gates, FLOAT64_MULTIARRAY)):
-        if topics[name].type != wanted:
-            raise BagError(f'{source}: topic {name} is a {topics[name].type}, not a {wanted}')
+    for name, wanted in ((hall, HALL_TYPES), (gates, GATES_TYPES)):
+        if topics[name].type not in wanted:
+            raise BagError(f'{source}: topic {name} is a {topics[name].type}, not a '
+                           f'{wanted[0]}')
     ticks, state = _relative(ns, TICKS_TOPIC), _relative(ns, STATE_TOPIC)
     description = _relative(ns, COMMUTATOR_DESCRIPTION)
     return DriveTopics(ns, hall, gates,
@@ -320,7 +324,8 @@ class Recording:
         mode = self.description.get('control_mode', 'voltage')
         self.regulated = mode in REGULATED_MODES
         delegated = self.description.get('current_loop_in_plant', True)
-        if self.regulated and delegated and self.topics.ticks is None:
+        self.legacy = self.bag.topics[self.topics.hall].type != HALL_TYPE
+        if self.regulated and delegated and self.legacy and self.topics.ticks is None:
             raise BagError(f'{self.source}: the run is in control_mode {mode} with the current '
                            f'loop run by the plant, but the bag has no '
                            f'{_relative(self.topics.namespace, TICKS_TOPIC)} topic (the stops '
@@ -331,7 +336,9 @@ class Recording:
         self.duplicates = 0                      # stops recorded twice (re-sends)
         self.gaps = 0                            # stops missing between recorded ones
         self.late = 0                            # stops that came too late to be put in order
-        self.states: ByPublishTime[int, bytes] = ByPublishTime()   # seq -> commutator_state
+        # seq -> the commutator state a reply carried (today's recordings: the legacy ones'
+        # pickles are not read), as bytes of the one codec.
+        self.states: ByPublishTime[int, bytes] = ByPublishTime()
 
     def _descriptions(self) -> list[dict[str, Any]]:
         topic = self.topics.description
@@ -340,7 +347,7 @@ class Recording:
         found = []
         for m in self.bag.messages(topics=[topic]):
             try:
-                document = json.loads(decode_string(m.data, topic))
+                document = json.loads(STRING.decode(m.data, topic).data)
             except (CdrError, ValueError) as exc:
                 raise BagError(f'{self.source}: {topic} is not a JSON description ({exc})') \
                     from None
@@ -353,19 +360,19 @@ class Recording:
     def stops(self) -> Iterator[RecordedStop]:
         """Every stop in seq order, with the answer the plant applied (None: not in the bag)."""
         t = self.topics
-        wanted = [name for name in (t.hall, t.ticks, t.gates, t.state) if name is not None]
-        hall, gates = HallDecoder(t.hall), GatesDecoder(t.gates)
+        wanted = [name for name in (t.hall, t.ticks, t.gates) if name is not None]
+        types = {name: self.bag.topics[name].type for name in wanted}
         replies: ByPublishTime[tuple[int, int], GatesMessage] = ByPublishTime()  # (seq, stamp)
-        held: list[tuple[int, int, int, StopMessage, bytes, str, int]] = []
+        held: list[tuple[int, int, int, legacy.LegacyStop, int]] = []
         runs, order = Runs(), 0
         emitted: tuple[int, int] | None = None
         # The predictions of the last reply, as the plant keeps them: (at, code, answer).
         pending: deque[tuple[int, int, Answer]] = deque()
 
-        def emit(entry: tuple[int, int, int, StopMessage, bytes, str, int]
-                 ) -> RecordedStop | None:
+        def emit(entry: tuple[int, int, int, legacy.LegacyStop, int]) -> RecordedStop | None:
             nonlocal emitted
-            run_of, seq, _, stop, data, topic, published = entry
+            run_of, seq, _, read, published = entry
+            stop = read.stop
             key = (run_of, seq)
             if emitted is not None and key <= emitted:
                 if key == emitted:
@@ -380,10 +387,10 @@ class Recording:
             emitted = key
             reply = replies.take((seq, stop.stamp), published)
             recorded = None
-            if stop.predicted and pending and pending[0][0] == stop.stamp \
+            if read.predicted and pending and pending[0][0] == stop.stamp \
                     and pending[0][1] == stop.code:
                 recorded = pending.popleft()[2]         # what the plant applied
-            elif stop.predicted and reply is not None:
+            elif read.predicted and reply is not None:
                 recorded = Answer(reply.duties, reply.wake)
             else:
                 pending.clear()
@@ -395,39 +402,41 @@ class Recording:
                             break
                         pending.append((at, stop.code, Answer(duties, wake)))
                         at = wake
-            return RecordedStop(seq, stop, data, topic, recorded, runs.number(run_of),
-                                published)
+            return RecordedStop(seq, stop, recorded, runs.number(run_of), published,
+                                read.predicted, read.hall_count)
 
         for m in self.bag.messages(topics=wanted):
             published = m.publish_time or m.log_time      # 0: a writer that left it out
             try:
                 if m.topic == t.gates:
-                    got = gates.decode(m.data)
+                    got = legacy.read_gates(types[m.topic], m.data, m.topic)
                     if got.seq is not None and got.stamp_ns is not None:
                         replies.add((got.seq, got.stamp_ns), published, got)
+                        state = got.delegation.state if got.delegation is not None else None
+                        if state is not None:
+                            self.states.add(got.seq, published, state_bytes(state))
                     continue
-                if m.topic == t.state:
-                    seq, _, state = decode_state(m.data, m.topic)
-                    self.states.add(seq, published, state)
-                    continue
-                stop = hall.decode(m.data) if m.topic == t.hall else decode_ticks(m.data)
-            except WireError as exc:
+                read = legacy.read_stops(types[m.topic], m.data, m.topic)
+            except (WireError, RecursionError) as exc:
                 if len(self.refused) < 100:
-                    self.refused.append(f'log time {m.log_time}: {exc}')
+                    text = 'nested too deep' if isinstance(exc, RecursionError) else exc
+                    self.refused.append(f'log time {m.log_time}: {text}')
                 continue
-            if stop.seq is None:
-                self.without_seq += 1
-                continue
-            run, new = runs.place(stop.seq, stop.stamp, published)
-            if new:       # the new run's stops stored before its stop 0 move to it
-                held = [(runs.of(e[6]), *e[1:]) for e in held]
-                heapq.heapify(held)
-            order += 1
-            heapq.heappush(held, (run, stop.seq, order, stop, m.data, m.topic, published))
-            if len(held) > REORDER_WINDOW:
-                out = emit(heapq.heappop(held))
-                if out is not None:
-                    yield out
+            for one in read:
+                stop = one.stop
+                if stop.seq is None:
+                    self.without_seq += 1
+                    continue
+                run, new = runs.place(stop.seq, stop.stamp, published)
+                if new:       # the new run's stops stored before its stop 0 move to it
+                    held = [(runs.of(e[4]), *e[1:]) for e in held]
+                    heapq.heapify(held)
+                order += 1
+                heapq.heappush(held, (run, stop.seq, order, one, published))
+                if len(held) > REORDER_WINDOW:
+                    out = emit(heapq.heappop(held))
+                    if out is not None:
+                        yield out
         while held:
             out = emit(heapq.heappop(held))
             if out is not None:
@@ -504,6 +513,7 @@ class Outcome:
     ticks_differing: int = 0
     first_tick: TickDifference | None = None
     state: bytes | None = None           # the state sent for the plant's shadow, if any
+                                         # (state_bytes)
 
 
 class Answerer(Protocol):
@@ -526,18 +536,20 @@ class InProcessCommutator:
         if stop.ticks:
             snapshot = commutator.snapshot()
         try:
-            reply = self.drive.on_stop(stop._replace(predicted=False))
+            reply = self.drive.on_stop(stop)
         except ProtocolError as exc:
             return Outcome(None, refused=str(exc), sector=self._sector())
-        assert reply is not None                  # a stop not marked predicted is answered
+        assert reply is not None                  # a stop on its own is answered
         differing = side.replay_mismatches - before
         first = None
         if differing and snapshot is not None and side.commutator is commutator:
             first = self._first_tick(commutator, snapshot, stop)
         delegation = reply.delegation
+        state = None
+        if delegation is not None and delegation.state is not None:
+            state = state_bytes(delegation.state)
         return Outcome(Answer(tuple(reply.duties), int(reply.wake)), sector=self._sector(),
-                       ticks_differing=differing, first_tick=first,
-                       state=delegation.state if delegation is not None else None)
+                       ticks_differing=differing, first_tick=first, state=state)
 
     def _sector(self) -> int | None:
         tracker = self.side.commutator.tracker
@@ -561,6 +573,12 @@ class InProcessCommutator:
             return None
         finally:
             commutator.restore(after)
+
+
+def state_bytes(state: Any) -> bytes:
+    """A commutator state (Commutator.state(), or one decoded from a reply) as the bytes of
+    its message, so two states compare as the wire would carry them."""
+    return encode_state(state)
 
 
 # -- the comparison ---------------------------------------------------------------------------

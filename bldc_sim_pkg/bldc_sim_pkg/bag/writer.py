@@ -17,8 +17,9 @@ from typing import IO, Any, cast
 import yaml
 from mcap.writer import CompressionType, Writer
 
+from bldc_commutator_pkg.interface.msgdef import DefinitionError, message_definition, type_hash
+
 from .errors import BagError
-from .msgdefs import message_definition, type_hash
 from .qos import default_qos, normalize_qos, qos_to_yaml
 
 LIBRARY = 'bldc_sim_pkg.bag'
@@ -199,10 +200,14 @@ class BagWriter:
                 raise BagError(f'topic {name} added twice with types {self.topics[name].type} '
                                f'and {msgtype}')
             return
+        try:
+            text = message_definition(msgtype) if definition is None else definition
+        except DefinitionError as exc:
+            raise BagError(str(exc)) from None
         topic = TopicInfo(
             name=name, type=msgtype, offered_qos=list(offered_qos or [default_qos()]),
             type_hash=type_hash(msgtype) if type_hash_ is None else type_hash_,
-            definition=message_definition(msgtype) if definition is None else definition)
+            definition=text)
         self.topics[name] = topic
         self._register(topic)
 

@@ -295,13 +295,14 @@ class LiveView:
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
         from sensor_msgs.msg import JointState
-        from std_msgs.msg import Float64MultiArray, String
+        from std_msgs.msg import String
 
-        from bldc_commutator_pkg.interface import wire
+        from bldc_commutator_pkg.interface import cdr, wire
+        from bldc_interfaces.msg import GateCommand, Telemetry
         self.node, self.server, self.demand = node, server, demand
         self.max_rate = max_rate
         self.wire = wire
-        self.gates_decoder = wire.GatesDecoder()
+        self.cdr = cdr
         self.sectors = sector_maps()
         self.hall_count: int | None = None
         self.sample_rate: float | None = None
@@ -324,11 +325,11 @@ class LiveView:
         names = {n: node.resolve_topic_name(n) for n in ('telemetry', 'joint_states', 'gates',
                                                          '/diagnostics', 'plant_description')}
         self.feeds = {
-            'telemetry': Feed(names['telemetry'], Float64MultiArray, self.on_telemetry,
+            'telemetry': Feed(names['telemetry'], Telemetry, self.on_telemetry,
                               channel(names['telemetry'], telemetry_schema(columns))),
             'joint_states': Feed(names['joint_states'], JointState, self.on_joint_state,
                                  channel(names['joint_states'], JOINT_STATE_SCHEMA)),
-            'gates': Feed(names['gates'], Float64MultiArray, self.on_gates,
+            'gates': Feed(names['gates'], GateCommand, self.on_gates,
                           channel(names['gates'], GATES_SCHEMA)),
             'diagnostics': Feed(names['/diagnostics'], DiagnosticArray, self.on_diagnostics,
                                 channel(names['/diagnostics'], DIAGNOSTICS_SCHEMA)),
@@ -423,8 +424,8 @@ class LiveView:
 
     # the handlers ------------------------------------------------------------------------------
     def on_description(self, raw: bytes) -> None:
-        from bldc_commutator_pkg.interface import cdr
-        options = json.loads(cdr.decode_string(raw)).get('options', {})
+        options = json.loads(self.cdr.decode('std_msgs/msg/String', raw).data).get('options',
+                                                                                  {})
         if options.get('hall_count') in (3, 6):
             self.hall_count = int(options['hall_count'])
         if isinstance(options.get('sample_rate_hz'), int | float):
@@ -479,22 +480,21 @@ class LiveView:
         return self.sectors[halls].get(code, -1)
 
     def on_joint_state(self, raw: bytes) -> None:
-        from bldc_commutator_pkg.interface import cdr
         feed = self.feeds['joint_states']
-        js = cdr.decode_joint_state(raw, feed.topic)
-        self.seen('joint_states', js.stamp_ns, js.stamp_ns)
-        if not self.decimators['joint_states'].keep_one(js.stamp_ns) \
-                or not feed.channel.has_sinks():
+        js = self.cdr.decode('sensor_msgs/msg/JointState', raw, feed.topic)
+        ns = js.header.stamp.sec * NS + js.header.stamp.nanosec
+        self.seen('joint_states', ns, ns)
+        if not self.decimators['joint_states'].keep_one(ns) or not feed.channel.has_sinks():
             return
-        feed.channel.log({'header': {'stamp': stamp(js.stamp_ns), 'frame_id': js.frame_id},
+        feed.channel.log({'header': {'stamp': stamp(ns), 'frame_id': js.header.frame_id},
                           'name': list(js.name), 'position': finite(js.position),
                           'velocity': finite(js.velocity), 'effort': finite(js.effort)},
-                         log_time=js.stamp_ns)
+                         log_time=ns)
         feed.sent += 1
 
     def on_gates(self, raw: bytes) -> None:
         feed = self.feeds['gates']
-        gates = self.gates_decoder.decode(raw)
+        gates = self.wire.decode_gates(raw, feed.topic)
         if gates.stamp_ns is None:                 # six plain duties: stamped with the latest
             ns = self.latest_ns or 0
         else:
@@ -509,16 +509,16 @@ class LiveView:
         feed.sent += 1
 
     def on_diagnostics(self, raw: bytes) -> None:
-        from bldc_commutator_pkg.interface import cdr
         feed = self.feeds['diagnostics']
-        ns, statuses = cdr.decode_diagnostic_array(raw, feed.topic)
+        array = self.cdr.decode('diagnostic_msgs/msg/DiagnosticArray', raw, feed.topic)
+        ns = array.header.stamp.sec * NS + array.header.stamp.nanosec
         if not feed.channel.has_sinks():
             return
         feed.channel.log({'header': {'stamp': stamp(ns), 'frame_id': ''}, 'status': [
             {'level': s.level, 'name': s.name, 'message': s.message,
              'hardware_id': s.hardware_id,
-             'values': [{'key': k, 'value': v} for k, v in s.values.items()]}
-            for s in statuses]}, log_time=ns)
+             'values': [{'key': k, 'value': v} for k, v in s.values]}
+            for s in array.status]}, log_time=ns)
         feed.sent += 1
 
     def summary(self) -> str:

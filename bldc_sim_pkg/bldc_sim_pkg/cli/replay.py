@@ -311,7 +311,8 @@ def _connect(recording: Recording, values: dict[str, Any], timeout: float,
              ros_args: list[str]) -> Any:
     from ..nodes.replay_node import NodeAnswerer
     try:
-        node = NodeAnswerer(recording.topics, timeout=timeout, ros_args=ros_args, prog=PROG)
+        node = NodeAnswerer(recording.topics, timeout=timeout, ros_args=ros_args, prog=PROG,
+                            hall_count=values["hall_count"])
     except Exception as exc:           # a malformed --ros-args (rclpy's own exceptions)
         raise UsageError(f'--ros-args: {exc}') from None
     try:

@@ -2,10 +2,11 @@
 
 Lock-step mode (default): the plant advances to the next stop (a Hall edge, the wake time of
 the last reply), publishes it on `hall` (with the stops a prediction answered and the ticks
-its shadow of a delegated current loop ran since the last one) and waits for the `gates` reply
-carrying the same sequence number. Nothing depends on when a message arrives: the same parameters give the same
-telemetry every run. Watchdog: no reply within `watchdog_timeout` wall seconds turns the
-bridge off and reports the fault; the stop is sent again every `resend_period` meanwhile.
+its shadow of a delegated current loop ran since the last one) and waits for the `gates`
+reply carrying the same sequence number. Nothing depends on when a message arrives: the same
+parameters give the same telemetry every run. Watchdog: no reply within `watchdog_timeout`
+wall seconds turns the bridge off and reports the fault; the stop is sent again every
+`resend_period` meanwhile.
 
 Real-time mode: sim time follows the wall clock times `rate`; gate commands (a reply, or six
 plain duties from any publisher) are applied when they arrive; the Hall-edge-to-applied-gates
@@ -24,7 +25,6 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
-from bldc_interfaces.msg import GateCommand, HallStop, PhaseCurrents, Telemetry
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
@@ -60,6 +60,7 @@ from bldc_commutator_pkg.node.messages import (
 )
 from bldc_commutator_pkg.node.spin import DriveNode, wait_until_acked
 from bldc_commutator_pkg.node.spin import main as run_main
+from bldc_interfaces.msg import GateCommand, HallStop, PhaseCurrents, Telemetry
 
 from ..cosim.plant_run import NODE_OPTIONS, NODE_SPECS, PlantRun
 from ..plant import PARAM_SPECS, Measurement, load_params

@@ -1,10 +1,10 @@
 """A running commutator_node answering a recording's stops over DDS (`bldc_bag replay --node`).
 
-As a lock-step plant does: each recorded stop is published on the drive's `hall` (or
-`current_ticks`) topic and its `gates` reply awaited; a stop left unanswered is sent again
-every RESEND_S, the same bytes (the node answers a stop asked again with the same reply), and
-after `timeout` seconds without its reply the replay ends with `NoAnswerError`. Every stop is sent
-as one that awaits its reply (`predicted` 0), so the node answers each one, predicted ones
+As a lock-step plant does: each recorded stop is published on the drive's `hall` topic and its
+`gates` reply awaited; a stop left unanswered is sent again every RESEND_S, the same bytes (the
+node answers a stop asked again with the same reply), and after `timeout` seconds without its
+reply the replay ends with `NoAnswerError`. Every stop is sent on its own, one that awaits its
+reply, so the node answers each one, those predictions answered in the recorded run
 included, with the reply its predictions promised. The commutator's description (transient
 local) is read as it arrives, so the caller can say where its parameters differ from the
 recording's.
@@ -23,20 +23,19 @@ from typing import Any
 import rclpy
 from rclpy.context import Context
 from rclpy.signals import SignalHandlerOptions
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, String
+from std_msgs.msg import String
 
 from bldc_commutator_pkg.interface import cdr
 from bldc_commutator_pkg.interface.wire import (
     COMMUTATOR_DESCRIPTION,
-    PREDICTED_FIELD,
-    TICKS_TOPIC,
-    GatesDecoder,
     WireError,
+    decode_gates,
+    encode_stop,
 )
 from bldc_commutator_pkg.node.discovery import keep_discovery_local
 from bldc_commutator_pkg.node.messages import DESCRIPTION_QOS, LOCKSTEP_QOS
 from bldc_commutator_pkg.node.spin import Taker
+from bldc_interfaces.msg import GateCommand, HallStop
 
 from ..bag.replay import Answer, DriveTopics, Outcome, RecordedStop
 
@@ -53,29 +52,28 @@ class NodeAnswerer:
     """The stops published to a running commutator over DDS and its replies taken back.
 
     topics: the drive's topics (their names as in the bag); ros_args: `--ros-args ...` for
-    rclpy (remappings apply to the names). `close()` ends the DDS participant."""
+    rclpy (remappings apply to the names); hall_count: the sensors of a stop that does not
+    say (an older recording). `close()` ends the DDS participant."""
 
     def __init__(self, topics: DriveTopics, *, timeout: float, ros_args: list[str],
-                 prog: str = 'bldc_bag replay') -> None:
+                 prog: str = 'bldc_bag replay', hall_count: int = 6) -> None:
         keep_discovery_local(prog)
         self.timeout = timeout
+        self.hall_count = hall_count
         self.context = Context()
         rclpy.init(args=[NODE_NAME, *ros_args], context=self.context,
                    signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node(NODE_NAME, context=self.context)
         ns = topics.namespace
         self.hall_topic, self.gates_topic = topics.hall, topics.gates
-        self.hall_pub = self.node.create_publisher(JointState, topics.hall, LOCKSTEP_QOS)
-        self.ticks_pub = self.node.create_publisher(Float64MultiArray, f'{ns}/{TICKS_TOPIC}',
-                                                    LOCKSTEP_QOS)
+        self.hall_pub = self.node.create_publisher(HallStop, topics.hall, LOCKSTEP_QOS)
         self.gates_sub = self.node.create_subscription(
-            Float64MultiArray, topics.gates, self._on_gates, LOCKSTEP_QOS, raw=True)
+            GateCommand, topics.gates, self._on_gates, LOCKSTEP_QOS, raw=True)
         self.description_sub = self.node.create_subscription(
             String, f'{ns}/{COMMUTATOR_DESCRIPTION}', self._on_description, DESCRIPTION_QOS,
             raw=True)
         self.taker = Taker([(self.gates_sub, self._on_gates),
                             (self.description_sub, self._on_description)], self.context)
-        self.decoder = GatesDecoder(topics.gates)
         self.description: dict[str, Any] | None = None
         self.awaited: tuple[int, int] | None = None
         self.reply: Answer | None = None
@@ -85,7 +83,7 @@ class NodeAnswerer:
     # -- messages in --------------------------------------------------------------------------
     def _on_gates(self, data: bytes) -> None:
         try:
-            got = self.decoder.decode(data)
+            got = decode_gates(data, self.gates_topic)
         except WireError:
             self.refused_replies += 1
             return
@@ -94,7 +92,7 @@ class NodeAnswerer:
 
     def _on_description(self, data: bytes) -> None:
         try:
-            document = json.loads(cdr.decode_string(data))
+            document = json.loads(cdr.decode('std_msgs/msg/String', data).data)
         except (cdr.CdrError, ValueError):
             return
         if isinstance(document, dict):
@@ -119,12 +117,10 @@ class NodeAnswerer:
 
     def answer(self, recorded: RecordedStop) -> Outcome:
         stop = recorded.stop
-        if stop.ticks:
-            publish, data = self.ticks_pub.publish, recorded.data
-        else:
-            publish, data = self.hall_pub.publish, recorded.data
-            if stop.predicted:
-                data = awaited_stop(recorded.data)
+        publish = self.hall_pub.publish
+        data = encode_stop(stop.stamp, stop.code, recorded.seq, recorded.hall_count or
+                           self.hall_count, stop.currents or (0.0, 0.0, 0.0),
+                           stop.state_version, (), stop.ticks)
         self.awaited, self.reply = (recorded.seq, stop.stamp), None
         publish(data)
         sent = start = time.monotonic()
@@ -147,11 +143,3 @@ class NodeAnswerer:
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
 
-
-def awaited_stop(data: bytes) -> bytes:
-    """A recorded hall message with `predicted` 0: a stop that awaits its reply."""
-    state = cdr.decode_joint_state(data)
-    names = list(state.name)
-    position = list(state.position)
-    position[names.index(PREDICTED_FIELD)] = 0.0
-    return cdr.encode_joint_state(state._replace(position=tuple(position)))
