@@ -25,7 +25,8 @@ import sys
 from pathlib import Path
 from typing import TextIO
 
-from bldc_commutator_pkg.interface.wire import WireError, decode_telemetry
+from bldc_commutator_pkg.interface import legacy
+from bldc_commutator_pkg.interface.wire import TELEMETRY_TYPE, WireError
 
 from ..argtypes import OneLineParser
 from ..bag import BagError, check_bag, open_bag, reindex_bag
@@ -187,10 +188,11 @@ def flatten(msg, prefix: str = '') -> dict[str, object]:
 def cmd_export(argv: list[str]) -> int:
     ap = OneLineParser(prog='bldc_bag export',
                        description='Write one topic to CSV: columns log_time, publish_time '
-                       '(ns) and the message fields; a telemetry batch (Float64MultiArray, '
-                       'dim[0] the samples, dim[1] label "col1,col2,...") gives one row per '
-                       'sample. The CRCs of the whole bag are checked first: a damaged bag is '
-                       'refused (bldc_bag check gives the details).')
+                       '(ns) and the message fields; a telemetry batch (bldc_interfaces/'
+                       'Telemetry, or an older recording\'s Float64MultiArray with dim[1] '
+                       'label "col1,col2,...") gives one row per sample. The CRCs of the '
+                       'whole bag are checked first: a damaged bag is refused (bldc_bag check '
+                       'gives the details).')
     ap.add_argument('bag', help='bag directory or .mcap file')
     ap.add_argument('topic', help='topic to export')
     add_output(ap, 'CSV file to create (default: stdout); an existing file is refused',
@@ -222,14 +224,21 @@ def cmd_export(argv: list[str]) -> int:
     try:
         writer = csv.writer(out)
         header = None
-        batches = topics[opts.topic].type == 'std_msgs/msg/Float64MultiArray'
+        msgtype = topics[opts.topic].type
+        # A Float64MultiArray is telemetry (an older recording's) if its first message is.
+        batches = msgtype in (TELEMETRY_TYPE, legacy.FLOAT64_MULTIARRAY)
+        first = True
         for m in bag.messages(topics=[opts.topic]):
             if batches:
                 try:
-                    columns, rows = decode_telemetry(m.data, opts.topic)
-                except WireError:
+                    columns, rows = legacy.read_telemetry(msgtype, m.data, opts.topic)
+                except WireError as exc:
+                    if msgtype == TELEMETRY_TYPE or not first:
+                        raise BagError(f'{opts.bag}: the {opts.topic} message at log time '
+                                       f'{m.log_time}: {exc}') from None
                     batches = False       # not laid out as telemetry: field by field
                 else:
+                    first = False
                     if header is None:
                         header = ['log_time', 'publish_time', *columns]
                         writer.writerow(header)
