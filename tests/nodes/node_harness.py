@@ -118,12 +118,12 @@ class Listener:
 
 
 def telemetry_table(messages) -> np.ndarray:
-    """Telemetry messages joined into one (rows, columns) array, checking the layout labels."""
-    from bldc_commutator_pkg.interface.wire import TELEMETRY_COLUMNS, TELEMETRY_LABEL
+    """Telemetry messages (bldc_interfaces/Telemetry, as rclpy gives them) joined into one
+    (rows, columns) array, the columns in TELEMETRY_COLUMNS order, checking they agree."""
+    from bldc_commutator_pkg.interface.wire import TELEMETRY_COLUMNS
     parts = []
     for msg in messages:
-        dims = msg.layout.dim
-        assert dims[0].label == 'samples' and dims[1].label == TELEMETRY_LABEL
-        assert dims[1].size == len(TELEMETRY_COLUMNS)
-        parts.append(np.asarray(msg.data).reshape(dims[0].size, dims[1].size))
+        columns = [np.asarray(getattr(msg, name), dtype=float) for name in TELEMETRY_COLUMNS]
+        assert len({c.size for c in columns}) == 1, 'telemetry columns of unequal length'
+        parts.append(np.column_stack(columns))
     return np.vstack(parts) if parts else np.zeros((0, len(TELEMETRY_COLUMNS)))

@@ -26,7 +26,7 @@ from node_harness import (
 
 from bldc_commutator_pkg import Commutator, CommutatorParams, SpeedLoopParams
 from bldc_commutator_pkg.interface.lockstep import CommutatorSide
-from bldc_commutator_pkg.interface.wire import TELEMETRY_COLUMNS, decode_gates, parse_stop
+from bldc_commutator_pkg.interface.wire import TELEMETRY_COLUMNS, gates_of, stop_of
 from bldc_sim_pkg.cosim import LockstepPlant, run_in_process
 from bldc_sim_pkg.cosim.closed_loop import ClosedLoop, torque_figures
 from bldc_sim_pkg.plant import Plant, PlantOptions, load_params
@@ -80,14 +80,13 @@ def plant_run(procs: Processes, listener: Listener, topics: dict, tag: str) -> N
 @pytest.fixture(scope='module')
 def recorded(ros):
     """Two lock-step runs over DDS against one commutator process (restarted by sim time)."""
+    from bldc_interfaces.msg import GateCommand, HallStop, Telemetry
     from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from sensor_msgs.msg import JointState
-    from std_msgs.msg import Float64MultiArray
     listener = Listener('recorder')
     qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)   # counted: volatile
-    topics = {'telemetry': listener.subscribe(Float64MultiArray, 'telemetry', qos),
-              'hall': listener.subscribe(JointState, 'hall', 1000),
-              'gates': listener.subscribe(Float64MultiArray, 'gates', 1000)}
+    topics = {'telemetry': listener.subscribe(Telemetry, 'telemetry', qos),
+              'hall': listener.subscribe(HallStop, 'hall', 1000),
+              'gates': listener.subscribe(GateCommand, 'gates', 1000)}
     runs = []
     with Processes() as procs:
         commutator = procs.start(COMMUTATOR + ['--ros-args', '-p', f'speed_setpoint:={SPEED}'])
@@ -98,11 +97,6 @@ def recorded(ros):
         assert Processes.stop(commutator) == 0
     listener.close()
     return runs
-
-
-def stop_of(msg):
-    return parse_stop(msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec, msg.name,
-                      msg.position)
 
 
 def test_lockstep_over_dds_is_repeatable_and_equals_in_process(recorded):
@@ -128,40 +122,36 @@ def test_lockstep_over_dds_is_repeatable_and_equals_in_process(recorded):
 
 
 def test_replayed_hall_messages_give_the_recorded_gates(recorded, listener):
-    from sensor_msgs.msg import JointState
-    from std_msgs.msg import Float64MultiArray
+    from bldc_interfaces.msg import GateCommand, HallStop
     hall = recorded[0]['hall']
     answers = {}
     for msg in recorded[0]['gates']:
-        got = decode_gates(msg.data)
+        got = gates_of(msg)
         answers.setdefault(got.seq, (got.duties, got.wake, got.stamp_ns))
     hall = hall[:200]
-    gates = listener.subscribe(Float64MultiArray, 'gates', 1000)
-    pub = listener.node.create_publisher(JointState, 'hall', 1000)
+    gates = listener.subscribe(GateCommand, 'gates', 1000)
+    pub = listener.node.create_publisher(HallStop, 'hall', 1000)
     with Processes() as procs:
         child = procs.start(COMMUTATOR + ['--ros-args', '-p', f'speed_setpoint:={SPEED}'])
         listener.wait(lambda: pub.get_subscription_count() > 0 and
                       listener.node.count_publishers('gates') > 0, timeout=30,
                       what='the commutator')
         time.sleep(0.3)
-        # A stop the plant answered with a prediction got no answer, and gets none again.
-        asked = [msg for msg in hall if not stop_of(msg).predicted]
-        assert 0 < len(asked) < len(hall)
-        n = 0
-        for msg in hall:
+        # Each message is a stop the plant waited for, with the stops predictions answered
+        # before it: each gets its answer, and those it carries none.
+        assert any(stop_of(msg).predicted for msg in hall)
+        for n, msg in enumerate(hall, 1):
             pub.publish(msg)
-            if not stop_of(msg).predicted:
-                n += 1
-                listener.wait(lambda n=n: len(gates) >= n, timeout=10, what=f'answer {n}')
+            listener.wait(lambda n=n: len(gates) >= n, timeout=10, what=f'answer {n}')
         time.sleep(0.3)
         assert child.poll() is None
-    assert len(gates) == len(asked)
+    assert len(gates) == len(hall)
     last = stop_of(hall[-1]).seq
     assert {seq for seq in answers if seq <= last} == {
-        stop_of(m).seq for m in asked}                        # as recorded: the same stops
-    for msg_in, msg_out in zip(asked, gates, strict=True):
+        stop_of(m).seq for m in hall}                         # as recorded: the same stops
+    for msg_in, msg_out in zip(hall, gates, strict=True):
         seq = stop_of(msg_in).seq
-        got = decode_gates(msg_out.data)
+        got = gates_of(msg_out)
         duties, got_seq, wake, stamp = got.duties, got.seq, got.wake, got.stamp_ns
         assert got_seq == seq
         assert (duties, wake, stamp) == answers[seq]
@@ -261,10 +251,10 @@ def test_a_missing_motor_file_is_one_line_and_exit_2():
 
 
 def test_composed_lockstep_gives_the_same_telemetry(listener):
+    from bldc_interfaces.msg import Telemetry
     from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from std_msgs.msg import Float64MultiArray
     qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)   # counted: volatile
-    telemetry = listener.subscribe(Float64MultiArray, '/composed/telemetry', qos)
+    telemetry = listener.subscribe(Telemetry, '/composed/telemetry', qos)
     with Processes() as procs:
         child = procs.start(COMPOSED + ['--ros-args', '-p', f'duration:={DURATION}',
                                         '-p', f'speed_setpoint:={SPEED}',
