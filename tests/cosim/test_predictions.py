@@ -90,8 +90,10 @@ def test_a_run_with_predictions_is_the_run_without(halls):
     stops8 = run_in_process(ls8, side, DURATION)
     assert stops8 == stops0
     assert ls8.side.predicted_stops > stops0 / 3
-    # The stops predictions answered after the last stop sent never reached the commutator.
-    assert 0 <= ls8.side.predicted_stops - side.covered <= 8 and side.mispredicted == 0
+    # Every stop predictions answered reached the commutator (with the next stop sent; the
+    # last stop of the run is always sent, and a prediction may cover it too).
+    assert ls8.side.predicted_stops <= side.covered <= ls8.side.predicted_stops + 1
+    assert side.mispredicted == 0
     assert np.array_equal(_table(ls8), _table(ls0))
 
 

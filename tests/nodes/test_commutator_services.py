@@ -9,7 +9,7 @@ import math
 import pytest
 from node_harness import COMMUTATOR, Listener, Processes, use_isolated_ros_domain
 
-from bldc_commutator_pkg.interface.wire import HallEncoder, decode_gates
+from bldc_commutator_pkg.interface.wire import encode_stop, gates_of
 
 
 @pytest.fixture(scope='module')
@@ -23,24 +23,22 @@ def ros():
 
 class FakePlant:
     def __init__(self, listener: Listener):
-        from sensor_msgs.msg import JointState
-        from std_msgs.msg import Float64MultiArray
+        from bldc_interfaces.msg import GateCommand, HallStop
         self.listener = listener
-        self.gates = listener.subscribe(Float64MultiArray, 'gates')
-        self.pub = listener.node.create_publisher(JointState, 'hall', 100)
-        self.encoder = HallEncoder(3)
+        self.gates = listener.subscribe(GateCommand, 'gates')
+        self.pub = listener.node.create_publisher(HallStop, 'hall', 100)
         self.seq = 0
 
     def stop(self, t: float, code: int) -> list[float]:
         """Send a stop at t [s] with `code`; the duties answered to it."""
         self.seq += 1
         seq = self.seq
-        self.pub.publish(self.encoder.encode(round(t * 1e9), code, seq))
+        self.pub.publish(encode_stop(round(t * 1e9), code, seq, 3))
         found: list = []
 
         def answered():
             for msg in self.gates:
-                got = decode_gates(msg.data)
+                got = gates_of(msg)
                 if got.seq == seq:
                     found.append(list(got.duties))
                     return True

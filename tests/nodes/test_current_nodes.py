@@ -103,9 +103,9 @@ def run_drive(listener: Listener, tag: str, case, delegate: bool, composed: bool
     """One run under /tag: (telemetry, the commutator's final diagnostics, the plant's)."""
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from std_msgs.msg import Float64MultiArray
+    from bldc_interfaces.msg import Telemetry
     qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)   # counted: volatile
-    telemetry = listener.subscribe(Float64MultiArray, f'/{tag}/telemetry', qos)
+    telemetry = listener.subscribe(Telemetry, f'/{tag}/telemetry', qos)
     diagnostics = listener.subscribe(DiagnosticArray, '/diagnostics', 1000)
     plant_args, commutator_args = ros_args(case, delegate)
     ns = ['-r', f'__ns:=/{tag}']

@@ -5,12 +5,12 @@ node ends, no run is reset, and the run goes on."""
 from __future__ import annotations
 
 import math
-import struct
 
 import pytest
 from node_harness import COMMUTATOR, PLANT, Listener, Output, Processes, use_isolated_ros_domain
 
-from bldc_commutator_pkg.interface.wire import HallEncoder, hall_positions
+from bldc_commutator_pkg.interface import cdr
+from bldc_commutator_pkg.interface.wire import GATES_TYPE, HALL_TYPE, encode_stop
 
 SPEED = 150.0
 
@@ -67,34 +67,45 @@ def publisher(drive, msg_type, topic: str):
     return pub
 
 
+def hall(**fields) -> bytes:
+    return cdr.encode(HALL_TYPE, {'header': {'stamp': {'nanosec': 1000}}, 'hall_count': 6,
+                                  'hall_code': 0b101001, 'seq': 7, **fields})
+
+
 def test_bad_hall_messages_are_refused_by_name_and_counted(drive):
-    from sensor_msgs.msg import JointState
-    pub = publisher(drive, JointState, 'hall')
-    encoder = HallEncoder(6)
-    pub.publish(encoder.encode(10**12, 0b101001, 10**6))   # a stamp far ahead: refused too
+    from bldc_interfaces.msg import HallStop
+    pub = publisher(drive, HallStop, 'hall')
+    pub.publish(encode_stop(10**12, 0b101001, 10**6, 6))   # a stamp far ahead: refused too
     drive['out']['commutator'].wait_for('s after the last one', timeout=20)
-    cases = ((99, 7), (64, 7), (-1, 7), (math.inf, 7), (1e300, 7), (0b101001, math.inf))
-    for code, seq in cases:
-        values = hall_positions(0, 6, 0)
-        values[0], values[-1] = code, seq
-        raw = bytearray(encoder.encode(1000, 0, 0))
-        struct.pack_into(f'<{len(values)}d', raw, len(raw) - 8 - 8 * len(values), *values)
-        pub.publish(bytes(raw))
+    cases = [hall(hall_code=99), hall(hall_code=64), hall(ia=math.nan), hall(ib=math.inf),
+             hall(seq=2 ** 64 - 1), hall(state_version=-3),
+             hall(header={'stamp': {'sec': -5}}),
+             hall(current_ticks=[{'duties': (math.nan,) * 6}]),
+             hall(predicted_stops=[{'hall_code': 200}]),
+             hall()[:30], b'\x00\x01\x00\x00' + b'\xff' * 20]
+    for raw in cases:
+        pub.publish(raw)
     drive['listener'].wait(lambda: int(status(drive, 'bldc_commutator').get(
         'bad_messages', '0')) >= len(cases) + 1, timeout=30, what='every bad message counted')
     still_running(drive)
 
 
 def test_bad_gates_messages_are_refused_and_counted(drive):
-    from std_msgs.msg import Float64MultiArray
-    pub = publisher(drive, Float64MultiArray, 'gates')
-    cases = [[0.5] * 9 + [math.inf], [math.nan] * 6, [math.inf] * 6, [-1.0] * 6, [2.0] * 6,
-             [1.0, 0.0, 0.0, 1.0, 0.0, 0.0, math.inf, 0.0, 0.0],
-             [0.0] * 6 + [1.0, -math.inf, 0.0], [0.0] * 6 + [1.0, 0.0, math.inf],
-             [0.0] * 9 + [math.inf, 0.0], [0.0] * 6 + [math.nan, 0.0, 0.0], [0.0] * 16,
-             [0.0] * 9 + [0.0] * 6 + [math.inf]]
-    for data in cases:
-        pub.publish(Float64MultiArray(data=data))
+    from bldc_interfaces.msg import GateCommand
+
+    def gates(**fields) -> bytes:
+        return cdr.encode(GATES_TYPE, fields)
+    pub = publisher(drive, GateCommand, 'gates')
+    cases = [gates(duties=(math.nan,) * 6), gates(duties=(math.inf,) * 6),
+             gates(duties=(-1.0,) * 6), gates(duties=(2.0,) * 6),
+             gates(reply=True, wake_ns=-9), gates(reply=True, seq=2 ** 64 - 1),
+             gates(reply=True, predictions=[{'duties': (math.nan,) * 6}]),
+             gates(reply=True, predictions=[{'wake_ns': -5}]),
+             gates(reply=True, delegation=[{'state_version': -1}]),
+             gates(reply=True, header={'stamp': {'sec': -1}}),
+             gates()[:20], b'\x00\x01\x00\x00' + b'\x7f' * 64]
+    for raw in cases:
+        pub.publish(raw)
     listener = drive['listener']
     listener.wait(lambda: int(status(drive, 'bldc_plant').get('bad_gates', '0')) >= len(cases)
                   - 1, timeout=30, what='the plant counting the bad gates')
@@ -117,15 +128,15 @@ def test_absurd_commands_are_refused_by_the_parameters_ranges(drive):
 
 
 def test_a_stale_stop_is_refused_and_does_not_reset_the_commutator(drive):
-    from sensor_msgs.msg import JointState
+    from bldc_interfaces.msg import HallStop
     from std_msgs.msg import Float64
     speed = publisher(drive, Float64, 'speed_command')
     speed.publish(Float64(data=120.0))
     listener = drive['listener']
     listener.wait(lambda: status(drive, 'bldc_commutator').get('set-point [rad/s]') == '120',
                   timeout=30, what='the new set-point')
-    pub = publisher(drive, JointState, 'hall')
-    pub.publish(HallEncoder(6).encode(1000, 0b101001, 5))          # in the past, seq 5
+    pub = publisher(drive, HallStop, 'hall')
+    pub.publish(encode_stop(1000, 0b101001, 5, 6))                 # in the past, seq 5
     drive['out']['commutator'].wait_for('before the last one', timeout=20)
     still_running(drive)
     values = status(drive, 'bldc_commutator')

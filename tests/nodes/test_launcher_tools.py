@@ -112,9 +112,14 @@ def test_launcher_output_records_the_run_whole(tmp_path, composed, capsys):
     info = open_bag(bag).info()
     assert info.complete and info.lossless, out.text()
     assert {'/telemetry', '/diagnostics', '/hall', '/gates'} <= set(info.topics)
-    assert info.counts['/telemetry'] > 0 and info.counts['/hall'] == sent
-    if composed:                        # no predictions: a reply to every stop
-        assert info.counts['/gates'] == sent
+    # Every stop: those the plant waited for, each with the stops predictions answered.
+    from bldc_commutator_pkg.interface.wire import decode_stop
+    recorded = [decode_stop(m.data) for m in open_bag(bag).messages(['/hall'])]
+    assert info.counts['/telemetry'] > 0
+    assert sum(1 + len(stop.predicted) for stop in recorded) == sent
+    assert info.counts['/gates'] == len(recorded)       # a reply to every stop waited for
+    if composed:                        # no predictions
+        assert len(recorded) == sent
     capsys.readouterr()
     assert bag_main(['replay', str(bag)]) == 0
     assert f'identical: {sent} of {sent} stops' in capsys.readouterr().out
@@ -146,8 +151,8 @@ def test_topic_list_echo_and_hz_against_a_running_plant():
             out = Output(child)
             assert child.wait(timeout=60) == 0, out.text()
             runs[name] = out.text()
-    assert '/tt/hall [sensor_msgs/msg/JointState]' in runs['list']
-    assert '/tt/telemetry [std_msgs/msg/Float64MultiArray]' in runs['list']
+    assert '/tt/hall [bldc_interfaces/msg/HallStop]' in runs['list']
+    assert '/tt/telemetry [bldc_interfaces/msg/Telemetry]' in runs['list']
     assert runs['echo'].count('---') == 2 and "name: ['rotor']" in runs['echo']
     rate = float(re.search(r'average rate ([\d.e+]+) Hz', runs['hz']).group(1))
     # /clock every 5 ms of sim time, paced at 1x: at most 200 Hz (a loaded machine only lowers

@@ -12,10 +12,10 @@ DURATION = 0.6
 
 
 def test_real_time_composed_is_the_lockstep_run_paced_to_the_wall_clock(ros):  # noqa: F811
-    from std_msgs.msg import Float64MultiArray
+    from bldc_interfaces.msg import Telemetry
     listener = Listener('rt_composed')
     try:
-        telemetry = listener.subscribe(Float64MultiArray, 'telemetry')
+        telemetry = listener.subscribe(Telemetry, 'telemetry')
         with Processes() as procs:
             child = procs.start(COMPOSED + ['--ros-args', '-p', 'mode:=realtime',
                                             '-p', f'duration:={DURATION}',

@@ -27,10 +27,10 @@ def _values(diagnostics, suffix: str) -> dict[str, str]:
 
 
 def test_realtime_mode_paces_to_the_wall_clock_and_reports_latency(listener):
+    from bldc_interfaces.msg import Telemetry
     from diagnostic_msgs.msg import DiagnosticArray
-    from std_msgs.msg import Float64MultiArray
     diagnostics = listener.subscribe(DiagnosticArray, '/diagnostics')
-    listener.subscribe(Float64MultiArray, '/rt/telemetry')     # the plant waits for it
+    listener.subscribe(Telemetry, '/rt/telemetry')     # the plant waits for it
     with Processes() as procs:
         procs.start(COMMUTATOR + ['--ros-args', '-p', 'speed_setpoint:=100.0',
                                   '-r', '__ns:=/rt'])
@@ -52,26 +52,25 @@ def test_realtime_mode_paces_to_the_wall_clock_and_reports_latency(listener):
 
 
 def test_plain_six_duty_gates_from_any_publisher_drive_the_plant(listener):
-    from geometry_msgs.msg import Vector3Stamped
-    from std_msgs.msg import Float64MultiArray
-    currents = listener.subscribe(Vector3Stamped, '/plain/phase_currents')
-    pub = listener.node.create_publisher(Float64MultiArray, '/plain/gates', 10)
+    from bldc_interfaces.msg import GateCommand, PhaseCurrents
+    currents = listener.subscribe(PhaseCurrents, '/plain/phase_currents')
+    pub = listener.node.create_publisher(GateCommand, '/plain/gates', 10)
     with Processes() as procs:
         plant = procs.start(PLANT + ['--ros-args', '-p', 'mode:=realtime',
                                      '-p', 'hall_readers:=0', '-r', '__ns:=/plain'])
         out = Output(plant)
         out.wait_for('realtime run', timeout=60)
         listener.wait(lambda: pub.get_subscription_count() > 0, timeout=20, what='the plant')
-        msg = Float64MultiArray(data=[1.0, 0.0, 0.0, 0.0, 0.0, 1.0])    # Q1 A+ and Q6 B-
+        msg = GateCommand(duties=[1.0, 0.0, 0.0, 0.0, 0.0, 1.0])        # Q1 A+ and Q6 B-
         for _ in range(50):
             pub.publish(msg)
-            if currents and currents[-1].vector.x > 1.0:
+            if currents and currents[-1].ia > 1.0:
                 break
             time.sleep(0.1)
-        listener.wait(lambda: currents and currents[-1].vector.x > 1.0, timeout=10,
+        listener.wait(lambda: currents and currents[-1].ia > 1.0, timeout=10,
                       what='current from A to B')
-        last = currents[-1].vector
-        assert last.x + last.y + last.z == pytest.approx(0.0, abs=1e-6)   # star point
+        last = currents[-1]
+        assert last.ia + last.ib + last.ic == pytest.approx(0.0, abs=1e-6)   # star point
         assert plant.poll() is None
 
 

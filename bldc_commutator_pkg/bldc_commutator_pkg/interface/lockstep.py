@@ -468,7 +468,8 @@ class PlantSide:
     def stop(self, stamp: Any, code: int, currents: Currents, *, hall_edge: bool,
              at_wake: bool, at_end: bool) -> PlantStop:
         """The plant stopped: a tick for the shadow (local), a stop a prediction answers, or
-        a stop whose reply is awaited."""
+        a stop whose reply is awaited (a Hall edge, predictions used up, and the end of the
+        run, so that the stops predictions answered before it reach the commutator)."""
         shadow = self.shadow
         if (shadow is not None and code == self.code and not hall_edge and at_wake
                 and not at_end and len(self._ticks) < MAX_BATCHED_TICKS):
@@ -481,7 +482,7 @@ class PlantSide:
         self.code = code
         predicted = self._predicted
         if (predicted and predicted[0][0] == stamp and predicted[0][1] == code
-                and len(self._answered) < MAX_PREDICTED_STOPS):
+                and not at_end and len(self._answered) < MAX_PREDICTED_STOPS):
             _, _, duties, wake = predicted.popleft()
             self._answered.append((self.seq, stamp, code, currents))
             self.predicted_stops += 1
