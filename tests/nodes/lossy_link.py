@@ -3,8 +3,7 @@ process between them forwarding the drive's topics with delays and drops.
 
     python lossy_link.py PLANT_DOMAIN COMMUTATOR_DOMAIN --drop P --delay S [--seed N]
 
-Each message of `hall`, `current_ticks` (plant -> commutator), `gates` and `commutator_state`
-(commutator -> plant) is dropped with probability P, else delivered after a uniform random
+Each message of `hall` (plant -> commutator) and `gates` (commutator -> plant) is dropped with probability P, else delivered after a uniform random
 delay in [0, S] seconds, in order per topic. Raw bytes pass unchanged. It prints one line,
 'link up', once both sides are matched, and at SIGINT or SIGTERM the counts, then exits."""
 
@@ -17,10 +16,8 @@ import signal
 import sys
 import time
 
-TOPICS = (('hall', 'sensor_msgs.msg', 'JointState', 'plant'),
-          ('current_ticks', 'std_msgs.msg', 'Float64MultiArray', 'plant'),
-          ('gates', 'std_msgs.msg', 'Float64MultiArray', 'commutator'),
-          ('commutator_state', 'std_msgs.msg', 'UInt8MultiArray', 'commutator'))
+TOPICS = (('hall', 'bldc_interfaces.msg', 'HallStop', 'plant'),
+          ('gates', 'bldc_interfaces.msg', 'GateCommand', 'commutator'))
 
 
 def main() -> int:

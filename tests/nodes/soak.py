@@ -453,11 +453,11 @@ class _Stops:
         self.stamp = np.frombuffer(columns['stamp'], dtype=np.int64)[order]
         self.predicted = np.frombuffer(columns['predicted'], dtype=np.int64)[order] != 0
 
-    def last_before(self, ns: int) -> int:
-        return max(int(np.searchsorted(self.published, ns, side='right')) - 1, 0)
-
-    def waited_from(self, index: int) -> int | None:
-        """The stamp of the first stop at or after `index` the plant waited at (not predicted)."""
+    def waited_after(self, ns: int) -> int | None:
+        """The stamp of the first stop the plant waited at (not predicted) published after
+        `ns`: a command held back is applied there (the stops predictions answered travel
+        with it, so nothing of the plant's is seen between)."""
+        index = int(np.searchsorted(self.published, ns, side='right'))
         later = np.flatnonzero(~self.predicted[index:])
         return int(self.stamp[index + later[0]]) if len(later) else None
 
@@ -484,8 +484,13 @@ class _Replies:
 
 
 def _statuses(data: bytes, topic: str) -> list[Any]:
-    from bldc_commutator_pkg.interface.cdr import decode_diagnostic_array
-    return decode_diagnostic_array(data, topic)[1]
+    from bldc_commutator_pkg.interface.cdr import decode
+    return list(decode('diagnostic_msgs/msg/DiagnosticArray', data, topic).status)
+
+
+def _text(data: bytes, topic: str) -> str:
+    from bldc_commutator_pkg.interface.cdr import decode
+    return decode('std_msgs/msg/String', data, topic).data
 
 
 def check_bag(bag: Path) -> tuple[int, str]:
@@ -498,8 +503,7 @@ def check_bag(bag: Path) -> tuple[int, str]:
 def analyse_bag(run: DriveRun) -> BagReport:
     """The bag's check, counts and loss, the nodes' last diagnostics, each command's effective
     sim time (set on the commands) and the segments with the bag's means."""
-    from bldc_commutator_pkg.interface.cdr import decode_string
-    from bldc_commutator_pkg.interface.wire import GatesDecoder, HallDecoder
+    from bldc_commutator_pkg.interface.wire import decode_gates, decode_stop
     from bldc_sim_pkg.analysis.bag_source import last_statuses
     from bldc_sim_pkg.bag import check_bag as bag_problems
     from bldc_sim_pkg.bag import open_bag
@@ -508,7 +512,6 @@ def analyse_bag(run: DriveRun) -> BagReport:
     bag = open_bag(run.bag)
     info = bag.info()
     problems: list[str] = []
-    decoder, gates_decoder = HallDecoder(), GatesDecoder()
     hall = {key: array('q') for key in ('published', 'stamp', 'seq', 'predicted')}
     gates = {key: array('q') for key in ('published', 'stamp', 'off')}
     published: dict[str, list[tuple[int, Any]]] = {'description': [], 'diagnostics': []}
@@ -522,28 +525,33 @@ def analyse_bag(run: DriveRun) -> BagReport:
             gaps[msg.topic] = gaps.get(msg.topic, 0) + msg.sequence - before - 1
         last_seq[msg.topic] = msg.sequence
         if msg.topic == '/hall':
-            stop = decoder.decode(msg.data)
+            # The stop the plant waited for, after those predictions answered (sent with it).
+            stop = decode_stop(msg.data)
+            for seq, stamp, _, _ in stop.predicted:
+                for key, value in (('published', msg.publish_time), ('stamp', stamp),
+                                   ('seq', seq), ('predicted', 1)):
+                    hall[key].append(value)
             hall['published'].append(msg.publish_time)
             hall['stamp'].append(stop.stamp)
             hall['seq'].append(-1 if stop.seq is None else stop.seq)
-            hall['predicted'].append(int(stop.predicted))
+            hall['predicted'].append(0)
         elif msg.topic == '/gates':
-            reply = gates_decoder.decode(msg.data)
+            reply = decode_gates(msg.data)
             if reply.stamp_ns is not None:
                 gates['published'].append(msg.publish_time)
                 gates['stamp'].append(reply.stamp_ns)
                 gates['off'].append(int(not any(reply.duties)))
         elif msg.topic == '/commutator_description':
             published['description'].append(
-                (msg.publish_time, json.loads(decode_string(msg.data, msg.topic))))
+                (msg.publish_time, json.loads(_text(msg.data, msg.topic))))
         elif msg.topic == '/plant_description':
-            plant_params = json.loads(decode_string(msg.data, msg.topic))['parameters']
+            plant_params = json.loads(_text(msg.data, msg.topic))['parameters']
         elif msg.topic == '/diagnostics':
             if any(s.hardware_id == 'bldc_commutator' for s in _statuses(msg.data, msg.topic)):
                 published['diagnostics'].append((msg.publish_time, None))
         elif msg.topic == PLANT_DIAGNOSTICS:
             for status in _statuses(msg.data, msg.topic):
-                plant_status = {**status.values, 'message': status.message}
+                plant_status = {**dict(status.values), 'message': status.message}
     commutator_status = last_statuses(bag, None, str(run.bag)).get('bldc_commutator', {})
     stops = _Stops(hall)
     replies = _Replies(gates)
@@ -599,7 +607,7 @@ def _effective_times(commands: list[Command], stops: _Stops, replies: _Replies,
             command.effective_ns = answered_after(changes.pop(0)[0])
             command.found_by = 'the reply after its description'
         elif command.kind == 'load':
-            command.effective_ns = stops.waited_from(stops.last_before(command.sent_ns))
+            command.effective_ns = stops.waited_after(command.sent_ns)
             command.found_by = 'sent (the plant applies it on arrival)'
         else:
             # The diagnostics the commutator publishes as it answers the call: the last of
@@ -610,7 +618,7 @@ def _effective_times(commands: list[Command], stops: _Stops, replies: _Replies,
                 command.found_by = 'the reply after its diagnostics'
             else:
                 middle = (command.sent_ns + (command.answered_ns or command.sent_ns)) // 2
-                command.effective_ns = stops.waited_from(stops.last_before(middle))
+                command.effective_ns = stops.waited_after(middle)
                 command.found_by = 'the service call, request to response'
             if check_off and not command.value:
                 off = replies.first_off_after(command.sent_ns)
