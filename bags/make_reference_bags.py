@@ -8,7 +8,8 @@ bridge, H-PWM-L-ON, 0.6 s, plant and commutator as two processes in lock-step), 
 `/telemetry` (the 20 kHz samples, not downsampled), the two node descriptions, and the
 lock-step traffic `/hall` and `/gates` (every stop and reply from stop 0 on: the plant starts
 once the recorder, too, reads `hall`), so `bldc_bag replay` runs them into a fresh commutator.
-The runs are in voltage mode: no `current_ticks` or `commutator_state`. The figures table of
+The messages are bldc_interfaces' (HallStop, GateCommand, Telemetry); the bags made before it
+are kept in tests/fixtures/legacy_bags/ for the legacy reader's tests. The figures table of
 bags/README.md is then rewritten from the analysis of the new bags
 (tests/analysis/test_reference_bags.py checks it against them). Existing bags are refused, as
 everywhere: delete them first.

@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 4475112976
+    nanoseconds: 4741751290
   starting_time:
-    nanoseconds_since_epoch: 1797582688897231673
-  message_count: 2670
+    nanoseconds_since_epoch: 1798117176499772979
+  message_count: 1486
   topics_with_message_count:
   - topic_metadata:
       name: /commutator_description
@@ -31,7 +31,7 @@ rosbag2_bagfile_information:
     message_count: 1
   - topic_metadata:
       name: /gates
-      type: std_msgs/msg/Float64MultiArray
+      type: bldc_interfaces/msg/GateCommand
       serialization_format: cdr
       offered_qos_profiles:
       - history: unknown
@@ -49,11 +49,11 @@ rosbag2_bagfile_information:
           sec: 2147483647
           nsec: 4294967295
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_1025ddc6b9552d191f89ef1a8d2f60f3d373e28b283d8891ddcc974e8c55397f
-    message_count: 711
+      type_description_hash: RIHS01_55a2dc5075c3bed9f9a4cec509a536028a2be9903cd194c3f5969a1b8f0428fe
+    message_count: 712
   - topic_metadata:
       name: /hall
-      type: sensor_msgs/msg/JointState
+      type: bldc_interfaces/msg/HallStop
       serialization_format: cdr
       offered_qos_profiles:
       - history: unknown
@@ -71,8 +71,8 @@ rosbag2_bagfile_information:
           sec: 2147483647
           nsec: 4294967295
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-    message_count: 1897
+      type_description_hash: RIHS01_8f257a72fa7417058fe2721961c58ea28393fb458876f2de79167187e156506c
+    message_count: 712
   - topic_metadata:
       name: /plant_description
       type: std_msgs/msg/String
@@ -97,13 +97,13 @@ rosbag2_bagfile_information:
     message_count: 1
   - topic_metadata:
       name: /telemetry
-      type: std_msgs/msg/Float64MultiArray
+      type: bldc_interfaces/msg/Telemetry
       serialization_format: cdr
       offered_qos_profiles:
       - history: unknown
         depth: 0
         reliability: reliable
-        durability: transient_local
+        durability: volatile
         deadline:
           sec: 2147483647
           nsec: 4294967295
@@ -115,7 +115,7 @@ rosbag2_bagfile_information:
           sec: 2147483647
           nsec: 4294967295
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_1025ddc6b9552d191f89ef1a8d2f60f3d373e28b283d8891ddcc974e8c55397f
+      type_description_hash: RIHS01_3b923fa90890578e5aef1123f8d7d67a4392f38703819b09da6387d59872e547
     message_count: 60
   compression_format: ''
   compression_mode: ''
@@ -124,14 +124,14 @@ rosbag2_bagfile_information:
   files:
   - path: rated_6hall_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797582688897231673
+      nanoseconds_since_epoch: 1798117176499772979
     duration:
-      nanoseconds: 4475112976
-    message_count: 2670
+      nanoseconds: 4741751290
+    message_count: 1486
   custom_data:
     bldc_bag.loss: '{/commutator_description: {lost: 0, published: 1, publishers:
-      1, received: 1}, /gates: {lost: 0, published: 711, publishers: 1, received:
-      711}, /hall: {lost: 0, published: 1897, publishers: 1, received: 1897}, /plant_description:
+      1, received: 1}, /gates: {lost: 0, published: 712, publishers: 1, received:
+      712}, /hall: {lost: 0, published: 712, publishers: 1, received: 712}, /plant_description:
       {lost: 0, published: 1, publishers: 1, received: 1}, /telemetry: {lost: 0, published:
       60, publishers: 1, received: 60}}'
     bldc_bag.lossless: 'true'

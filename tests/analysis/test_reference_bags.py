@@ -1,14 +1,17 @@
 """The reference bags in bags/: rosbag2 bags an independent reader opens, whose analysis gives
-the figures bags/README.md states."""
+the figures bags/README.md states; the same runs recorded before bldc_interfaces
+(tests/fixtures/legacy_bags/) read through the legacy reader give the same samples."""
 
 from pathlib import Path
 
+import numpy as np
 from rosbags.rosbag2 import Reader
 
 from bldc_sim_pkg.analysis.bag_source import run_from_bag
 from bldc_sim_pkg.analysis.compare import analyse, comparison_rows, headline, markdown_table
 
 BAGS = Path(__file__).parents[2] / 'bags'
+LEGACY = Path(__file__).parents[1] / 'fixtures' / 'legacy_bags'
 
 
 def test_the_reference_bags_give_the_figures_their_readme_states():
@@ -26,3 +29,18 @@ def test_an_independent_reader_opens_them():
             assert topics == {'/telemetry', '/plant_description', '/commutator_description',
                               '/hall', '/gates'}
             assert sum(1 for _ in reader.messages()) > 60
+
+
+def test_the_typed_recordings_hold_the_legacy_ones_samples_bit_for_bit():
+    for name in ('rated_3hall', 'rated_6hall'):
+        typed, legacy = run_from_bag(BAGS / name), run_from_bag(LEGACY / name)
+        assert typed.columns.keys() == legacy.columns.keys()
+        for column, values in typed.columns.items():
+            assert values.dtype == legacy.columns[column].dtype, column
+            assert np.array_equal(values, legacy.columns[column]), (name, column)
+        assert typed.params == legacy.params and typed.hall_count == legacy.hall_count
+
+
+def test_a_legacy_recording_compares_as_it_did():
+    analyses = [analyse(run_from_bag(LEGACY / name)) for name in ('rated_3hall', 'rated_6hall')]
+    assert markdown_table(comparison_rows(analyses)) in (BAGS / 'README.md').read_text()

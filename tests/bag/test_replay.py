@@ -24,7 +24,7 @@ from pathlib import Path
 
 import pytest
 
-from bldc_commutator_pkg.interface.wire import HallDecoder, decode_ticks
+from bldc_commutator_pkg.interface.wire import decode_gates, decode_stop
 from bldc_sim_pkg.bag import BagWriter, open_bag
 from bldc_sim_pkg.bag.replay import InProcessCommutator, Recording, Summary, compare
 from bldc_sim_pkg.bag.replay import starting_values as start_values
@@ -38,12 +38,15 @@ BAG_CMD = str(Path(PY).parent / 'bldc_bag')
 PLANT = [PY, '-m', 'bldc_sim_pkg.nodes.plant_node']
 COMMUTATOR = [PY, '-m', 'bldc_commutator_pkg.node.commutator_node']
 REFERENCE = Path(__file__).resolve().parents[2] / 'bags'
+# The reference bags as recorded before bldc_interfaces (JointState stops, Float64MultiArray
+# replies and telemetry): read through the legacy decoder.
+LEGACY = Path(__file__).resolve().parents[1] / 'fixtures' / 'legacy_bags'
 DURATION = 0.15
 SPEED = 167.55
 # namespace -> (Hall count, control mode)
 DRIVES = {'v3': (3, 'voltage'), 'v6': (6, 'voltage'), 'c3': (3, 'current'),
           'c6': (6, 'current')}
-TOPICS = ('hall', 'gates', 'current_ticks', 'commutator_state', 'commutator_description')
+TOPICS = ('hall', 'gates', 'commutator_description')
 
 
 def commutator_args(ns: str) -> list[str]:
@@ -171,8 +174,8 @@ def rewritten(bag: Path, copy: Path, ns: str, order) -> None:
 
 def test_a_stop_0_taken_after_later_stops_is_not_a_new_run(recorded, tmp_path, capsys):
     """A recorder that falls behind drains one topic after another: the hall stops of a
-    current-mode run (0 and the first edges) can be taken after the current_ticks stops that
-    followed them. Their publish times say they came first: one run, replayed identical."""
+    current-mode run (0 and the first edges) can be taken after the replies that followed
+    them. Their publish times say they came first: one run, replayed identical."""
     bag, sent = recorded
     copy = tmp_path / 'hall_last'
     rewritten(bag, copy, 'c6', lambda ms: [(m, m.publish_time) for m in ms
@@ -189,12 +192,12 @@ def test_a_restarted_plant_is_a_new_run_replayed_from_power_on(recorded, tmp_pat
     """The same run recorded twice, the second published after the first (a plant started
     again against the same commutator): two runs, each replayed identical from power-on. The
     second run is stored as a recorder that fell behind would drain it, one topic after
-    another: its replies and states first, then its current_ticks stops, its hall stops (stop
-    0 among them) last. Publish times put each in its run."""
+    another: its replies (with the states of the delegated current loop) first, its hall
+    stops (stop 0 among them) last. Publish times put each in its run."""
     bag, sent = recorded
     copy = tmp_path / 'twice'
 
-    topics = ('/gates', '/commutator_state', '/current_ticks', '/hall')
+    topics = ('/gates', '/hall')
 
     def drained(ms):
         return sorted(ms, key=lambda m: topics.index(m.topic[3:]) if m.topic[3:] in topics
@@ -209,33 +212,37 @@ def test_a_restarted_plant_is_a_new_run_replayed_from_power_on(recorded, tmp_pat
     assert [c.seq for c in comparisons] == 2 * list(range(sent['c6']))
 
 
-def test_the_reference_bags_replay_identical(capsys):
+@pytest.mark.parametrize('where', [REFERENCE, LEGACY])
+def test_the_reference_bags_replay_identical_and_so_do_those_made_before(where, capsys):
+    counts = {}
     for name in ('rated_3hall', 'rated_6hall'):
-        code, out, err = run([str(REFERENCE / name)], capsys)
+        code, out, err = run([str(where / name)], capsys)
         assert code == 0, out + err
-        assert re.search(r'^identical: (\d+) of \1 stops$', out, re.M), out
+        found = re.search(r'^identical: (\d+) of \1 stops$', out, re.M)
+        assert found, out
+        counts[name] = int(found.group(1))
+    assert counts == {'rated_3hall': 1549, 'rated_6hall': 1897}
 
 
 def test_stops_recorded_out_of_order_or_twice_are_replayed_in_seq_order(recorded, tmp_path,
                                                                          capsys):
-    """Arrival order is not seq order: hall and current_ticks come from different writers and
-    the replies from another process, so a recorder interleaves them as they come. A copy of
-    a current-mode recording whose current_ticks and gates messages arrive up to 40 messages
-    late, and with some stops sent twice (re-sends, right after the first), is replayed in
-    seq order, each stop once."""
+    """Arrival order is not seq order: the replies come from another process, so a recorder
+    interleaves them with the stops as they come. A copy of a current-mode recording whose
+    gates messages arrive up to 40 messages late, and with some stops sent twice (re-sends,
+    right after the first), is replayed in seq order, each stop once."""
     bag, sent = recorded
     source = open_bag(bag)
     names = [f'/c3/{name}' for name in TOPICS]
     messages = list(source.messages(topics=names))
     rng = random.Random(5)
-    keys = [k + (rng.uniform(0, 40) if m.topic.endswith(('/current_ticks', '/gates')) else 0)
+    keys = [k + (rng.uniform(0, 40) if m.topic.endswith('/gates') else 0)
             for k, m in enumerate(messages)]
     shuffled = [m for _, m in sorted(zip(keys, messages, strict=True), key=lambda p: p[0])]
     arrived = []
     twice = 0
     for k, m in enumerate(shuffled):
         arrived.append(m)
-        if m.topic.endswith(('/hall', '/current_ticks')) and k % 3 == 0:
+        if m.topic.endswith('/hall') and k % 3 == 0:
             arrived.append(m)
             twice += 1
     assert arrived != messages and twice
@@ -257,13 +264,12 @@ def test_a_recording_that_starts_after_stop_0_is_refused(recorded, tmp_path, cap
     bag, _ = recorded
     source = open_bag(bag)
     copy = tmp_path / 'late'
-    decoder = HallDecoder()
     with BagWriter(copy) as writer:
         for name in ('/v3/hall', '/v3/gates', '/v3/commutator_description'):
             writer.add_topic(name, source.topics[name].type)
         for m in source.messages(topics=['/v3/hall', '/v3/gates',
                                          '/v3/commutator_description']):
-            if m.topic == '/v3/hall' and decoder.decode(m.data).seq < 10:
+            if m.topic == '/v3/hall' and decode_stop(m.data).seq < 10:
                 continue
             writer.write(m.topic, m.data, m.log_time)
     line = one_line_error(*run([str(copy)], capsys)[::2])
@@ -272,8 +278,11 @@ def test_a_recording_that_starts_after_stop_0_is_refused(recorded, tmp_path, cap
 
 def test_the_current_ticks_travel_in_the_current_mode_recordings(recorded):
     bag, _ = recorded
-    ticks = [decode_ticks(m.data) for m in open_bag(bag).messages(topics=['/c6/current_ticks'])]
-    assert ticks and all(t.ticks for t in ticks)
+    stops = [decode_stop(m.data) for m in open_bag(bag).messages(topics=['/c6/hall'])]
+    assert sum(1 for s in stops if s.ticks) > 10
+    states = [decode_gates(m.data).delegation for m in open_bag(bag).messages(
+        topics=['/c6/gates'])]
+    assert any(d is not None and d.state is not None for d in states)
 
 
 # -- over DDS ------------------------------------------------------------------------------------
