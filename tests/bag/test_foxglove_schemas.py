@@ -103,31 +103,49 @@ def check_bag(bag: Path) -> dict[str, list]:
     return out
 
 
+def same(record, decoded) -> bool:
+    """A record of the project's codec holds what mcap-ros2-support decoded."""
+    if hasattr(record, '_fields'):
+        return all(same(getattr(record, f), getattr(decoded, f)) for f in record._fields)
+    if isinstance(record, (tuple, list, bytes, np.ndarray)):
+        a, b = list(record), list(decoded)
+        return len(a) == len(b) and all(same(x, y) for x, y in zip(a, b, strict=True))
+    return record == decoded
+
+
+def check_decoded(messages: dict[str, list], types: dict[str, str]) -> None:
+    """Every message the project's codec decodes equals what the independent reader did."""
+    for topic, pairs in messages.items():
+        codec = cdr.Codec(types[topic])
+        for raw, decoded in pairs:
+            assert same(codec.decode(raw), decoded), topic
+
+
+def topic_types(bag: Path) -> dict[str, str]:
+    from bldc_sim_pkg.bag import open_bag
+    return {name: topic.type for name, topic in open_bag(bag).topics.items()}
+
+
 @pytest.mark.parametrize('name', ['rated_3hall', 'rated_6hall'])
 def test_the_reference_bags_decode_in_a_ros2_reader(name):
     messages = check_bag(BAGS / name)
     assert set(messages) == {'/telemetry', '/plant_description', '/commutator_description',
                              '/hall', '/gates'}
+    check_decoded(messages, topic_types(BAGS / name))
     for topic in ('/plant_description', '/commutator_description'):
-        for raw, decoded in messages[topic]:
-            assert decoded.data == cdr.decode_string(raw)
+        for _, decoded in messages[topic]:
             assert isinstance(json.loads(decoded.data), dict)
     samples = 0
     for raw, decoded in messages['/telemetry']:
         columns, table = wire.decode_telemetry(raw)
-        dims = decoded.layout.dim
-        assert dims[0].label == 'samples' and tuple(dims[1].label.split(',')) == columns
-        assert np.array_equal(np.asarray(decoded.data).reshape(dims[0].size, dims[1].size),
-                              table)
+        for k, column in enumerate(columns):
+            assert np.array_equal(np.asarray(list(getattr(decoded, column)), dtype=float),
+                                  table[:, k]), column
         samples += table.shape[0]
     if name == 'rated_3hall':
         assert samples >= 12000                           # 0.6 s at 20 kHz, every sample
     for raw, decoded in messages['/hall']:
-        state = cdr.decode_joint_state(raw)
-        assert list(decoded.name) == list(state.name)
-        assert list(decoded.position) == list(state.position)
-    for raw, decoded in messages['/gates']:
-        assert list(decoded.data) == list(cdr.decode_float64_multiarray(raw).data)
+        assert decoded.seq == wire.decode_stop(raw).seq
 
 
 def test_a_recording_of_every_topic_decodes_in_a_ros2_reader(tmp_path):
@@ -137,16 +155,8 @@ def test_a_recording_of_every_topic_decodes_in_a_ros2_reader(tmp_path):
         out = Output(launcher)
         assert launcher.wait(timeout=180) == 0, out.text()
     messages = check_bag(bag)
-    # the drive's topics of every kind: JointState (hall, joint_states), the multiarrays, the
-    # descriptions, Vector3Stamped, Clock, DiagnosticArray
+    # the drive's topics of every kind: its own messages (hall, gates, telemetry,
+    # phase_currents), JointState, the descriptions, Clock, DiagnosticArray
     assert {'/hall', '/gates', '/telemetry', '/joint_states', '/phase_currents', '/clock',
             '/diagnostics', '/plant_description', '/commutator_description'} <= set(messages)
-    for raw, decoded in messages['/joint_states']:
-        state = cdr.decode_joint_state(raw)
-        assert list(decoded.name) == list(state.name)
-        assert list(decoded.velocity) == list(state.velocity)
-    for raw, decoded in messages['/diagnostics']:
-        _, statuses = cdr.decode_diagnostic_array(raw)
-        assert [s.name for s in decoded.status] == [s.name for s in statuses]
-        assert [{kv.key: kv.value for kv in s.values} for s in decoded.status] == [
-            s.values for s in statuses]
+    check_decoded(messages, topic_types(bag))

@@ -264,16 +264,21 @@ def test_a_recording_that_starts_after_stop_0_is_refused(recorded, tmp_path, cap
     bag, _ = recorded
     source = open_bag(bag)
     copy = tmp_path / 'late'
+    first = None
     with BagWriter(copy) as writer:
         for name in ('/v3/hall', '/v3/gates', '/v3/commutator_description'):
             writer.add_topic(name, source.topics[name].type)
         for m in source.messages(topics=['/v3/hall', '/v3/gates',
                                          '/v3/commutator_description']):
-            if m.topic == '/v3/hall' and decode_stop(m.data).seq < 10:
-                continue
+            if m.topic == '/v3/hall':
+                stop = decode_stop(m.data)
+                if stop.seq < 10:
+                    continue
+                if first is None:      # the stops predictions answered come with it
+                    first = stop.predicted[0][0] if stop.predicted else stop.seq
             writer.write(m.topic, m.data, m.log_time)
     line = one_line_error(*run([str(copy)], capsys)[::2])
-    assert 'starts at stop 10' in line and 'not at stop 0' in line
+    assert f'starts at stop {first}' in line and 'not at stop 0' in line
 
 
 def test_the_current_ticks_travel_in_the_current_mode_recordings(recorded):
