@@ -10,8 +10,10 @@ returns how it ended:
 - 'crash': anything else (an exception the drive does not expect), with its text.
 
 A shoot-through applied to the plant is a crash whatever else happened. The classes: gates
-messages (the plant side), hall and current_ticks messages (the commutator side), commands,
-parameters (start-up and run time) and commutator states (the shadow's unpickler).
+messages (the plant side), hall messages (the commutator side), commands, parameters
+(start-up and run time) and commutator states (what the plant builds its shadow from).
+Messages are the bldc_interfaces types with hostile values in every field (any value its
+type can carry), sometimes cut or flipped bytes.
 `tests/test_fuzz_inputs.py` runs them under Hypothesis in CI; `tests/benchmarks/bench_fuzz.py`
 runs at least 10,000 cases of each and prints the counts.
 """
@@ -19,16 +21,14 @@ runs at least 10,000 cases of each and prints the counts.
 from __future__ import annotations
 
 import math
-import pickle
 import random
-import struct
 from collections.abc import Callable
 from typing import Any
 
+from bldc_commutator_pkg.control.commutator import Commutator
 from bldc_commutator_pkg.control.drive import ALL_SPECS, CommutatorDrive
-from bldc_commutator_pkg.control.state_transfer import StateError, dump_state, load_state
-from bldc_commutator_pkg.interface import cdr, wire
-from bldc_commutator_pkg.interface.lockstep import ProtocolError
+from bldc_commutator_pkg.interface import cdr, msgdef, wire
+from bldc_commutator_pkg.interface.lockstep import PlantSide, ProtocolError
 from bldc_commutator_pkg.interface.specs import ParameterError
 from bldc_commutator_pkg.interface.wire import WireError
 from bldc_sim_pkg.cosim import LockstepPlant
@@ -49,26 +49,57 @@ def number(rng: random.Random) -> float:
     return rng.choice((1.0, -1.0)) * 10.0 ** rng.uniform(-12, 308)
 
 
+def hostile(rng: random.Random, msgtype: str, base: Any = None, rate: float = 0.3) -> Any:
+    """A record of `msgtype` (from `base`, or its defaults) with some fields, nested ones
+    too, set to values a hostile or broken publisher might send: any value the field's type
+    can carry. Sequences get up to their bound in items."""
+    definition = msgdef.INSTALLED(msgtype)
+    codec = cdr.codec(msgtype)
+    record = base if base is not None else codec.make()
+    values = {}
+    for f in definition.fields:
+        value = getattr(record, f.name)
+        if rng.random() < rate:
+            value = _value(rng, f, value)
+        elif f.is_message and not f.sequence and f.length is None:
+            value = hostile(rng, f.type, value, rate)
+        values[f.name] = value
+    return codec.make(**values)
+
+
+def _scalar(rng: random.Random, kind: str) -> Any:
+    if kind in ('float32', 'float64'):
+        return number(rng) if kind == 'float64' else rng.choice((0.0, 1.0, math.nan, math.inf))
+    if kind == 'bool':
+        return rng.random() < 0.5
+    if kind in ('string', 'wstring'):
+        return rng.choice(('', 'x', 'ä' * 50, 'hall_count', 'kp', '\x00'))
+    if kind in msgdef.PRIMITIVES:
+        code, size = msgdef.PRIMITIVES[kind]
+        low, high = (0, 2 ** (8 * size) - 1) if code.isupper() else (
+            -2 ** (8 * size - 1), 2 ** (8 * size - 1) - 1)
+        return rng.choice((low, high, 0, 1, -1 if low < 0 else 2, rng.randint(low, high)))
+    return hostile(rng, kind, None, 0.5)
+
+
+def _value(rng: random.Random, f: msgdef.Field, old: Any) -> Any:
+    if f.sequence:
+        n = min(rng.choice((0, 1, 2, f.bound or 3)), f.bound if f.bound is not None else 3)
+        items = [_scalar(rng, f.type) for _ in range(n)]
+        return bytes(v & 0xff for v in items) if f.type in ('uint8', 'byte') else items
+    if f.length is not None:
+        items = list(old)
+        items[rng.randrange(f.length)] = _scalar(rng, f.type)
+        return bytes(items) if f.type in ('uint8', 'byte') else items
+    return _scalar(rng, f.type)
+
+
 # -- gates: what the plant takes from the network -----------------------------------------------
 def gates_case(rng: random.Random) -> bytes:
-    kind = rng.random()
-    if kind < 0.2:                                      # plain duties, some shoot-through
-        data = [rng.choice((0.0, 1.0, number(rng))) for _ in range(6)]
-    elif kind < 0.7:                                    # a reply, maybe with predictions
-        k = rng.choice((0, 0, 1, 4, 64, 65))
-        data = [rng.choice((0.0, 0.5, 1.0, number(rng))) for _ in range(6)]
-        data += [rng.choice((0.0, 0.0, 1.0, number(rng))),     # seq 0: the awaited stop
-                 rng.choice((1e5, -1.0, number(rng))), rng.choice((0.0, number(rng)))]
-        for _ in range(k):
-            data += [rng.choice((0.0, 1.0, number(rng))) for _ in range(6)]
-            data.append(rng.choice((2e5, -1.0, number(rng))))
-        if rng.random() < 0.2:
-            data = data[:9] + [number(rng), rng.choice((0.0, 1.0, number(rng)))]   # delegation
-    else:                                               # any length
-        data = [number(rng) for _ in range(rng.choice((0, 1, 5, 7, 8, 10, 12, 15, 100)))]
-    raw = cdr.encode_float64_multiarray([cdr.Dimension(wire.GATES_LABEL, len(data), len(data))],
-                                        data)
-    return mangle(rng, raw)
+    base = cdr.codec(wire.GATES_TYPE).make(
+        reply=rng.random() < 0.8, seq=rng.choice((0, 0, 1)), wake_ns=rng.choice((100_000, -1)),
+        duties=tuple(rng.choice((0.0, 0.5, 1.0)) for _ in range(6)))
+    return mangle(rng, cdr.encode(wire.GATES_TYPE, hostile(rng, wire.GATES_TYPE, base)))
 
 
 def mangle(rng: random.Random, raw: bytes) -> bytes:
@@ -88,7 +119,6 @@ class PlantJudge:
 
     def __init__(self) -> None:
         self.params = load_params()
-        self.decoder = wire.GatesDecoder()
         self.fresh()
 
     def fresh(self) -> None:
@@ -98,7 +128,7 @@ class PlantJudge:
 
     def __call__(self, raw: bytes) -> tuple[str, str]:
         try:
-            msg = self.decoder.decode(raw)
+            msg = wire.decode_gates(raw)
         except WireError as exc:
             return 'refused', str(exc)
         try:
@@ -119,38 +149,14 @@ class PlantJudge:
         return 'handled', ''
 
 
-# -- hall and current_ticks: what the commutator takes from the network ------------------------
-def hall_case(rng: random.Random) -> tuple[str, bytes]:
-    if rng.random() < 0.25:
-        rows = [tuple(number(rng) if rng.random() < 0.1 else v for v in (
-            1e5, 41.0, 0.5, -0.5, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 2e5))
-            for _ in range(rng.choice((0, 1, 3, 600)))]
-        head = [rng.choice((0.0, 1.0, number(rng))), rng.choice((0.0, 5e5, number(rng))),
-                rng.choice((41.0, number(rng))), number(rng), 0.0, 0.0,
-                rng.choice((-1.0, 0.0, number(rng)))]
-        dims = [cdr.Dimension(wire.TICKS_STOP_LABEL, 1, 0),
-                cdr.Dimension(wire.TICKS_LABEL, len(rows), wire.TICK_LENGTH)]
-        flat = head + [v for row in rows for v in row]
-        if rng.random() < 0.1:
-            flat = flat[:rng.randrange(len(flat) + 1)]
-        return 'current_ticks', mangle(rng, cdr.encode_float64_multiarray(dims, flat))
-    sensors = rng.choice((3, 6))
-    names = wire.hall_names(sensors)
-    if rng.random() < 0.2:
-        names = rng.sample(names + ['x', 'code', ''], k=rng.randrange(len(names) + 3))
-    position = wire.hall_positions(rng.choice((0b101001, 0b101, 0)), sensors, 3)
-    position = [number(rng) if rng.random() < 0.2 else v for v in position]
-    if rng.random() < 0.1:
-        position = position * rng.choice((1, 1000))
-    stamp = rng.choice((0, 1, 10**9, 10**12, -1, (2**31 - 1) * 10**9, rng.randrange(10**10)))
-    state = cdr.JointState(stamp if stamp >= 0 else 0, 'hall', tuple(names),
-                           tuple(position[:len(names)] if rng.random() < 0.8 else position))
-    raw = cdr.encode_joint_state(state)
-    if stamp < 0:                                   # a negative sec field
-        buf = bytearray(raw)
-        struct.pack_into('<i', buf, 4, -1)
-        raw = bytes(buf)
-    return 'hall', mangle(rng, raw)
+# -- hall: what the commutator takes from the network --------------------------------------------
+def hall_case(rng: random.Random) -> bytes:
+    base = cdr.codec(wire.HALL_TYPE).make(
+        header=cdr.codec('std_msgs/msg/Header').make(stamp=cdr.codec(
+            'builtin_interfaces/msg/Time').make(sec=rng.choice((0, 0, 1, 2)))),
+        seq=rng.choice((0, 1, 3)), hall_code=rng.choice((0b101001, 0b101, 0)),
+        hall_count=rng.choice((3, 6)), state_version=rng.choice((-2, -1, 0)))
+    return mangle(rng, cdr.encode(wire.HALL_TYPE, hostile(rng, wire.HALL_TYPE, base)))
 
 
 class CommutatorJudge:
@@ -158,15 +164,13 @@ class CommutatorJudge:
 
     def __init__(self) -> None:
         self.drives = [make_drive('voltage'), make_drive('current')]
-        self.decoder = wire.HallDecoder()
         self.turn = 0
 
-    def __call__(self, case: tuple[str, bytes]) -> tuple[str, str]:
-        topic, raw = case
+    def __call__(self, raw: bytes) -> tuple[str, str]:
         self.turn += 1
         drive = self.drives[self.turn % 2]
         try:
-            stop = self.decoder.decode(raw) if topic == 'hall' else wire.decode_ticks(raw)
+            stop = wire.decode_stop(raw)
         except WireError as exc:
             return 'refused', str(exc)
         try:
@@ -252,39 +256,49 @@ def parameter_judge(case: tuple[str, str, Any]) -> tuple[str, str]:
     return 'handled', ''
 
 
-# -- commutator states: the shadow's unpickler ------------------------------------------------
-_GOOD_STATE = dump_state(make_drive('current').commutator)
-_FOREIGN = [pickle.dumps(obj) for obj in ({'a': 1}, [1, 2], 'x', 3.5, object, print, range(3))]
+# -- commutator states: what the plant builds its shadow from ---------------------------------
+STATE_TYPE = 'bldc_interfaces/msg/CommutatorState'
+_GOOD_STATE = make_drive('current').commutator.state()
 
 
 def state_case(rng: random.Random) -> bytes:
-    pick = rng.random()
-    if pick < 0.3:
-        return rng.choice(_FOREIGN)
-    if pick < 0.7:
-        buf = bytearray(_GOOD_STATE)
-        for _ in range(rng.choice((1, 2, 8))):
-            buf[rng.randrange(len(buf))] = rng.randrange(256)
-        return bytes(buf)
-    if pick < 0.85:
-        return _GOOD_STATE[:rng.randrange(len(_GOOD_STATE))]
-    return bytes(rng.randrange(256) for _ in range(rng.randrange(200)))
+    """A delegated reply whose state is the good one with hostile fields (its parameters'
+    names and values among them)."""
+    state = cdr.codec(STATE_TYPE).decode(wire.encode_state(_GOOD_STATE))
+    state = hostile(rng, STATE_TYPE, state, rate=0.1)
+    reply = cdr.codec(wire.GATES_TYPE).make(reply=True, wake_ns=100_000, delegation=(
+        cdr.codec('bldc_interfaces/msg/Delegation').make(state_version=1, state=(state,)),))
+    return mangle(rng, cdr.encode(wire.GATES_TYPE, reply))
 
 
 def state_judge(raw: bytes) -> tuple[str, str]:
     try:
-        found = load_state(raw)
-    except StateError as exc:
+        msg = wire.decode_gates(raw)
+    except WireError as exc:
         return 'refused', str(exc)
-    from bldc_commutator_pkg.control.commutator import Commutator
-    if type(found) is not Commutator:
-        return 'crash', f'the unpickler built a {type(found).__name__}'
+    side = PlantSide(load_state=Commutator.from_state)
+    side.stop(0, 0b101001, (0.0, 0.0, 0.0), hall_edge=True, at_wake=False, at_end=False)
+    try:
+        side.receive_gates(msg)
+    except ProtocolError as exc:
+        return 'refused', str(exc)
+    shadow = side.shadow
+    if shadow is None:
+        return 'handled', ''
+    if type(shadow) is not Commutator:
+        return 'crash', f'a shadow that is a {type(shadow).__name__}'
+    try:                       # the shadow runs the ticks: it must answer, safely, or refuse
+        out = shadow.update(1e-4, 0b101001, (0.5, -0.5, 0.0))
+    except ValueError as exc:
+        return 'safe', str(exc)
+    if any(not 0.0 <= d <= 1.0 for d in out.duties) or shoot_through(out.duties):
+        return 'crash', f'a shadow answering {out.duties}'
     return 'handled', ''
 
 
 CLASSES: dict[str, tuple[Callable[[random.Random], Any], Callable[[], Callable[[Any], Any]]]] = {
     'gates messages': (gates_case, PlantJudge),
-    'hall and current_ticks messages': (hall_case, CommutatorJudge),
+    'hall messages': (hall_case, CommutatorJudge),
     'commands': (command_case, CommandJudge),
     'parameters': (parameter_case, lambda: parameter_judge),
     'commutator states': (state_case, lambda: state_judge),

@@ -103,6 +103,7 @@ def run_drive(listener: Listener, tag: str, case, delegate: bool, composed: bool
     """One run under /tag: (telemetry, the commutator's final diagnostics, the plant's)."""
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.qos import QoSProfile, ReliabilityPolicy
+
     from bldc_interfaces.msg import Telemetry
     qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)   # counted: volatile
     telemetry = listener.subscribe(Telemetry, f'/{tag}/telemetry', qos)

@@ -128,8 +128,9 @@ def test_absurd_commands_are_refused_by_the_parameters_ranges(drive):
 
 
 def test_a_stale_stop_is_refused_and_does_not_reset_the_commutator(drive):
-    from bldc_interfaces.msg import HallStop
     from std_msgs.msg import Float64
+
+    from bldc_interfaces.msg import HallStop
     speed = publisher(drive, Float64, 'speed_command')
     speed.publish(Float64(data=120.0))
     listener = drive['listener']

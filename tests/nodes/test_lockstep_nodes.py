@@ -80,8 +80,9 @@ def plant_run(procs: Processes, listener: Listener, topics: dict, tag: str) -> N
 @pytest.fixture(scope='module')
 def recorded(ros):
     """Two lock-step runs over DDS against one commutator process (restarted by sim time)."""
-    from bldc_interfaces.msg import GateCommand, HallStop, Telemetry
     from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    from bldc_interfaces.msg import GateCommand, HallStop, Telemetry
     listener = Listener('recorder')
     qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)   # counted: volatile
     topics = {'telemetry': listener.subscribe(Telemetry, 'telemetry', qos),
@@ -251,8 +252,9 @@ def test_a_missing_motor_file_is_one_line_and_exit_2():
 
 
 def test_composed_lockstep_gives_the_same_telemetry(listener):
-    from bldc_interfaces.msg import Telemetry
     from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    from bldc_interfaces.msg import Telemetry
     qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)   # counted: volatile
     telemetry = listener.subscribe(Telemetry, '/composed/telemetry', qos)
     with Processes() as procs:

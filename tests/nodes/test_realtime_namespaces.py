@@ -27,8 +27,9 @@ def _values(diagnostics, suffix: str) -> dict[str, str]:
 
 
 def test_realtime_mode_paces_to_the_wall_clock_and_reports_latency(listener):
-    from bldc_interfaces.msg import Telemetry
     from diagnostic_msgs.msg import DiagnosticArray
+
+    from bldc_interfaces.msg import Telemetry
     diagnostics = listener.subscribe(DiagnosticArray, '/diagnostics')
     listener.subscribe(Telemetry, '/rt/telemetry')     # the plant waits for it
     with Processes() as procs:

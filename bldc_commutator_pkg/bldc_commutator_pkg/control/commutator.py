@@ -44,6 +44,7 @@ from typing import Any, NamedTuple
 
 from . import pwm, tables
 from .commutator_state import (
+    NO_LEGS,
     CommutatorState,
     CurrentRegulationState,
     legs_bits,
@@ -74,6 +75,7 @@ from .params import (
 )
 from .speed_estimator import SpeedEstimator
 from .speed_loop import SpeedLoop
+from .state_checks import finite, require, time_or_never
 
 __all__ = ['COMMUTATION_END_CURRENT', 'TIME_TOLERANCE', 'Commutator', 'CommutatorOutput',
            'CommutatorStatus']
@@ -603,6 +605,12 @@ class Commutator:
         return made
 
     def _restore(self, state: Any) -> None:
+        for name in ('last_update', 'tick_origin', 'next_tick', 'tick_due'):
+            require(time_or_never(getattr(state, name)), name, 'a time or -inf',
+                    getattr(state, name))
+        require(state.tick_index >= 0, 'tick_index', '>= 0', state.tick_index)
+        for name in ('last_edge_time', 'last_edge_boundary', 'last_edge_speed'):
+            require(finite(getattr(state, name)), name, 'finite', getattr(state, name))
         self._t, self._tick_origin = float(state.last_update), float(state.tick_origin)
         self._tick_index = int(state.tick_index)
         self._next_tick, self._tick_due = float(state.next_tick), float(state.tick_due)
@@ -618,6 +626,23 @@ class Commutator:
         if not self._regulated:
             return
         r = state.current_regulation
+        cp = self.current_params
+        for name in ('torque_command', 'reference', 'feedback'):
+            require(finite(getattr(r, name)), f'current_regulation.{name}', 'finite',
+                    getattr(r, name))
+        require(abs(r.reference) <= cp.current_limit, 'current_regulation.reference',
+                f'within +-{cp.current_limit:g} A (current_limit)', r.reference)
+        require(all(0.0 <= d <= 1.0 for d in r.applied), 'current_regulation.applied',
+                'duties in [0, 1]', tuple(r.applied))
+        require(r.legs_before == NO_LEGS or 0 <= r.legs_before <= 7,
+                'current_regulation.legs_before', f'0..7 or {NO_LEGS}', r.legs_before)
+        require(0 <= r.window_released <= 7, 'current_regulation.window_released', '0..7',
+                r.window_released)
+        require(not r.has_last_commutation or (
+            0 <= r.last_commutation_sector < len(self._legs[1])
+            and r.last_commutation_direction in (-1, 1)), 'current_regulation.last_commutation',
+            'a sector and a direction of +-1',
+            (r.last_commutation_sector, r.last_commutation_direction))
         self._torque_command, self._reference = float(r.torque_command), float(r.reference)
         self._feedback_value = float(r.feedback)
         self._applied = tuple(float(d) for d in r.applied)   # type: ignore[assignment]

@@ -79,3 +79,4 @@ class CommutatorState:
     speed_loop: SpeedLoopState
     interlock: InterlockState
     current_regulation: CurrentRegulationState
+

@@ -66,6 +66,12 @@ class CurrentLoop:
 
     def restore(self, integral: float, duty: float, saturated: bool, has_last_tick: bool,
                 last_tick: float) -> None:
+        """Back to a state(); StateError if it is not one this loop makes."""
+        from .state_checks import finite, require
+        for name, value in (('loop_integral', integral), ('loop_duty', duty)):
+            require(finite(value) and 0.0 <= value <= self.duty_max,
+                    f'current_regulation.{name}', f'in [0, {self.duty_max:g}]', value)
+        require(finite(last_tick), 'current_regulation.loop_last_tick', 'finite', last_tick)
         self.integral, self.duty, self.saturated = float(integral), float(duty), bool(saturated)
         self._t = float(last_tick) if has_last_tick else None
 

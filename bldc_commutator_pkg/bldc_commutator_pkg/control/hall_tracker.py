@@ -34,6 +34,7 @@ from typing import Any
 from . import tables
 from .faults import Fault, FaultKind
 from .hall_geometry import SENSOR_NAMES, HallLayout, format_code, sector_codes, sensor_bit
+from .state_checks import deadline, finite, require, time_or_never
 
 # A deadline (synthesised edge, end of a recovery hold, control tick) counts as reached when
 # the time is at most this far before it: callers that carry times as integer nanoseconds
@@ -72,6 +73,11 @@ class HallFaultState:
 
     @staticmethod
     def fault(state: Any) -> Fault:
+        require(0 <= state.kind < len(KINDS), 'hall_tracker fault kind',
+                f'0..{len(KINDS) - 1}', state.kind)
+        require(state.sensor == NONE or 0 <= state.sensor < 6, 'hall_tracker fault sensor',
+                '0..5 or -1', state.sensor)
+        require(finite(state.t), 'hall_tracker fault t', 'finite', state.t)
         return Fault(KINDS[int(state.kind)], float(state.t), int(state.code), str(state.message),
                      None if state.sensor == NONE else int(state.sensor))
 
@@ -177,9 +183,37 @@ class HallTracker:
             self._synth_at, self._synth_step, self._t_edge, self._fault_run, self._clean_steps)
 
     def restore(self, state: Any) -> None:
-        """Back to a state() (or any object with its fields)."""
+        """Back to a state() (or any object with its fields); StateError if it is not one
+        this tracker makes."""
         def value(number: int) -> int | None:
             return None if number == NONE else int(number)
+
+        def within(name: str, number: int, high: int) -> None:
+            require(number == NONE or 0 <= number < high, f'hall_tracker.{name}',
+                    f'0..{high - 1} or -1', number)
+        within('sector', state.sector, self.sectors)
+        within('last_code', state.last_code, 1 << self.hall_count)
+        within('raw_code', state.raw_code, 1 << self.inputs)
+        within('failed_sensor', state.failed_sensor, 6 if self.hall_count == 6 else 0)
+        require(len(state.active_fault) <= 1, 'hall_tracker.active_fault', 'none or one',
+                len(state.active_fault))
+        require(abs(state.last_step) <= self.sectors, 'hall_tracker.last_step',
+                f'within +-{self.sectors}', state.last_step)
+        require(state.synth_step in (-1, 0, 1), 'hall_tracker.synth_step', '-1, 0 or 1',
+                state.synth_step)
+        for name in ('alternations', 'fault_run', 'clean_steps'):
+            require(getattr(state, name) >= 0, f'hall_tracker.{name}', '>= 0',
+                    getattr(state, name))
+        for name in ('recovery_at', 'deadline', 'synth_at'):
+            require(deadline(getattr(state, name)), f'hall_tracker.{name}', 'a time or inf',
+                    getattr(state, name))
+        for name in ('last_step_time', 'last_edge_time'):
+            require(time_or_never(getattr(state, name)), f'hall_tracker.{name}',
+                    'a time or -inf', getattr(state, name))
+        require(finite(state.rocking_demand), 'hall_tracker.rocking_demand', 'finite',
+                state.rocking_demand)
+        require(state.rocking_effort >= 0.0, 'hall_tracker.rocking_effort', '>= 0 (or inf)',
+                state.rocking_effort)
         self.reset()
         self.sector, self.turns = value(state.sector), int(state.turns)
         self.last_code, self.raw_code = value(state.last_code), value(state.raw_code)

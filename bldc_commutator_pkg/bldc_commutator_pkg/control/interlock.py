@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..interface.conventions import LEGS
+from .state_checks import require, time_or_never
 
 Duties = tuple[float, float, float, float, float, float]
 ALL_OFF: Duties = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
@@ -55,8 +56,17 @@ class Interlock:
                               self.conflicts)
 
     def restore(self, state: Any, canonical: Callable[[tuple[int, ...]], object]) -> None:
-        """Back to a state() (or any object with its fields). canonical: the pattern object
-        the caller passes for a template (apply compares patterns by identity)."""
+        """Back to a state() (or any object with its fields); StateError if it is not one
+        this interlock makes. canonical: the pattern object the caller passes for a template
+        (apply compares patterns by identity)."""
+        require(all(0.0 <= d <= 1.0 for d in state.output) and not any(
+            state.output[hi] > 0.0 and state.output[lo] > 0.0 for hi, lo in LEGS),
+            'interlock.output', 'duties in [0, 1], no leg with both switches on',
+            tuple(state.output))
+        require(all(time_or_never(t) for t in state.off_since), 'interlock.off_since',
+                'times (or -inf)', tuple(state.off_since))
+        require(all(p in (0, 1, 2) for p in state.pattern), 'interlock.pattern',
+                '0, 1 or 2 per switch', tuple(state.pattern))
         self._out = tuple(float(d) for d in state.output)      # type: ignore[assignment]
         self._off_since = [float(t) for t in state.off_since]
         self._settled = bool(state.settled)

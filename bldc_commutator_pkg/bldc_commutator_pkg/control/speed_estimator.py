@@ -12,6 +12,8 @@ from collections import deque
 from dataclasses import dataclass
 from typing import Any
 
+from .state_checks import finite, require
+
 
 @dataclass(frozen=True)
 class SpeedEstimatorState:
@@ -43,11 +45,21 @@ class SpeedEstimator:
                                    self._average)
 
     def restore(self, state: Any) -> None:
-        """Back to a state() (or any object with its fields)."""
+        """Back to a state() (or any object with its fields); StateError if it is not one
+        this estimator makes."""
+        times, boundaries = tuple(state.edge_times), tuple(state.edge_boundaries)
+        steps = tuple(state.steps)
+        require(len(times) == len(boundaries) <= self.edges + 1, 'speed_estimator.edge_times',
+                f'as many as edge_boundaries, at most {self.edges + 1}', len(times))
+        require(len(steps) <= self.edges, 'speed_estimator.steps', f'at most {self.edges}',
+                len(steps))
+        for name, values in (('edge_times', times), ('edge_boundaries', boundaries),
+                             ('steps', steps), ('average', (state.average,))):
+            require(all(finite(v) for v in values), f'speed_estimator.{name}', 'finite',
+                    values)
         self.reset()
-        self._history.extend(zip(map(float, state.edge_times),
-                                 map(float, state.edge_boundaries), strict=True))
-        self._steps.extend(map(float, state.steps))
+        self._history.extend(zip(map(float, times), map(float, boundaries), strict=True))
+        self._steps.extend(map(float, steps))
         self._average = float(state.average)
 
     def edge(self, t: float, boundary_deg: float) -> None:

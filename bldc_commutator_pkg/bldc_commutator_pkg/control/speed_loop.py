@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from .params import SpeedLoopParams
+from .state_checks import finite, require
 
 __all__ = ['SpeedLoop', 'SpeedLoopState', 'design_speed_gains', 'speed_estimate_delay']
 
@@ -90,7 +91,18 @@ class SpeedLoop:
                               self._t if self._t is not None else 0.0)
 
     def restore(self, state: Any) -> None:
-        """Back to a state() (or any object with its fields)."""
+        """Back to a state() (or any object with its fields); StateError if it is not one
+        this loop makes: finite values, the integral and output within the loop's limit."""
+        for name in ('target', 'reference', 'integral', 'open_loop_duty', 'output',
+                     'last_tick'):
+            require(finite(getattr(state, name)), f'speed_loop.{name}', 'finite',
+                    getattr(state, name))
+        for name in ('integral', 'output'):
+            require(abs(getattr(state, name)) <= self.limit, f'speed_loop.{name}',
+                    f'within +-{self.limit:g}', getattr(state, name))
+        require(not state.open_loop or abs(state.open_loop_duty) <= self.params.duty_max,
+                'speed_loop.open_loop_duty', f'within +-{self.params.duty_max:g}',
+                state.open_loop_duty)
         self.target, self.reference = float(state.target), float(state.reference)
         self.integral, self.duty = float(state.integral), float(state.output)
         self.open_loop_duty = float(state.open_loop_duty) if state.open_loop else None

@@ -473,11 +473,17 @@ class PlantSide:
         shadow = self.shadow
         if (shadow is not None and code == self.code and not hall_edge and at_wake
                 and not at_end and len(self._ticks) < MAX_BATCHED_TICKS):
-            duties, wake = timed_update(shadow, stamp, code, currents, self.clock)
-            self._ticks.append((float(stamp), float(code), *currents, *duties, float(wake)))
-            self.wake = wake
-            self.local_ticks += 1
-            return PlantStop(-1, stamp, code, currents, local=True, apply=(duties, wake))
+            try:
+                duties, wake = timed_update(shadow, stamp, code, currents, self.clock)
+            except ValueError:        # a shadow that cannot go on: ask the commutator instead
+                self.shadow, self.shadow_version = None, NO_STATE
+                self.shadow_mismatches += 1
+            else:
+                self._ticks.append((float(stamp), float(code), *currents, *duties,
+                                    float(wake)))
+                self.wake = wake
+                self.local_ticks += 1
+                return PlantStop(-1, stamp, code, currents, local=True, apply=(duties, wake))
         self.seq += 1
         self.code = code
         predicted = self._predicted
