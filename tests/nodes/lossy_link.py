@@ -4,9 +4,9 @@ process between them forwarding the drive's topics with delays and drops.
     python lossy_link.py PLANT_DOMAIN COMMUTATOR_DOMAIN --drop P --delay S [--seed N]
 
 Each message of `hall` (plant -> commutator) and `gates` (commutator -> plant) is dropped
-with probability P, else delivered after a uniform random
-delay in [0, S] seconds, in order per topic. Raw bytes pass unchanged. It prints one line,
-'link up', once both sides are matched, and at SIGINT or SIGTERM the counts, then exits."""
+with probability P, else delivered after a uniform random delay in [0, S] seconds, in order
+per topic. Raw bytes pass unchanged. It prints one line, 'link up', once both sides are
+matched, and at SIGINT or SIGTERM the counts, then exits."""
 
 from __future__ import annotations
 
