@@ -270,9 +270,9 @@ def test_topic_info_and_type(drive):
                   lambda out: 'Node name: bldc_commutator' in out and 'Publisher count: 1' in out)
     assert 'Publisher count: 1' in out and 'Node name: bldc_plant' in out
     assert 'Node name: bldc_commutator' in out
-    assert ok(run(TOPIC + ['type', 'hall'])).strip() == 'sensor_msgs/msg/JointState'
+    assert ok(run(TOPIC + ['type', 'hall'])).strip() == 'bldc_interfaces/msg/HallStop'
     assert ok(run(TOPIC + ['type', 'hall', '--ros-args', '-r', '__ns:=/'])).strip() == (
-        'sensor_msgs/msg/JointState')
+        'bldc_interfaces/msg/HallStop')
     # What the graph holds may still be arriving after 1 s: only the refusal is certain.
     assert 'no topic /hal within 1 s' in refused(run(TOPIC + ['type', 'hal', '--wait', '1']))
     assert 'no topic /nothing within 1 s' in refused(
@@ -280,6 +280,19 @@ def test_topic_info_and_type(drive):
     refused(run(TOPIC + ['info']))
     refused(run(TOPIC + ['info', 'hall', '--settle', '-1']))
     refused(run(TOPIC + ['type', 'bad name!', '--wait', '1']))
+
+
+@pytest.mark.parametrize(('topic', 'fields'), [
+    ('hall', ('seq:', 'hall_code:', 'hall_levels:', 'ia:', 'state_version:',
+              'predicted_stops:')),
+    ('gates', ('duties:', 'reply: True', 'seq:', 'wake_ns:', 'predictions:')),
+    ('telemetry', ('t: [', 'ia: [', 'torque: [', 'omega_m: [', 'hall_code: [')),
+    ('phase_currents', ("frame_id: 'phases_abc'", 'ia:', 'ib:', 'ic:')),
+])
+def test_echo_of_a_drive_topic_prints_its_named_fields(drive, topic, fields):
+    out = ok(run(TOPIC + ['echo', topic, '--count', '1', '--max-items', '3']))
+    for field in fields:
+        assert field in out, out
 
 
 def test_echo_reads_a_latched_description(drive):
@@ -419,8 +432,8 @@ def test_node_list_and_info(drive):
     assert any(n.startswith('/_bldc_node_') for n in ok(run(
         NODE + ['list', '-a', '--expect', 'bldc_plant'])).splitlines())
     lines = ('    /speed_command: std_msgs/msg/Float64',
-             '    /hall: sensor_msgs/msg/JointState', '  Publishers:',
-             '    /gates: std_msgs/msg/Float64MultiArray',
+             '    /hall: bldc_interfaces/msg/HallStop', '  Publishers:',
+             '    /gates: bldc_interfaces/msg/GateCommand',
              '  Service Servers:', '    /bldc_commutator/enable: std_srvs/srv/SetBool',
              '    /bldc_commutator/set_parameters: rcl_interfaces/srv/SetParameters')
     # The node is known before all its endpoints may be: run again until they are announced.
