@@ -26,6 +26,8 @@ PAGES: dict[str, tuple[str, ...]] = {
     'docs/nodes-and-protocol.md': ('plant_node_params', 'plant_node_live',
                                    'commutator_node_params', 'commutator_node_live'),
     'docs/base.md': ('base_params', 'base_node_params'),
+    'docs/messages.md': tuple(f'msg_{p.stem}' for p in sorted(
+        (ROOT / 'bldc_interfaces' / 'msg').glob('*.msg'))),
 }
 MARKER = re.compile(r'^<!-- table: ([\w-]+) -->$', re.MULTILINE)
 
@@ -56,6 +58,25 @@ def _commutator_node_live() -> str:
     return live_table(ALL_SPECS.values())
 
 
+def message_table(path: Path) -> str:
+    """A .msg file as a table: each field and constant with its type and its comment (the
+    unit in brackets where the file gives one)."""
+    rows = ['| field | type | meaning |', '| --- | --- | --- |']
+    for raw in path.read_text().splitlines():
+        line, _, comment = raw.partition('#')
+        line, comment = line.strip(), comment.strip()
+        if not line:
+            continue
+        kind, _, rest = line.partition(' ')
+        rest = rest.strip()
+        if '=' in rest:                                        # a constant
+            name, _, value = (part.strip() for part in rest.partition('='))
+            rows.append(f'| `{name}` = {value} | {kind}, constant | {comment} |')
+        else:
+            rows.append(f'| `{rest}` | {kind.replace("|", "")} | {comment} |')
+    return '\n'.join(rows)
+
+
 def generated_tables() -> dict[str, str]:
     """Every generated table by name."""
     from bldc_sim_pkg.plant.params import parameter_table_markdown
@@ -69,8 +90,10 @@ def generated_tables() -> dict[str, str]:
         'commutator_node_live': _commutator_node_live,
     }
     from bldc_sim_pkg.base.params import markdown_tables
+    messages = {f'msg_{p.stem}': message_table(p) for p in sorted(
+        (ROOT / 'bldc_interfaces' / 'msg').glob('*.msg'))}
     return {**{name: make() for name, make in makers.items()}, **all_markdown(),
-            **markdown_tables()}
+            **markdown_tables(), **messages}
 
 
 def sync(text: str, page: str, tables: dict[str, str]) -> str:

@@ -175,3 +175,10 @@ def test_the_commutator_page_carries_every_table():
                                '.venv/bin/python tests/sync_doc_tables.py)')
     for name in [*SPECS, *(f.name for f in dataclasses.fields(CurrentLoopParams))]:
         assert f'| `{name}` |' in text, f'docs/commutator.md lacks parameter {name}'
+
+
+def test_the_guide_shows_its_example_as_it_is():
+    page = text_of('docs/write-your-own-commutator.md')
+    code = text_of('docs/examples/six_step_commutator.py')
+    assert f'```python\n{code}```\n' in page
+    assert len(code.splitlines()) <= 80

@@ -308,13 +308,20 @@ def drive_topics(topics: Mapping[str, Any], namespace: str | None, source: str) 
 class Recording:
     """A bag's lock-step traffic of one drive (see the module docstring)."""
 
-    def __init__(self, path: str | Path, namespace: str | None = None) -> None:
+    def __init__(self, path: str | Path, namespace: str | None = None, *,
+                 described: bool = True) -> None:
+        """described: the commutator's description is needed (a replay in process starts
+        its commutator from it); without it, a recording of a commutator that publishes none
+        (one of the user's own) is read too, with the parameters' defaults."""
         self.path = Path(path)
         self.source = str(path)
         self.bag: Bag = open_bag(path)
         self.bag.require_complete()              # a damaged bag is refused, as everywhere
         self.topics = drive_topics(self.bag.topics, namespace, self.source)
         self.descriptions = self._descriptions()
+        self.described = bool(self.descriptions)
+        if not self.descriptions and not described:
+            self.descriptions = [{'parameters': {}}]
         if not self.descriptions:
             name = _relative(self.topics.namespace, COMMUTATOR_DESCRIPTION)
             raise BagError(f'{self.source}: no {name} topic: the replay starts the '

@@ -237,6 +237,10 @@ def header(recording: Recording, values: dict[str, Any], overrides: dict[str, An
     changed = ', '.join(f'{k} {v}' for k, v in overrides.items())
     where = 'into commutator_node over DDS' if node else 'in process'
     drive = f' ({recording.topics.namespace})' if recording.topics.namespace else ''
+    if not recording.described:
+        return (f'replay of {recording.source}{drive} {where}: the recording has no '
+                'commutator_description (a commutator of its own?): the running one\'s '
+                'parameters are not checked against it')
     return (f'replay of {recording.source}{drive} {where}: {values["hall_count"]} Halls, '
             f'control_mode {mode}, {setpoint}'
             + (f'; {"expected of it" if node else "overridden"}: {changed}' if changed else ''))
@@ -262,7 +266,7 @@ def main(argv: list[str]) -> int:
         return user_error(PROG, '--ros-args go to the DDS participant of --node; without '
                           '--node the replay runs in process')
     try:
-        recording = Recording(opts.bag, opts.namespace)
+        recording = Recording(opts.bag, opts.namespace, described=not opts.node)
         given = []
         if opts.commutator_params is not None:
             given += file_values(opts.commutator_params, recording.topics.namespace)
@@ -320,7 +324,7 @@ def _connect(recording: Recording, values: dict[str, Any], timeout: float,
     except BaseException:
         node.close()
         raise
-    for line in node_differences(node.description, values):
+    for line in (node_differences(node.description, values) if recording.described else ()):
         print(f'{PROG}: warning: the running commutator differs: {line}', file=sys.stderr)
     return node
 
