@@ -75,8 +75,7 @@ NODE_SPECS = by_name((
          'telemetry_readers, they must stay there 0.5 s); lock-step also waits for a gates '
          'publisher, and composed lock-step for as many gates readers as hall readers '
          'besides the commutator. 0: start at once (real time driven by plain gates from any '
-         'publisher). Above 1, hall and current_ticks keep the last 1000 messages for the '
-         'recorder (else 100)',
+         'publisher). Above 1, hall keeps the last 1000 messages for the recorder (else 100)',
          kind=int, default=1, low=0, high=1000, read_only=True),
     Spec('telemetry_readers', '-', 'start once telemetry has this many readers (a recorder '
          'that must see every sample); then telemetry keeps the last 1000 batches for it, '
