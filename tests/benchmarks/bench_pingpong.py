@@ -1,10 +1,11 @@
 """The floor of a lock-step round trip between two bare rclpy processes on this machine.
 
-A "ping" (this process, the plant's side) publishes a pre-serialised sensor_msgs/JointState on
-`hall` (13 named float64 positions, the last a seq) and waits for the "pong" (a child process,
-the commutator's side) to answer with a pre-serialised std_msgs/Float64MultiArray of 9 values
-on `gates` echoing the seq at index 6, before it sends the next one; RELIABLE, KEEP_LAST 100,
-volatile on both topics, raw (bytes) subscriptions, as in the drive's lock-step exchange. No
+A "ping" (this process, the plant's side) publishes a pre-serialised bldc_interfaces/HallStop
+on `hall` (the plant's, 6 Halls) and waits for the "pong" (a child process, the commutator's
+side) to answer with a pre-serialised bldc_interfaces/GateCommand on `gates` (a reply with 4
+predictions, as the commutator's) echoing the seq, before it sends the next one; RELIABLE,
+KEEP_LAST 100, volatile on both topics, raw (bytes) subscriptions, as in the drive's lock-step
+exchange. No
 simulation on either side: what is left is DDS both ways plus rclpy's waiting. Two ways of
 waiting, the same on both sides within a measurement:
 
@@ -32,12 +33,8 @@ import time
 from pathlib import Path
 
 METHODS = ('executor', 'waitset')
-HALL_NAMES = ('code', 'HA', 'HB', 'HC', "HA'", "HB'", "HC'", 'ia', 'ib', 'ic',
-              'state_version', 'predicted', 'seq')
-HALL_SEQ = HALL_NAMES.index('seq')
-GATES_LABEL = 'Q1,Q2,Q3,Q4,Q5,Q6,seq,wake_ns,stamp_ns'
-GATES_SEQ = 6
-SENTINEL = struct.pack('<d', -7.1234567890123e-77)     # a float no real value collides with
+SENTINEL_SEQ = 0x0123456789ABCDEF                      # a seq no other value collides with
+SENTINEL = struct.pack('<Q', SENTINEL_SEQ)
 WARM_UP = 200
 MATCH_TIMEOUT_S = 30.0
 RESEND_S = 1.0           # republish the same seq (a reply lost before the match settled)
@@ -71,35 +68,22 @@ def _seq_offset(raw: bytes) -> int:
 
 
 def _hall_template() -> tuple[bytearray, int]:
-    """A serialised JointState like the plant's and the offset of its seq value."""
-    from rclpy.serialization import serialize_message
-    from sensor_msgs.msg import JointState
-    msg = JointState()
-    stamp = time.time_ns()
-    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
-    msg.header.frame_id = 'hall'
-    msg.name = list(HALL_NAMES)
-    position = [0.0] * len(HALL_NAMES)
-    position[HALL_SEQ] = struct.unpack('<d', SENTINEL)[0]
-    msg.position = position
-    raw = bytearray(serialize_message(msg))
+    """A serialised HallStop like the plant's and the offset of its seq value."""
+    from bldc_commutator_pkg.interface.wire import encode_stop
+    raw = bytearray(encode_stop(time.time_ns(), 0b101001, SENTINEL_SEQ, 6, (1.5, -1.0, -0.5)))
     offset = _seq_offset(raw)
-    struct.pack_into('<d', raw, offset, 0.0)
+    struct.pack_into('<Q', raw, offset, 0)
     return raw, offset
 
 
 def _gates_template() -> tuple[bytearray, int]:
-    """A serialised Float64MultiArray like the commutator's and the offset of its seq value."""
-    from rclpy.serialization import serialize_message
-    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
-    msg = Float64MultiArray()
-    msg.layout.dim = [MultiArrayDimension(label=GATES_LABEL, size=9, stride=9)]
-    data = [0.8, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
-    data[GATES_SEQ] = struct.unpack('<d', SENTINEL)[0]
-    msg.data = data
-    raw = bytearray(serialize_message(msg))
+    """A serialised GateCommand like the commutator's and the offset of its seq value."""
+    from bldc_commutator_pkg.interface.wire import Reply, encode_reply
+    duties = (0.8, 0.0, 0.0, 0.0, 0.8, 1.0)
+    reply = Reply(duties, 1_000_000, [(duties, 1_000_000 + 500_000 * k) for k in range(1, 5)])
+    raw = bytearray(encode_reply(reply, SENTINEL_SEQ, time.time_ns()))
     offset = _seq_offset(raw)
-    struct.pack_into('<d', raw, offset, 0.0)
+    struct.pack_into('<Q', raw, offset, 0)
     return raw, offset
 
 
@@ -162,8 +146,7 @@ class _Side:
 def pong(method: str) -> int:
     """The child: answer every hall message with a gates message echoing its seq, until
     SIGINT or SIGTERM, or until the parent is gone."""
-    from sensor_msgs.msg import JointState
-    from std_msgs.msg import Float64MultiArray
+    from bldc_interfaces.msg import GateCommand, HallStop
     _ensure_environment()
     stop = []
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -174,10 +157,10 @@ def pong(method: str) -> int:
     unpack_from, pack_into = struct.unpack_from, struct.pack_into
 
     def answer(raw: bytes) -> None:
-        pack_into('<d', gates, gates_offset, unpack_from('<d', raw, hall_offset)[0])
+        pack_into('<Q', gates, gates_offset, unpack_from('<Q', raw, hall_offset)[0])
         side.pub.publish(bytes(gates))
 
-    side = _Side('bench_pong', method, 'gates', Float64MultiArray, 'hall', JointState, answer)
+    side = _Side('bench_pong', method, 'gates', GateCommand, 'hall', HallStop, answer)
     try:
         while not stop and os.getppid() == parent:
             side.poll(SLICE_NS)
@@ -216,25 +199,23 @@ def measure(method: str, round_trips: int = 5000) -> dict:
         raise ValueError(f'method must be one of {METHODS}, not {method!r}')
     if round_trips < 1:
         raise ValueError('round_trips must be at least 1')
-    from sensor_msgs.msg import JointState
-    from std_msgs.msg import Float64MultiArray
+    from bldc_interfaces.msg import GateCommand, HallStop
     _ensure_environment()
     env = dict(os.environ, PYTHONUNBUFFERED='1')
     hall, hall_offset = _hall_template()
     _, gates_offset = _gates_template()
     unpack_from, pack_into = struct.unpack_from, struct.pack_into
-    got = [-1.0]
+    got = [-1]
 
     def on_gates(raw: bytes) -> None:
-        got[0] = unpack_from('<d', raw, gates_offset)[0]
+        got[0] = unpack_from('<Q', raw, gates_offset)[0]
 
     with tempfile.TemporaryFile(mode='w+') as log:
         child = subprocess.Popen([sys.executable, __file__, '--pong', method], env=env,
                                  stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
         side = None
         try:
-            side = _Side('bench_ping', method, 'hall', JointState, 'gates', Float64MultiArray,
-                         on_gates)
+            side = _Side('bench_ping', method, 'hall', HallStop, 'gates', GateCommand, on_gates)
             pub, node, poll = side.pub, side.node, side.poll
 
             def failed(what: str) -> RuntimeError:
@@ -253,8 +234,8 @@ def measure(method: str, round_trips: int = 5000) -> dict:
                 time.sleep(0.01)
 
             def round_trip(seq: int) -> None:
-                value = float(seq)
-                pack_into('<d', hall, hall_offset, value)
+                value = seq
+                pack_into('<Q', hall, hall_offset, value)
                 raw = bytes(hall)
                 pub.publish(raw)
                 sent = start = time.monotonic()

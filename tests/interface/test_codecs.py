@@ -329,3 +329,49 @@ def test_the_state_message_has_the_fields_of_the_state_dataclasses():
     for name, cls in pairs.items():
         message = [f.name for f in msgdef.INSTALLED(f'bldc_interfaces/msg/{name}').fields]
         assert message == [f.name for f in dataclasses.fields(cls)], name
+
+
+def test_the_hot_paths_read_and_write_what_the_codec_does():
+    """The plant's stops and the commutator's replies go through one struct call of their
+    shape (wire._plant_stop, _commutator_reply and the encoders' packers): every such message
+    must be the codec's, byte for byte and value for value; rclpy reads it (above) as the codec
+    does."""
+    rnd = random.Random(7)
+    for _ in range(300):
+        predicted = tuple((rnd.randrange(2**40), rnd.randrange(2**50), rnd.randrange(64),
+                           (rnd.uniform(-50, 50), 0.0, -1.5)) for _ in range(rnd.choice(
+                               (0, 1, 4, 64))))
+        ticks = tuple((float(rnd.randrange(2**40)), float(rnd.randrange(64)), 1.0, -2.0, 0.5,
+                       *(rnd.random() for _ in range(6)), float(rnd.choice((-1, 5000))))
+                      for _ in range(rnd.choice((0, 0, 3, 512))))
+        args = (rnd.randrange(2**60), rnd.randrange(64), rnd.randrange(2**62), rnd.choice((3, 6)),
+                (rnd.uniform(-9, 9), rnd.uniform(-9, 9), 0.25), rnd.choice((-2, -1, 0, 9)),
+                predicted, ticks)
+        raw = wire.encode_stop(*args)
+        record = wire.decode_stop_message(raw)
+        assert raw == cdr.encode(wire.HALL_TYPE, record)
+        assert wire._plant_stop(raw, 'hall') == wire.stop_of(record) == wire.decode_stop(raw)
+        duties = tuple(rnd.random() for _ in range(6))
+        reply = Reply(duties, rnd.choice((-1, 10**9)), [(tuple(rnd.random() for _ in range(6)),
+                                                         rnd.randrange(2**40))
+                                                        for _ in range(rnd.choice((0, 4, 64)))])
+        raw = wire.encode_reply(reply, rnd.randrange(2**62), rnd.randrange(2**60))
+        record = cdr.decode(wire.GATES_TYPE, raw)
+        assert raw == cdr.encode(wire.GATES_TYPE, record)
+        assert wire._commutator_reply(raw) == wire.gates_of(record) == wire.decode_gates(raw)
+
+
+def test_a_message_the_hot_path_cannot_take_goes_the_general_way():
+    other_frame = cdr.encode(wire.HALL_TYPE, {'header': {'frame_id': 'x'}, 'hall_code': 5,
+                                              'seq': 3, 'hall_count': 3})
+    assert wire._plant_stop(other_frame, 'hall') is None
+    assert wire.decode_stop(other_frame).seq == 3
+    nan = cdr.encode(wire.HALL_TYPE, {'header': {'frame_id': 'hall'}, 'hall_code': 5,
+                                      'hall_count': 3, 'ia': math.nan})
+    assert wire._plant_stop(nan, 'hall') is None
+    with pytest.raises(WireError, match='ia must be finite'):
+        wire.decode_stop(nan)
+    with pytest.raises(CdrError, match='field hall_code = 300 does not fit uint8'):
+        wire.encode_stop(5, 300, 1, 6)
+    with pytest.raises(CdrError, match='duties = .* does not fit float64'):
+        wire.encode_reply(Reply(('x',) * 6, 5), 1, 0)

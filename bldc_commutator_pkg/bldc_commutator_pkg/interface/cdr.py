@@ -195,6 +195,24 @@ def _exactly(value: Any, n: int, name: str) -> Any:
     return value
 
 
+def _misfit(layouts: Any, fields: list[Field], values: Any) -> str:
+    """Which of a run's fields has the value that does not fit (for the error: the run is
+    written in one struct call, so the struct does not say)."""
+    for f, value in zip(fields, values, strict=False):
+        try:
+            if f.type in PRIMITIVES:
+                code, _ = PRIMITIVES[f.type]
+                items = [value] if f.length is None else list(value)
+                struct.pack(f'<{len(items)}{code}', *items)
+            else:
+                buf = bytearray(LITTLE_ENDIAN_HEADER)
+                for item in ([value] if f.length is None else list(value)):
+                    layouts.get(f.type).write(buf, item)
+        except (struct.error, TypeError, CdrError):
+            return f'field {f.name} = {value!r} does not fit {f.type}'
+    return 'a field does not fit'
+
+
 # -- compiling one message type ---------------------------------------------------------------
 class _Run:
     """Fixed-size fields in a row: their primitives (struct codes and sizes) in order, with
@@ -286,7 +304,8 @@ class _Compiler:
             '_strings': _strings, '_primitives': _primitives, '_put_string': _put_string,
             '_put_count': _put_count, '_put_primitives': _put_primitives,
             '_put_strings': _put_strings, '_exactly': _exactly, 'CdrError': CdrError,
-            'struct': struct, 'REC': layout.record, 'NAME': layout.name}
+            '_misfit': _misfit, 'LAYOUTS': layout.layouts, 'struct': struct,
+            'REC': layout.record, 'NAME': layout.name}
         self.names = 0
 
     def name(self, prefix: str, value: Any) -> str:
@@ -382,12 +401,12 @@ class _Compiler:
         flat: list[str] = []
         for k, f in enumerate(run):
             flat += self.flat_expr(f, f'v[{index + k}]') if not layout.hidden else ['0']
-        names = self.name('N', [f.name for f in run])
+        fields = self.name('N', run)
         write += ['    try:',
                   f'        buf += {structs}[0][(len(buf) - 4) & 7].pack({", ".join(flat)})',
                   '    except (struct.error, TypeError) as exc:',
-                  f'        raise CdrError(f"{{NAME}}: a value of {{{names}}} does not fit its '
-                  f'field: {{exc}}") from None']
+                  f'        raise CdrError(f"{{NAME}}: {{_misfit(LAYOUTS, {fields}, '
+                  f'v[{index}:{index + len(run)}])}}: {{exc}}") from None']
 
     def field(self, f: Field, index: int, read: list[str], write: list[str]) -> None:
         value = f'v[{index}]'
@@ -434,15 +453,38 @@ class _Compiler:
             read.append(f'    n = {f.length}')
             write.append(f'    items = _exactly({value}, {f.length}, {name})')
         if sub.leaves is not None and not sub.hidden:
-            whole = self.name('W', _Run(sub.leaves).structs)
-            read += ['    items = []', '    for _ in range(n):',
-                     f'        s = {whole}[o][(pos - 4) & 7]', '        end = pos + s.size',
+            whole = _Run(sub.leaves).structs
+            table = self.name('W', whole)
+            rec = self.name('R', sub.record)
+            flat = all(g.type in PRIMITIVES and g.length is None for g in sub.fields)
+            make = f'_new({rec}, t)' if flat else f'{layout}.build(t)'
+            # After the first element (which may start off an 8-byte boundary), every element
+            # starts at the same alignment when its size is a multiple of 8: the rest are read
+            # with one iter_unpack.
+            read += ['    items = []', '    if n:',
+                     f'        s = {table}[o][(pos - 4) & 7]', '        end = pos + s.size',
                      '        if end > len(data):', '            raise _short(what, data, end)',
-                     f'        items.append({layout}.build(s.unpack_from(data, pos)))',
-                     '        pos = end', '    values.append(tuple(items))']
+                     '        t = s.unpack_from(data, pos)', f'        items.append({make})',
+                     '        pos = end', f'        s = {table}[o][(pos - 4) & 7]',
+                     '        if n > 1 and not s.size & 7:',
+                     '            end = pos + s.size * (n - 1)',
+                     '            if end > len(data):',
+                     '                raise _short(what, data, end)',
+                     f'            items.extend([{make} for t in s.iter_unpack(memoryview(data)'
+                     f'[pos:end])])',
+                     '            pos = end', '        else:',
+                     '            for _ in range(n - 1):',
+                     f'                s = {table}[o][(pos - 4) & 7]',
+                     '                end = pos + s.size', '                if end > len(data):',
+                     '                    raise _short(what, data, end)',
+                     '                t = s.unpack_from(data, pos)',
+                     f'                items.append({make})', '                pos = end',
+                     '    values.append(tuple(items))']
+            packed = '*item' if flat else f'*{layout}.flat(item)'
             write += ['    for item in items:', '        try:',
-                      f'            buf += {whole}[0][(len(buf) - 4) & 7].pack('
-                      f'*{layout}.flat(item))',
+                      f'            if type(item) is not {rec}:',
+                      f'                item = {layout}.values_of(item)',
+                      f'            buf += {table}[0][(len(buf) - 4) & 7].pack({packed})',
                       '        except (struct.error, TypeError) as exc:',
                       f'            raise CdrError(f"{{NAME}}: {f.name}: {{exc}}") from None']
         else:
@@ -550,3 +592,87 @@ def decode(msgtype: str, data: bytes | memoryview, what: str | None = None) -> A
 
 def encode(msgtype: str, value: Any = None) -> bytes:
     return codec(msgtype).encode(value)
+
+
+# -- whole messages of a known shape in one struct (the hot path) ------------------------------
+_shapes: dict[tuple[str, tuple[int, ...]], struct.Struct | None] = {}
+
+
+def shape_struct(msgtype: str, lengths: tuple[int, ...]) -> struct.Struct | None:
+    """The little-endian struct of a whole serialised message (after the 4-byte header) whose
+    strings and sequences have the given `lengths`, in the order they come (depth first):
+    a string its byte count with the terminating NUL (read as a uint32 and that many bytes), a
+    sequence its item count (a uint32, then the items' fields). So a message of a shape seen
+    before is read or written with one struct call. None where the message holds something
+    else of variable size (a sequence of strings or of variable-size messages, a wstring)."""
+    key = (msgtype, lengths)
+    if key in _shapes:
+        return _shapes[key]
+    parts: list[str] = ['<']
+    at = 0                                   # offset from the end of the 4-byte header
+    queue = list(lengths)
+
+    def align(size: int) -> None:
+        nonlocal at
+        pad = -at % size
+        if pad:
+            parts.append(f'{pad}x')
+            at += pad
+
+    def prim(code: str, size: int, count: int = 1) -> None:
+        nonlocal at
+        if count:
+            align(size)
+            parts.append(f'{count}{code}' if count > 1 else code)
+            at += size * count
+
+    def text(n: int) -> None:
+        nonlocal at
+        parts.append(f'{n}s')
+        at += n
+
+    def message(name: str) -> bool:
+        layout = _INSTALLED_LAYOUTS.get(name)
+        for f in layout.fields:
+            if f.type == 'wstring':
+                return False
+            if f.type == 'string':
+                if f.sequence or f.length is not None:
+                    return False
+                if not queue:
+                    return False
+                prim('I', 4)
+                text(queue.pop(0))
+                continue
+            if f.sequence:
+                if not queue:
+                    return False
+                n = queue.pop(0)
+                prim('I', 4)
+                if not n:
+                    continue
+                if f.type in PRIMITIVES:
+                    code, size = PRIMITIVES[f.type]
+                    prim(code, size, n)
+                    continue
+                sub = _INSTALLED_LAYOUTS.get(f.type)
+                if sub.leaves is None:
+                    return False
+                for _ in range(n):
+                    for code, size, count in sub.leaves:
+                        prim(code, size, count)
+                continue
+            count = f.length or 1
+            if f.type in PRIMITIVES:
+                code, size = PRIMITIVES[f.type]
+                prim(code, size, count)
+                continue
+            for _ in range(count):
+                if not message(f.type):
+                    return False
+        return True
+
+    made = struct.Struct(''.join(parts)) if message(msgtype) and not queue else None
+    if len(_shapes) < 4096:
+        _shapes[key] = made
+    return made

@@ -27,13 +27,14 @@ from __future__ import annotations
 
 import json
 import math
+import struct
 from collections.abc import Sequence
 from dataclasses import fields, is_dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
 
-from .cdr import NS_PER_S, CdrError, codec
+from .cdr import NS_PER_S, CdrError, codec, shape_struct
 from .conventions import HALL_COUNTS, SWITCHES
 from .msgdef import INSTALLED
 
@@ -219,6 +220,25 @@ def _header(stamp: int, frame_id: str) -> Any:
     return _new(_Header, (_new(_Time, divmod(stamp, NS_PER_S)), frame_id))
 
 
+# The hot path: a stop the plant sends (frame_id "hall") is one struct of the message's shape
+# (cdr.shape_struct: its strings' and sequences' lengths), read and written in one call; any
+# other (another frame, a value out of its field, a foreign sender) goes through the codec,
+# which says what is wrong. Tests hold the two to each other and to rclpy.
+_HALL_FRAME = b'hall\x00'
+_HALL_PREFIX = LITTLE_ENDIAN = b'\x00\x01\x00\x00'
+_U32 = struct.Struct('<I')
+_HALL_HEAD = 17          # sec, nanosec, frame length and bytes, the 13 scalars to the version
+
+
+def _hall_shape(predicted: int, ticks: int) -> struct.Struct | None:
+    return shape_struct(HALL_TYPE, (len(_HALL_FRAME), predicted, ticks))
+
+
+_EMPTY_STOP = _hall_shape(0, 0)
+assert _EMPTY_STOP is not None
+_HALL_COUNT_AT = 4 + _EMPTY_STOP.size - 8       # predicted_stops' count (then current_ticks')
+
+
 def encode_stop(stamp: int, code: int, seq: int, hall_count: int,
                 currents: Sequence[float] = (0.0, 0.0, 0.0),
                 state_version: int = NO_STATE, predicted: Sequence[PredictedRow] = (),
@@ -227,6 +247,19 @@ def encode_stop(stamp: int, code: int, seq: int, hall_count: int,
     levels = _LEVELS[hall_count][code] if hall_count in _LEVELS and code < (1 << hall_count) \
         else (False,) * 6
     ia, ib, ic = currents
+    packer = _hall_shape(len(predicted), len(ticks))
+    if packer is not None:
+        flat: list[Any] = [*divmod(stamp, NS_PER_S), len(_HALL_FRAME), _HALL_FRAME, seq, code,
+                           hall_count, *levels, ia, ib, ic, state_version, len(predicted)]
+        for s, t, c, i in predicted:
+            flat += (s, t, c, *i)
+        flat.append(len(ticks))
+        for r in ticks:
+            flat += (int(r[0]), int(r[1]), r[2], r[3], r[4], *r[5:11], int(r[11]))
+        try:
+            return _HALL_PREFIX + packer.pack(*flat)
+        except struct.error:
+            pass                      # a value out of its field: the codec names it
     return _hall.encode(_new(_HallStop, (
         _header(stamp, HALL_TOPIC), seq, code, hall_count, levels, ia, ib, ic, state_version,
         tuple(_new(_Predicted, (s, t, c, *i)) for s, t, c, i in predicted),
@@ -293,7 +326,60 @@ def decode_stop_message(buf: bytes, topic: str = HALL_TOPIC) -> Any:
 
 def decode_stop(buf: bytes, topic: str = HALL_TOPIC) -> StopMessage:
     """The checked StopMessage of a serialised HallStop."""
-    return stop_of(decode_stop_message(buf, topic), topic)
+    got = _plant_stop(buf, topic)
+    return got if got is not None else stop_of(decode_stop_message(buf, topic), topic)
+
+
+def _plant_stop(buf: bytes, topic: str) -> StopMessage | None:
+    """A stop of the plant's (frame "hall") read in one struct call and checked; None where
+    the general path must read it (another shape, a value that is refused: it says why)."""
+    if buf[:4] != _HALL_PREFIX or buf[16:21] != _HALL_FRAME or len(buf) < _HALL_COUNT_AT + 8:
+        return None
+    n_predicted = _U32.unpack_from(buf, _HALL_COUNT_AT)[0]
+    if n_predicted > MAX_PREDICTED_STOPS:
+        return None
+    before = _hall_shape(n_predicted, 0)
+    if before is None or len(buf) < 4 + before.size:
+        return None
+    n_ticks = _U32.unpack_from(buf, before.size)[0]
+    shape = _hall_shape(n_predicted, n_ticks) if n_ticks <= MAX_BATCHED_TICKS else None
+    if shape is None or not 0 <= len(buf) - 4 - shape.size < 8:
+        return None
+    t = shape.unpack_from(buf, 4)
+    sec, nanosec = t[0], t[1]
+    code, seq, ia, ib, ic, version = t[5], t[4], t[13], t[14], t[15], t[16]
+    if not (sec >= 0 and nanosec < NS_PER_S and code <= 63 and seq <= MAX_SEQ
+            and ia - ia == 0.0 and ib - ib == 0.0 and ic - ic == 0.0
+            and version >= NOT_DELEGATING):
+        return None
+    stamp = sec * NS_PER_S + nanosec
+    if stamp > MAX_STAMP_NS:
+        return None
+    predicted: tuple[PredictedRow, ...] = ()
+    at = _HALL_HEAD + 1
+    if n_predicted:
+        rows = []
+        for k in range(at, at + 6 * n_predicted, 6):
+            p_seq, p_stamp, p_code, pa, pb, pc = t[k:k + 6]
+            if not (p_code <= 63 and p_seq <= MAX_SEQ and 0 <= p_stamp <= MAX_STAMP_NS
+                    and pa - pa == 0.0 and pb - pb == 0.0 and pc - pc == 0.0):
+                return None
+            rows.append((p_seq, p_stamp, p_code, (pa, pb, pc)))
+        predicted = tuple(rows)
+        at += 6 * n_predicted
+    ticks: tuple[TickRow, ...] = ()
+    if n_ticks:
+        made = []
+        for k in range(at + 1, at + 1 + 12 * n_ticks, 12):
+            row = t[k:k + 12]
+            if not (row[1] <= 63 and 0 <= row[0] <= MAX_STAMP_NS
+                    and NO_WAKE <= row[11] <= MAX_STAMP_NS
+                    and row[2] - row[2] == 0.0 and row[3] - row[3] == 0.0
+                    and row[4] - row[4] == 0.0 and all(0.0 <= d <= 1.0 for d in row[5:11])):
+                return None
+            made.append((float(row[0]), float(row[1]), *row[2:11], float(row[11])))
+        ticks = tuple(made)
+    return StopMessage(stamp, code, seq, (ia, ib, ic), version, predicted, ticks)
 
 
 # -- gates: a reply, or plain duties ------------------------------------------------------------
@@ -348,8 +434,32 @@ def encode_state(state: Any) -> bytes:
     return _state.encode(_state_fields(state))
 
 
+# The hot path of the replies, as of the stops: a reply with an empty frame_id and no
+# delegation in one struct call of its shape.
+_GATES_FRAME = b'\x00'
+_EMPTY_REPLY = shape_struct(GATES_TYPE, (len(_GATES_FRAME), 0, 0))
+assert _EMPTY_REPLY is not None
+_GATES_COUNT_AT = 4 + _EMPTY_REPLY.size - 8     # the predictions' count (then delegation's)
+
+
+def _gates_shape(predictions: int) -> struct.Struct | None:
+    return shape_struct(GATES_TYPE, (len(_GATES_FRAME), predictions, 0))
+
+
 def encode_reply(reply: Reply, seq: int, stamp: int) -> bytes:
     """The serialised GateCommand of the reply to stop `seq` (stamped `stamp` ns)."""
+    if reply.delegation is None:
+        packer = _gates_shape(len(reply.predictions))
+        if packer is not None:
+            flat: list[Any] = [*divmod(stamp, NS_PER_S), 1, _GATES_FRAME, *reply.duties, True,
+                               seq, int(reply.wake), len(reply.predictions)]
+            for d, w in reply.predictions:
+                flat += (*d, int(w))
+            flat.append(0)
+            try:
+                return LITTLE_ENDIAN + packer.pack(*flat)
+            except struct.error:
+                pass                  # a value out of its field: the codec names it
     delegation: tuple = ()
     if reply.delegation is not None:
         state = reply.delegation.state
@@ -416,8 +526,41 @@ def gates_of(msg: Any, topic: str = GATES_TOPIC) -> GatesMessage:
     return GatesMessage(duties, msg.seq, wake, stamp, tuple(found))
 
 
+def _commutator_reply(buf: bytes) -> GatesMessage | None:
+    """A reply of the commutator's (empty frame_id, no delegation) read in one struct call and
+    checked; None where the general path must read it (it says what is wrong, if anything)."""
+    if buf[:4] != LITTLE_ENDIAN or buf[12:17] != b'\x01\x00\x00\x00\x00' \
+            or len(buf) < _GATES_COUNT_AT + 8:
+        return None
+    k = _U32.unpack_from(buf, _GATES_COUNT_AT)[0]
+    if k > MAX_PREDICTIONS:
+        return None
+    shape = _gates_shape(k)
+    if shape is None or not 0 <= len(buf) - 4 - shape.size < 8:
+        return None
+    t = shape.unpack_from(buf, 4)
+    sec, nanosec, reply, seq, wake = t[0], t[1], t[10], t[11], t[12]
+    duties = t[4:10]
+    if not (reply and t[-1] == 0 and sec >= 0 and nanosec < NS_PER_S and seq <= MAX_SEQ
+            and NO_WAKE <= wake <= MAX_STAMP_NS and all(0.0 <= d <= 1.0 for d in duties)):
+        return None
+    stamp = sec * NS_PER_S + nanosec
+    if stamp > MAX_STAMP_NS:
+        return None
+    found = []
+    for at in range(14, 14 + 7 * k, 7):
+        d, w = t[at:at + 6], t[at + 6]
+        if not (NO_WAKE <= w <= MAX_STAMP_NS and all(0.0 <= v <= 1.0 for v in d)):
+            return None
+        found.append((d, w))
+    return GatesMessage(duties, seq, wake, stamp, tuple(found))
+
+
 def decode_gates(buf: bytes, topic: str = GATES_TOPIC) -> GatesMessage:
     """The checked GatesMessage of a serialised GateCommand."""
+    got = _commutator_reply(buf)
+    if got is not None:
+        return got
     try:
         msg = _gates.decode(buf, f'{topic} message refused')
     except WireError:
