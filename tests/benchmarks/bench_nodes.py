@@ -9,7 +9,9 @@ each the real-time factor (sim seconds per wall second), stops and round trips (
 waited for; the others were answered by a prediction) per wall second and where the time per
 stop goes: plant advance (with the shadow's ticks), publish (serialise and hand to DDS),
 waiting for the answer (DDS both ways plus the commutator), the commutator's answer (its
-update, predictions, replay of the ticks), and the serialisation. Best of --repeats runs.
+update, predictions, replay of the ticks), and the serialisation per stop of the run's traffic
+(bench_codec.py: the codec, rclpy's own messages, the layouts before bldc_interfaces). Best of
+--repeats runs.
 
     .venv/bin/python tests/benchmarks/bench_nodes.py [--seconds S] [--current-seconds S]
         [--repeats N] [--hall-count 6 3] [--prediction-depth K]
@@ -23,13 +25,13 @@ import os
 import re
 import sys
 import time
-import timeit
 from pathlib import Path
 from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'nodes'))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+import bench_codec  # noqa: E402
 import bench_pingpong  # noqa: E402
 from node_harness import (  # noqa: E402
     COMMUTATOR,
@@ -47,8 +49,6 @@ from bldc_commutator_pkg import (  # noqa: E402
     CurrentLoopParams,
     SpeedLoopParams,
 )
-from bldc_commutator_pkg.control.state_transfer import dump_state  # noqa: E402
-from bldc_commutator_pkg.interface import cdr, wire  # noqa: E402
 from bldc_commutator_pkg.interface.lockstep import CommutatorSide  # noqa: E402
 from bldc_sim_pkg.cosim import LockstepPlant, run_in_process  # noqa: E402
 from bldc_sim_pkg.plant import Plant, PlantOptions, load_params  # noqa: E402
@@ -84,7 +84,7 @@ def in_process(seconds: float, halls: int, control: str = 'voltage',
         commutator.set_speed(commutator_params['speed_setpoint'])
     lockstep = LockstepPlant(Plant(params, PlantOptions(hall_count=halls)),
                              delegation=delegate)
-    side = CommutatorSide(commutator, delegate=delegate, dump_state=dump_state)
+    side = CommutatorSide(commutator, delegate=delegate)
     run_in_process(lockstep, side, 0.01)                 # compile
     t0 = time.perf_counter()
     stops = run_in_process(lockstep, side, 0.01 + seconds)
@@ -93,29 +93,28 @@ def in_process(seconds: float, halls: int, control: str = 'voltage',
 
 
 def serialisation_us() -> dict[str, float]:
-    hall, gates = wire.HallEncoder(6), wire.GatesEncoder()
-    decoder = wire.HallDecoder()
-    raw_hall = hall.encode(123456789, 0b101011, 99)
-    reply = wire.Reply([0.8, 0, 0, 0, 0, 1], 123456789)
-    raw_gates = gates.encode(reply, 99, 123456000)
-    n = 20000
-    return {name: 1e6 * timeit.timeit(fn, number=n) / n for name, fn in (
-        ('hall encode', lambda: hall.encode(123456789, 0b101011, 99)),
-        ('hall decode', lambda: cdr.decode_joint_state(raw_hall)),
-        ('hall decode (HallDecoder, the node\'s)', lambda: decoder.decode(raw_hall)),
-        ('gates encode', lambda: gates.encode(reply, 99, 1)),
-        ('gates decode', lambda: wire.decode_gates_bytes(raw_gates)))}
+    """us per stop of the rated-point run's traffic, encoded and decoded on both sides."""
+    sent, replies, stops = bench_codec.traffic()
+    found = {
+        'codec': bench_codec.best(3, lambda: bench_codec.with_codec(sent, replies)),
+        'rclpy messages': bench_codec.best(3, lambda: bench_codec.with_rclpy(sent, replies))}
+    old = bench_codec.old_wire(bench_codec.BEFORE)
+    if old is not None:
+        found['before bldc_interfaces'] = bench_codec.best(
+            3, lambda: bench_codec.with_old(old, sent, replies))
+    return {name: 1e6 * seconds / stops for name, seconds in found.items()}
 
 
 def ros_run(listener: Listener, seconds: float, composed: bool, halls: int,
             depth: int, control: str = 'voltage', delegate: bool = True) -> dict[str, float]:
     from diagnostic_msgs.msg import DiagnosticArray
-    from std_msgs.msg import Float64MultiArray
+
+    from bldc_interfaces.msg import Telemetry
     if '/diagnostics' not in listener.messages:
         listener.subscribe(DiagnosticArray, '/diagnostics')
         # The plant starts once this reads its telemetry, so the listener has discovered the
         # run's publishers and gets the commutator's last diagnostics even from a short run.
-        listener.subscribe(Float64MultiArray, 'telemetry')
+        listener.subscribe(Telemetry, 'telemetry')
     diagnostics = listener.messages['/diagnostics']
     diagnostics.clear()
     commutator_params, plant_params = CONTROLS[control]
@@ -200,7 +199,7 @@ def main() -> int:
     try:
         print(f'load average at the start: {" ".join(f"{v:.2f}" for v in os.getloadavg())}')
         ser = serialisation_us()
-        print('serialisation per message: ' +
+        print('serialisation per stop of the rated run (CPU time): ' +
               ', '.join(f'{k} {v:.1f} us' for k, v in ser.items()))
         floors = {method: min((bench_pingpong.measure(method, 3000) for _ in range(5)),
                           key=lambda r: r['median_us']) for method in ('waitset', 'executor')}
