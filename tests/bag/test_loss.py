@@ -338,12 +338,17 @@ def test_a_restarted_publisher_is_no_loss(ros, procs, tmp_path):
     """A publisher replaced by a new one (its sequence numbers start again at 1) beside a
     topic with one publisher: check passes; the first topic had two publishers, its loss is
     unknown; the second is counted, nothing lost."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from std_msgs.msg import String
     rclpy, node = ros
     out = tmp_path / 'restart'
     restarted, single = '/loss/restart', '/loss/single'
-    first = node.create_publisher(String, restarted, 10)
-    steady = node.create_publisher(String, single, 10)
+    # Transient local, deep enough for every message: a reader that knows a new writer only
+    # after the writer knows it (DDS matches the writer's side first) still gets them all.
+    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    first = node.create_publisher(String, restarted, qos)
+    steady = node.create_publisher(String, single, qos)
     rec, output = record(procs, out, ['--topics', restarted, single], [restarted, single])
     wait_matched([first, steady])
     for i in range(30):
@@ -353,7 +358,7 @@ def test_a_restarted_publisher_is_no_loss(ros, procs, tmp_path):
     time.sleep(0.6)                 # seen at the recorder's graph polls (every 0.25 s)
     node.destroy_publisher(first)
     time.sleep(0.6)
-    second = node.create_publisher(String, restarted, 10)
+    second = node.create_publisher(String, restarted, qos)
     wait_matched([second])
     for i in range(30):
         second.publish(String(data=f'b{i}'))
