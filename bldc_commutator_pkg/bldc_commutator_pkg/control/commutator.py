@@ -152,6 +152,7 @@ class Commutator:
         self.loop = SpeedLoop(self.loop_params)
         self.interlock = Interlock(p.dead_time)
         self._period = 1.0 / self.loop_params.control_rate_hz
+        self._sector_rad = math.radians(tables.sector_width_deg(p.hall_count))
         self._set_up_tables(p.pwm_scheme)
         self._regulated = self.current_params.regulated
         if self._regulated:
@@ -658,6 +659,16 @@ class Commutator:
         self._window_released = set(legs_of(int(r.window_released)) or ())
         self.current_loop.restore(r.loop_integral, r.loop_duty, r.loop_saturated,
                                   r.loop_has_last_tick, r.loop_last_tick)
+
+    def next_edge_due(self, sectors: float = 1.0) -> float:
+        """When the rotor has turned `sectors` sectors past the last real Hall edge [s], at
+        the speed estimated there (1: when the next edge is due); inf with no edge or no
+        speed. Predictions past the next edge are mostly wasted: an edge is a stop no
+        prediction covers."""
+        edge = self._last_edge
+        if edge is None or edge[2] == 0.0:
+            return math.inf
+        return edge[0] + sectors * self._sector_rad / abs(edge[2])
 
     @staticmethod
     def _checked_time(t: object) -> float:

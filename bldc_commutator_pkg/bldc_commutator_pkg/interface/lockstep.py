@@ -130,17 +130,28 @@ def timed_update(commutator: Any, stamp: Any, code: int, currents: Currents | No
     return out.duties, clock.wake(out.wake_time)
 
 
+# Predictions are made up to this many sectors' time after the last Hall edge at most (the
+# commutator's estimate of when the next one is due, with room for a rotor slowing down): the
+# next edge is a stop no prediction covers, so predicting past it is work thrown away.
+PREDICTION_HORIZON_SECTORS = 1.25
+
+
 def predictions(commutator: Any, code: int, wake: Any, depth: int,
                 clock: Clock = NS_CLOCK) -> list[Prediction]:
     """The replies at `wake`, then at each next wake, for `code` (no Hall edge): at most
-    `depth`, none past `clock.never`; the commutator's state is left as it was. Empty where
-    the commutator cannot predict (current and torque modes: their ticks need currents)."""
+    `depth`, none past `clock.never` and, after the first, none past the horizon; the
+    commutator's state is left as it was. Empty where the commutator cannot predict (current
+    and torque modes: their ticks need currents)."""
     if depth <= 0 or wake == clock.never or commutator.current_params.regulated:
         return []
+    due = getattr(commutator, 'next_edge_due', None)
+    horizon = math.inf if due is None else due(PREDICTION_HORIZON_SECTORS)
     found: list[Prediction] = []
     saved = commutator.snapshot()
     try:
         while len(found) < depth and wake != clock.never:
+            if found and clock.seconds(wake) > horizon:
+                break
             duties, wake = timed_update(commutator, wake, code, None, clock)
             found.append((tuple(duties), wake))
     finally:
