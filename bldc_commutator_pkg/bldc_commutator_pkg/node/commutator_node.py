@@ -31,6 +31,8 @@ from ..interface.wire import (
     ERROR,
     GATES_TOPIC,
     HALL_TOPIC,
+    OK,
+    WARN,
     Delegation,
     Reply,
     StopMessage,
@@ -51,7 +53,8 @@ class CommutatorNode(DriveNode):
         values = ros_params.declare(self, ALL_SPECS.values())
         self.drive = CommutatorDrive(values, local=local)
         self.bad_messages = 0
-        self.gates_pub = self.create_publisher(GateCommand, GATES_TOPIC, LOCKSTEP_QOS)
+        self.gates_pub = self.own(self.create_publisher(GateCommand, GATES_TOPIC, LOCKSTEP_QOS),
+                                  'another commutator')
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.description_pub = self.create_publisher(String, COMMUTATOR_DESCRIPTION,
                                                      DESCRIPTION_QOS)
@@ -185,6 +188,10 @@ class CommutatorNode(DriveNode):
         level, message, pairs = self.drive.diagnostics()
         pairs['callback_errors'] = str(self.callback_errors)
         pairs['bad_messages'] = str(self.bad_messages)
+        others = self.other_publishers()
+        pairs['other_publishers'] = '; '.join(others) or 'none'
+        if others and level == OK:
+            level, message = WARN, others[0]
         self.diag_pub.publish(diagnostic_array(
             f'{self.get_fully_qualified_name()}: commutator', 'bldc_commutator',
             (level, message, pairs), self.drive.side.last_stamp))

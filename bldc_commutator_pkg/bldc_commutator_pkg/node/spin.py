@@ -57,6 +57,32 @@ class DriveNode(Node):
         super().__init__(name, **kwargs)
         self.takes: list[tuple[Subscription, Handler]] = []
         self.callback_errors = 0
+        self._owned: list[tuple[Any, str]] = []       # (publisher, what another one would be)
+        self._others_said: dict[str, int] = {}
+
+    def own(self, publisher: Any, other: str) -> Any:
+        """A topic this node alone should publish (`other`: what a second publisher would be,
+        for the warning); `publisher` back."""
+        self._owned.append((publisher, other))
+        return publisher
+
+    def other_publishers(self) -> list[str]:
+        """What else publishes on the topics this node owns (a second commutator on gates, a
+        second plant on hall: another drive on the domain, whose messages would mix with
+        ours), each said once in the log when it appears."""
+        found = []
+        for pub, other in self._owned:
+            topic = pub.topic_name
+            extra = self.count_publishers(topic) - 1
+            if extra > 0:
+                found.append(f'{topic} has {extra} other publisher(s): {other}')
+                if extra > self._others_said.get(topic, 0):
+                    domain = self.context.get_domain_id()
+                    self.get_logger().warning(f'{found[-1]}; its messages mix with this '
+                                              "node's (a leftover run, or another drive on "
+                                              f'ROS_DOMAIN_ID {domain}?)')
+            self._others_said[topic] = max(extra, 0)
+        return found
 
     def failed(self, exc: Exception) -> None:
         """A callback raised: said in one line and counted; the node goes on."""

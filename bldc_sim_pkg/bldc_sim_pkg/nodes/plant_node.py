@@ -38,9 +38,11 @@ from bldc_commutator_pkg.interface.lockstep import PlantStop
 from bldc_commutator_pkg.interface.wire import (
     GATES_TOPIC,
     HALL_TOPIC,
+    OK,
     PHASE_CURRENTS_TOPIC,
     PLANT_DESCRIPTION,
     TELEMETRY_TOPIC,
+    WARN,
     WireError,
     decode_gates,
     description,
@@ -91,8 +93,10 @@ class PlantNode(DriveNode):
         self._joint_name = (opts['joint_name'],)
         self._clock_ns = 0
         stops_qos = RECORDED_LOCKSTEP_QOS if opts['hall_readers'] > 1 else LOCKSTEP_QOS
-        self.hall_pub = self.create_publisher(HallStop, HALL_TOPIC, stops_qos)
-        self.clock_pub = self.create_publisher(ClockMsg, '/clock', 10)
+        self.hall_pub = self.own(self.create_publisher(HallStop, HALL_TOPIC, stops_qos),
+                                 'another plant')
+        self.clock_pub = self.own(self.create_publisher(ClockMsg, '/clock', 10),
+                                  'another plant, or a player of a bag with --clock')
         self.joint_pub = self.create_publisher(JointState, 'joint_states', 10)
         self.currents_pub = self.create_publisher(PhaseCurrents, PHASE_CURRENTS_TOPIC, 10)
         self.telemetry_pub = self.create_publisher(
@@ -237,6 +241,10 @@ class PlantNode(DriveNode):
     def status(self) -> None:
         level, message, pairs = self.run.diagnostics()
         pairs['callback_errors'] = str(self.callback_errors)
+        others = self.other_publishers()
+        pairs['other_publishers'] = '; '.join(others) or 'none'
+        if others and level == OK:
+            level, message = WARN, others[0]
         self.diag_pub.publish(diagnostic_array(
             f'{self.get_fully_qualified_name()}: plant', 'bldc_plant', (level, message, pairs),
             self._clock_ns))
