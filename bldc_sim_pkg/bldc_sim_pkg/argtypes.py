@@ -14,6 +14,8 @@ import sys
 from collections.abc import Callable
 from typing import Any, NoReturn, TypeVar
 
+from bldc_commutator_pkg.interface.specs import Spec
+
 Number = TypeVar('Number', int, float)
 
 
@@ -76,6 +78,36 @@ def at_most(parse: Callable[[str], Number], high: Number) -> Callable[[str], Num
 
     parse_at_most.__name__ = parse.__name__
     return parse_at_most
+
+
+def spec_rule(spec: Spec, value: float, owner: str = '') -> str | None:
+    """None if `value` is in the range of `spec`, else what the flag must be: its range and
+    unit, and with `owner` (a node) the parameter of it that the flag sets."""
+    if spec.in_range(value):
+        return None
+    unit = '' if spec.unit in ('', '-') else f' {spec.unit}'
+    text = spec.range_text().removesuffix(', whole')
+    rule = f'must be {text}' if text[0] in '<>' else f'must be in {text}'
+    return f'{rule}{unit}' + (f' (the {owner}\'s {spec.name})' if owner else '')
+
+
+def spec_value(spec: Spec | Callable[[], Spec], owner: str = '') -> Callable[[str], float]:
+    """A flag's number, checked by the range of `spec` (or of the spec a function gives, for
+    one whose module is slow to import): with `owner`, the node parameter the flag sets, so
+    the limits are the node's, and named in the error."""
+
+    def parse_by_spec(text: str) -> float:
+        value = (whole_number if resolved().kind is int else finite_float)(text)
+        rule = spec_rule(resolved(), value, owner)
+        if rule:
+            raise argparse.ArgumentTypeError(f'{rule}, got {text!r}')
+        return value
+
+    def resolved() -> Spec:
+        return spec if isinstance(spec, Spec) else spec()
+
+    parse_by_spec.__name__ = 'number'
+    return parse_by_spec
 
 
 def remap(text: str) -> tuple[str, str]:

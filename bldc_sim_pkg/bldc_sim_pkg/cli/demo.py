@@ -4,17 +4,22 @@ lock-step, each run recorded to a bag; then the bags are analysed and compared, 
 with plots is written.
 
 A run that did not do what was asked (speed off the set-point, duty saturated, never settled,
-stopped by the over-speed guard, Hall faults) is flagged as such, and no change is computed
-from it."""
+Hall faults) is flagged as such, and no change is computed from it. A run that ended at a fault
+(the plant's over-speed guard, a node that failed) ends the demo there: its reason under its
+mode, no report, exit code 1.
+
+Over ROS 2 the drives run in a ROS domain of the demo's own (one no other run on this machine
+holds, discovery on this host only), and Ctrl-C, SIGTERM or SIGHUP stops the run's processes
+before the demo ends (exit code 128 + the signal); they die with it even if it is killed."""
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
 import json
-import os
-import subprocess
+import signal
 import sys
+import tempfile
 import time
 from datetime import datetime
 from pathlib import Path
@@ -35,17 +40,51 @@ from ..analysis.compare import (
 )
 from ..analysis.report import write_report
 from ..analysis.runs import RunError, check_comparable, from_samples
-from ..argtypes import OneLineParser, finite_float, positive_float, user_error
+from ..argtypes import OneLineParser, positive_float, spec_rule, spec_value, user_error
 from ..bag import BagError
 from ..cosim.closed_loop import ClosedLoop
 from ..plant import ParameterError, PlantError, load_params
+from . import launch, processes
 from .options import add_control_options, add_output, check_control_options
+from .ros_domain import (
+    NoFreeDomainError,
+    domain_env,
+    environment_domain,
+    held_lock_fds,
+    reserve_domain,
+)
 
 MAX_DURATION = 30.0          # s simulated per mode: a longer run belongs in a script
 PROGRESS_AFTER = 3.0         # s of wall time before in-process progress is shown
 CHUNK = 0.02                 # s simulated between progress checks
 MODES = ((3, '3-Hall'), (6, '6-Hall'))
-RUN_TIMEOUT_S = 600.0        # wall time one ROS run may take before it is stopped
+
+
+class FailedRunError(Exception):
+    """A mode's run ended at a fault, or one of its processes failed: it has no figures."""
+
+
+class StopSignalError(Exception):
+    """SIGINT, SIGTERM or SIGHUP to the demo: its run's processes are stopped, it ends."""
+
+    def __init__(self, signum: int, during: str = '') -> None:
+        super().__init__(signum)
+        self.signum, self.during = signum, during
+
+
+def speed_spec():
+    from bldc_commutator_pkg.control.drive import NODE_SPECS
+    return NODE_SPECS['speed_setpoint']
+
+
+def load_spec():
+    from ..plant.params import SPECS_BY_NAME
+    return SPECS_BY_NAME['load_torque']
+
+
+def torque_spec():
+    from bldc_commutator_pkg.control.drive import NODE_SPECS
+    return NODE_SPECS['torque_setpoint']
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
@@ -54,11 +93,12 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     ap.add_argument('--duration', type=positive_float, default=None,
                     help=f'simulated time per mode [s] (default 0.6; 3 with --control current, '
                          f'whose cascade takes 2.2 s to start; at most {MAX_DURATION:g})')
-    ap.add_argument('--speed', type=finite_float, default=None,
-                    help='speed set-point [rad/s mechanical] (default: the motor\'s rated speed)')
-    ap.add_argument('--load', type=finite_float, default=None,
-                    help='constant load torque [N*m], signed (default: the motor\'s rated '
-                         'torque)')
+    ap.add_argument('--speed', type=spec_value(speed_spec, 'commutator'), default=None,
+                    help='speed set-point [rad/s mechanical], in the commutator\'s '
+                         'speed_setpoint range (default: the motor\'s rated speed)')
+    ap.add_argument('--load', type=spec_value(load_spec, 'plant'), default=None,
+                    help='constant load torque [N*m], signed, in the plant\'s load_torque '
+                         'range (default: the motor\'s rated torque)')
     ap.add_argument('--settle', type=positive_float, default=None,
                     help='analyse from this time [s] (default: the detected steady state)')
     add_output(ap, 'folder for the bags and the report (default out/demo-<date-time>; an '
@@ -74,6 +114,10 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
                         'loop on a copy of the commutator between Hall edges: the same figures)')
     args = ap.parse_args(argv)
     check_control_options(ap, args)
+    if args.control == 'torque' and args.load is not None:
+        rule = spec_rule(torque_spec(), args.load, 'commutator')    # the torque it commands
+        if rule:
+            ap.error(f'argument --load: with --control torque {rule}, got {args.load:g}')
     if args.duration is None:
         args.duration = 3.0 if args.control == 'current' else 0.6
     if args.duration > MAX_DURATION:
@@ -114,7 +158,7 @@ def run_in_process(params, hall_count: int, label: str, args: argparse.Namespace
                       end='', file=sys.stderr, flush=True)
                 shown = True
     except PlantError as exc:
-        return stopped(params, hall_count, label, f'run stopped: {exc}')
+        raise FailedRunError(f'run stopped: {exc}') from None
     finally:
         if shown:
             print(file=sys.stderr)
@@ -138,13 +182,14 @@ def run_in_process(params, hall_count: int, label: str, args: argparse.Namespace
         loop, analysis, args))
 
 
-def stopped(params, hall_count: int, label: str, why: str) -> Analysis:
-    """An analysis with no figures, for a run that could not give any."""
+def stopped(params, hall_count: int, label: str, why: str, source: str = '') -> Analysis:
+    """An analysis with no figures, for a run that could not give any (source: its bag)."""
     from ..analysis.window import Window
     nothing = {name: np.zeros(3) for name in ('t', 'ia', 'ib', 'ic', 'va', 'vb', 'vc',
                                                'torque', 'omega_m', 'theta_e', 'hall_code')}
     nothing['t'] = np.arange(3.0)
-    return Analysis(from_samples(label, nothing, params, hall_count), Window(0.0, 0.0, 0, False),
+    return Analysis(from_samples(label, nothing, params, hall_count, source=source),
+                    Window(0.0, 0.0, 0, False),
                     None, warnings=[why])
 
 
@@ -194,44 +239,40 @@ def launch_config(params, hall_count: int, args: argparse.Namespace, load: float
 
 
 def run_over_ros(params, hall_count: int, label: str, args: argparse.Namespace, load: float,
-                 out: Path) -> Analysis:
-    """One mode over ROS 2: bldc_launch (plant and commutator processes, lock-step) with
-    bldc_bag record, then the bag analysed."""
+                 out: Path, domain: int) -> Analysis:
+    """One mode over ROS 2 in ROS domain `domain`: the launcher's run (plant and commutator
+    processes, lock-step, with bldc_bag record), then the bag analysed. Its output goes to
+    <mode>_launch.log; the config it ran is <mode>_launch.yaml, for bldc_launch."""
     name = f'{hall_count}hall'
-    config = out / f'{name}_launch.yaml'
-    # JSON is YAML: the launcher reads it as its config.
-    config.write_text(json.dumps(launch_config(params, hall_count, args, load), indent=2) + '\n')
+    config = launch_config(params, hall_count, args, load)
+    # JSON is YAML: bldc_launch reads it as its config.
+    (out / f'{name}_launch.yaml').write_text(json.dumps(config, indent=2) + '\n')
     bag, log = out / f'{name}_bag', out / f'{name}_launch.log'
-    env = {**os.environ}
-    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     started = time.monotonic()
     print(f'  {label}: plant and commutator over ROS 2, lock-step, recording {bag.name} ...',
           end='', flush=True)
-    with log.open('w') as stream:
-        try:
-            done = subprocess.run([sys.executable, '-m', 'bldc_sim_pkg.cli.launch',
-                                   str(config), '--record', '-o', str(bag)], stdout=stream,
-                                  stderr=subprocess.STDOUT, env=env, timeout=RUN_TIMEOUT_S)
-        except subprocess.TimeoutExpired:
-            print(' stopped')
-            return stopped(params, hall_count, label, f'the run took over {RUN_TIMEOUT_S:g} s; '
-                           f'see {log}')
-    if done.returncode != 0:
-        print(f' {time.monotonic() - started:.1f} s')
-        tail = log.read_text().strip().splitlines()[-3:]
-        return stopped(params, hall_count, label, f'bldc_launch exited with code '
-                       f'{done.returncode}; see {log}: ' + ' | '.join(tail))
+    with log.open('w') as stream, tempfile.TemporaryDirectory(prefix='bldc_demo_') as tmp:
+        plan = launch.prepare(config, composed=False, record=bag, directory=tmp)
+        outcome = launch.run(plan, env=domain_env(domain), out=stream,
+                             keep_fds=held_lock_fds())
+    if outcome.signal is not None:
+        print(' stopped', flush=True)
+        raise StopSignalError(outcome.signal, f'the {label} run')
+    print(f' {time.monotonic() - started:.1f} s', end='', flush=True)
+    if outcome.failed:
+        print(flush=True)
+        raise FailedRunError(f'{outcome.describe()} (log: {log})')
     try:
         run = run_from_bag(bag, label=label)
     except (BagError, RunError) as exc:
-        print(f' {time.monotonic() - started:.1f} s')
-        return stopped(params, hall_count, label, str(exc))
+        print(flush=True)
+        raise FailedRunError(f'{exc} (log: {log})') from None
     plant = run.notes['status'].get('bldc_plant')
-    print(f' {time.monotonic() - started:.1f} s' + (f' ({finished(plant)})' if plant else ''))
+    print(f' ({finished(plant)})' if plant else '', flush=True)
     try:
         return analyse(current_loop_run(run, args), **window(args))
     except (RunError, ValueError) as exc:
-        return stopped(params, hall_count, label, str(exc))
+        return stopped(params, hall_count, label, str(exc), source=str(bag))
 
 
 def finished(plant: dict[str, str]) -> str:
@@ -269,22 +310,37 @@ def report(args: argparse.Namespace) -> int:
     args.speed = base.rated_speed if args.speed is None else args.speed
     load = base.rated_torque if args.load is None else args.load
     params = load_params(overrides_from='--load', load_mode='constant', load_torque=load)
-    where = 'in this process' if args.in_process else 'over ROS 2 (lock-step, two processes)'
+    domain = None
+    if not args.in_process:
+        # Not the environment's domain either: a user's own drive may run there.
+        domain = reserve_domain(avoid=[d for d in (environment_domain(),) if d is not None])
+    where = ('in this process' if args.in_process else
+             'over ROS 2 (lock-step, two processes)')
     if not args.in_process and args.control != 'voltage':
         where += '; the current loop run in the plant between Hall edges'
     control = ('voltage control' if args.control == 'voltage' else
                f'{args.control} control, {args.feedback} feedback')
     print(f'bldc_demo: {control}, {args.pwm} bridge, {args.scheme}, set-point {args.speed:.2f} '
-          f'rad/s, load {load:.2f} N*m, {args.duration:g} s per mode, {where}')
+          f'rad/s, load {load:.2f} N*m, {args.duration:g} s per mode, {where}'
+          + (f', in ROS domain {domain} (this host only)' if domain is not None else ''),
+          flush=True)
     out = args.output or Path('out') / f'demo-{datetime.now():%Y%m%d-%H%M%S}'
     if not args.in_process:
         out.mkdir(parents=True)
     analyses = []
     for hall_count, label in MODES:
-        if args.in_process:
-            analyses.append(run_in_process(params, hall_count, label, args))
-        else:
-            analyses.append(run_over_ros(params, hall_count, label, args, load, out))
+        try:
+            if domain is None:
+                analyses.append(run_in_process(params, hall_count, label, args))
+            else:
+                analyses.append(run_over_ros(params, hall_count, label, args, load, out,
+                                             domain))
+        except FailedRunError as failure:
+            print(f'    ! {failure}', flush=True)
+            print(f'bldc_demo: the {label} run failed: no comparison, no report'
+                  + ('' if domain is None else f' ({out} holds its log and bag)'),
+                  file=sys.stderr, flush=True)
+            return 1
     check_comparable([a.run for a in analyses])
     print()
     if any(a.figures is not None for a in analyses):
@@ -297,7 +353,8 @@ def report(args: argparse.Namespace) -> int:
     print(headline(analyses))
     if not args.in_process or args.output is not None:
         notes = [where if args.in_process else
-                 f'{where}; bags {out.name}/3hall_bag and {out.name}/6hall_bag',
+                 f'{where}, in ROS domain {domain}; bags {out.name}/3hall_bag and '
+                 f'{out.name}/6hall_bag',
                  f'{control}; set-point {args.speed:.2f} rad/s, load {load:.2f} N*m, '
                  f'{args.pwm} bridge, {args.scheme}, {args.duration:g} s per mode']
         notes += [f'{a.run.label}: {a.run.notes["saturated"]}' for a in analyses
@@ -308,14 +365,32 @@ def report(args: argparse.Namespace) -> int:
     return 0
 
 
+def interrupt(signum: int, frame: object) -> None:
+    raise StopSignalError(signum)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(sys.argv[1:] if argv is None else argv)
+    # Outside a run (the analysis, the report) a stop signal ends the demo with a word too;
+    # during a run the launcher's handlers stop its processes first.
+    before = {s: signal.signal(s, interrupt) for s in (signal.SIGTERM, signal.SIGHUP)}
     try:
         return report(args)
     except (ParameterError, RunError) as exc:
         return user_error('bldc_demo', exc)
-    except KeyboardInterrupt:
-        return 130
+    except NoFreeDomainError as exc:
+        print(f'bldc_demo: {exc}', file=sys.stderr)
+        return 1
+    except (KeyboardInterrupt, StopSignalError) as exc:
+        signum = exc.signum if isinstance(exc, StopSignalError) else signal.SIGINT
+        during = exc.during if isinstance(exc, StopSignalError) else ''
+        print(f'\nbldc_demo: stopped by {processes.signal_name(signum)}'
+              + (f' during {during}; its processes are stopped' if during else ''),
+              file=sys.stderr, flush=True)
+        return processes.exit_code_of(signum)
+    finally:
+        for s, handler in before.items():
+            signal.signal(s, handler)
 
 
 if __name__ == '__main__':

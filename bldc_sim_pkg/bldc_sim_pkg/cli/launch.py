@@ -1,9 +1,13 @@
 """bldc_launch: start the plant and the commutator as separate processes from one YAML config.
 
-Each child's output is printed with its name in front. Ctrl-C (or SIGTERM) stops every child
-by its PID: SIGINT, then SIGTERM and SIGKILL after a grace period each. The launcher exits 0
-when the run ended well (the plant finished, or Ctrl-C), non-zero if a child failed; either
-way no child is left running. --composed runs both nodes in one process; --record (or
+Each child's output is printed with its name in front. A run ends when the plant finishes
+(its `duration`), when any child exits otherwise (a node that fails, or the plant at a fault:
+the launcher sets its exit_on_fault), or on Ctrl-C, SIGTERM or SIGHUP. Then every child still
+running is stopped by its PID, in the reverse order of their start (a recorder last): SIGINT,
+then SIGTERM and SIGKILL after a grace period each. The launcher says which child ended the
+run, with its exit code and its last error line, and exits non-zero if one failed; 0 when the
+run finished or was stopped. A child dies with the launcher, even with a SIGKILL of it (the
+kernel's parent-death signal). --composed runs both nodes in one process; --record (or
 -o/--output DIR) also records the run with bldc_bag record.
 """
 
@@ -17,16 +21,27 @@ import subprocess
 import sys
 import tempfile
 import threading
-import time
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
+from typing import TextIO
 
 import yaml
 
-from ..argtypes import OneLineParser, UsageError, nonnegative_float, user_error, warn_deprecated
+from bldc_commutator_pkg.interface.specs import Spec
+
+from ..argtypes import (
+    OneLineParser,
+    UsageError,
+    spec_value,
+    user_error,
+    warn_deprecated,
+)
+from . import processes
 from .options import add_output, default_bag_dir
 
-GRACE_S = 5.0
+GRACE = Spec('grace', 's', 'seconds a child stopped is given after SIGINT, then after '
+             'SIGTERM, before SIGKILL', default=5.0, low=0.0, low_open=True, high=3600.0)
 NODE_NAMES = {'plant': 'bldc_plant', 'commutator': 'bldc_commutator'}
 MODULES = {'plant': 'bldc_sim_pkg.nodes.plant_node',
            'commutator': 'bldc_commutator_pkg.node.commutator_node',
@@ -85,36 +100,155 @@ def recorder_command(directory: Path, namespace: str) -> list[str]:
     return argv + ['-e', f'^({re.escape(namespace)}/.*|/clock|/diagnostics)$']
 
 
+# A line a child prints that says what went wrong: a ROS log line at ERROR or FATAL (its level,
+# stamp and node name dropped), the last line of a Python traceback, or a command's one-line
+# error.
+ROS_ERROR = re.compile(r'^\[(?:ERROR|FATAL)\] \[[^\]]*\] \[[^\]]*\]: (.*)$')
+EXCEPTION = re.compile(r'^[A-Za-z_][\w.]*(?:Error|Exception|Interrupt)\b(?::.*)?$')
+COMMAND_ERROR = re.compile(r'^[\w ]+: (?:error: )?.*\b(?:error|must|refused|cannot|not)\b')
+
+
+def error_text(line: str) -> str | None:
+    """What `line` says went wrong, or None if it is not an error line."""
+    line = line.strip()
+    found = ROS_ERROR.match(line)
+    if found:
+        return found.group(1)
+    return line if EXCEPTION.match(line) or COMMAND_ERROR.match(line) else None
+
+
 class Child:
-    def __init__(self, name: str, argv: list[str]):
+    """A started child whose output is relayed line by line, its name in front, to `out`; the
+    last error line it printed (or its last line) is kept for the reason a run ended."""
+
+    def __init__(self, name: str, argv: list[str], out: TextIO, env: dict[str, str],
+                 keep_fds: tuple[int, ...] = ()):
         self.name = name
-        self.proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                     text=True, start_new_session=True,
-                                     env={**os.environ, 'PYTHONUNBUFFERED': '1'})
+        self.out = out
+        self.last_line = ''
+        self.last_error = ''
+        self.proc = processes.start(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                    text=True, env={**env, 'PYTHONUNBUFFERED': '1'},
+                                    pass_fds=keep_fds)
         self.reader = threading.Thread(target=self._relay, daemon=True)
         self.reader.start()
-        print(f'[launch] started {name} (pid {self.proc.pid})', flush=True)
+        say(out, f'started {name} (pid {self.proc.pid})')
 
     def _relay(self) -> None:
         assert self.proc.stdout is not None
         for line in self.proc.stdout:
-            sys.stdout.write(f'[{self.name}] {line}')
-            sys.stdout.flush()
+            self.out.write(f'[{self.name}] {line}')
+            self.out.flush()
+            if line.strip():
+                self.last_line = line.strip()
+                self.last_error = error_text(line) or self.last_error
 
-    def stop(self, grace: float = GRACE_S) -> int:
-        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
-            if self.proc.poll() is not None:
-                break
-            try:
-                self.proc.send_signal(sig)
-            except ProcessLookupError:
-                break
-            deadline = time.monotonic() + grace
-            while self.proc.poll() is None and time.monotonic() < deadline:
-                time.sleep(0.02)
-        code = self.proc.wait()
+    def reason(self) -> str:
+        """Its last error line, or else its last line."""
+        self.reader.join(1.0)                  # the output it printed before it exited
+        return self.last_error or self.last_line or 'it printed nothing'
+
+    def stop(self, grace: float) -> int:
+        code = processes.stop(self.proc, grace)
         self.reader.join(1.0)
         return code
+
+
+def say(out: TextIO, text: str) -> None:
+    out.write(f'[launch] {text}\n')
+    out.flush()
+
+
+@dataclass
+class Outcome:
+    """How a run ended. ended_by: the child whose exit ended it, with its exit code and
+    reason (None: the plant finished, or a stop signal came); signal: the stop signal
+    received; codes: every child's exit code; stopped_badly: those stopped that exited
+    otherwise than cleanly."""
+
+    codes: dict[str, int]
+    ended_by: str | None = None
+    code: int = 0
+    reason: str = ''
+    signal: int | None = None
+    stopped_badly: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def failed(self) -> bool:
+        return self.ended_by is not None or bool(self.stopped_badly)
+
+    @property
+    def exit_code(self) -> int:
+        """The launcher's: the failed child's code (1 if it was a signal or 0), 1 if one
+        stopped badly, else 0 (a finished run, or one stopped by a signal)."""
+        if self.ended_by is not None:
+            return self.code if self.code > 0 else 1
+        return 1 if self.stopped_badly else 0
+
+    def describe(self) -> str:
+        """One line: why the run ended."""
+        if self.ended_by is not None:
+            killed = f' ({processes.signal_name(-self.code)})' if self.code < 0 else ''
+            text = f'{self.ended_by} exited with code {self.code}{killed}: {self.reason}'
+        elif self.signal is not None:
+            text = f'stopped by {processes.signal_name(self.signal)}'
+        else:
+            text = 'the run finished'
+        if self.stopped_badly:
+            text += '; when stopped, ' + ', '.join(f'{name} exited with code {code}' for
+                                                   name, code in self.stopped_badly.items())
+        return text
+
+
+CLEAN_STOP = (0, -signal.SIGINT, processes.exit_code_of(signal.SIGINT))
+
+
+def run(plan: list[tuple[str, list[str]]], *, grace: float = GRACE.default,
+        env: dict[str, str] | None = None, out: TextIO | None = None,
+        keep_fds: tuple[int, ...] = ()) -> Outcome:
+    """Start the children of `plan` (name, argv) in order; the last one (the plant, or the
+    composed process) ends a run when it exits 0. Any other exit of a child, or SIGINT,
+    SIGTERM or SIGHUP to this process, ends the run too. Then every child still running is
+    stopped by its PID in the reverse order (a recorder, started first, last), `grace` seconds
+    for each of SIGINT, SIGTERM and SIGKILL. Call from the main thread. keep_fds: descriptors
+    the children inherit (the ROS domain's lock)."""
+    out = out or sys.stdout
+    env = dict(os.environ) if env is None else env
+    children: list[Child] = []
+    outcome = Outcome(codes={})
+    with processes.StopSignals() as stop:
+        try:
+            for name, argv in plan:
+                if stop.event.is_set():
+                    break
+                children.append(Child(name, argv, out, env, keep_fds))
+            while not stop.event.is_set() and children:
+                ended = next((c for c in children if processes.exited(c.proc.pid)), None)
+                if ended is not None:
+                    code = outcome.codes[ended.name] = ended.stop(grace)    # reaped only now
+                    if code != 0 or ended is not children[-1]:
+                        outcome.ended_by, outcome.code = ended.name, code
+                        outcome.reason = ended.reason()
+                        say(out, f'{ended.name} exited with code {code}: stopping the others')
+                    break
+                stop.event.wait(0.05)
+        finally:
+            for child in reversed(children):
+                if child.name in outcome.codes:
+                    continue
+                running = not processes.exited(child.proc.pid)
+                outcome.codes[child.name] = code = child.stop(grace)
+                if running and code not in CLEAN_STOP:
+                    outcome.stopped_badly[child.name] = code
+        outcome.signal = stop.received
+    say(out, outcome.describe() + ('; stopped the others' if outcome.ended_by else '')
+        if outcome.failed else f'{outcome.describe()}; every child stopped')
+    return outcome
+
+
+def plant_duration() -> Spec:
+    from ..cosim.plant_run import NODE_SPECS  # numpy and the plant: only for --duration
+    return NODE_SPECS['duration']
 
 
 class HelpFormatter(argparse.RawDescriptionHelpFormatter):
@@ -140,7 +274,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     ap.add_argument('--mode', choices=('lockstep', 'realtime'), default=None,
                     help='overrides plant.mode: lockstep (deterministic) or realtime (paced '
                          'to the wall clock; with --composed still exact, for a robot stack)')
-    ap.add_argument('--duration', type=nonnegative_float, default=None,
+    ap.add_argument('--duration', type=spec_value(plant_duration, 'plant'), default=None,
                     help='sim time to run [s], overriding plant.duration (0: until Ctrl-C)')
     ap.add_argument('--namespace', default=None, help='overrides the config namespace')
     # nargs='?': `--record DIR`, the form before -o/--output, works for one more release.
@@ -149,8 +283,8 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
                          'every topic when there is no namespace)')
     add_output(ap, 'the bag directory of --record, which it implies (default: '
                'rosbag2_YYYY_MM_DD-HH_MM_SS, as ros2 bag\'s); an existing one is refused')
-    ap.add_argument('--grace', type=nonnegative_float, default=GRACE_S,
-                    help=f'seconds between SIGINT, SIGTERM and SIGKILL (default {GRACE_S:g})')
+    ap.add_argument('--grace', type=spec_value(GRACE), default=GRACE.default,
+                    help=f'{GRACE.description} (default {GRACE.default:g})')
     args = ap.parse_args(argv)
     if isinstance(args.record, str):
         value, args.record = Path(args.record), True
@@ -166,6 +300,28 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     return args
 
 
+def prepare(config: dict, *, composed: bool, record: Path | None, directory: str
+            ) -> list[tuple[str, list[str]]]:
+    """The children of a run of `config`, in their start order (name, argv): the recorder
+    first (with `record`, a new bag directory), the plant (or the composed process) last. The
+    params file goes into `directory`. Completes the config as a launched run needs it: the
+    plant ends its process at a fault (so the run ends, with the reason), and with a recorder
+    it starts once the recorder reads its telemetry and its stops."""
+    config['plant'].setdefault('exit_on_fault', True)
+    plan = []
+    if record is not None:
+        plan.append(('record', recorder_command(record, config['namespace'])))
+        # Hall readers: the commutator and the recorder; so no sample is lost and the bag
+        # replays from stop 0.
+        config['plant'].setdefault('telemetry_readers', 1)
+        config['plant'].setdefault('hall_readers', 2)
+    ros_args = ['--ros-args', '--params-file', params_file(config, directory)]
+    if config['namespace']:
+        ros_args += ['-r', f'__ns:={config["namespace"]}']
+    nodes = ('composed',) if composed else ('commutator', 'plant')
+    return plan + [(name, [sys.executable, '-m', MODULES[name], *ros_args]) for name in nodes]
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(sys.argv[1:] if argv is None else argv)      # exits 2 on a bad flag
     try:
@@ -177,71 +333,13 @@ def main(argv: list[str] | None = None) -> int:
         if args.namespace is not None:
             config['namespace'] = ('/' + args.namespace.strip('/')) if args.namespace.strip(
                 '/') else ''
-        recorder = None
-        if args.record:
-            recorder = recorder_command(args.output or default_bag_dir(), config['namespace'])
-            # The plant starts once the recorder reads its telemetry and its stops (hall
-            # readers: the commutator and the recorder), so no sample is lost and the bag
-            # replays from stop 0.
-            config['plant'].setdefault('telemetry_readers', 1)
-            config['plant'].setdefault('hall_readers', 2)
+        record = (args.output or default_bag_dir()) if args.record else None
+        with tempfile.TemporaryDirectory(prefix='bldc_launch_') as tmp:
+            plan = prepare(config, composed=args.composed, record=record, directory=tmp)
+            outcome = run(plan, grace=args.grace)
     except UsageError as exc:
         return user_error('bldc_launch', exc)
-    with tempfile.TemporaryDirectory(prefix='bldc_launch_') as tmp:
-        ros_args = ['--ros-args', '--params-file', params_file(config, tmp)]
-        if config['namespace']:
-            ros_args += ['-r', f'__ns:={config["namespace"]}']
-        if args.composed:
-            plan = [('composed', MODULES['composed'])]
-        else:
-            plan = [('commutator', MODULES['commutator']), ('plant', MODULES['plant'])]
-        return run(plan, ros_args, recorder, args.grace)
-
-
-def run(plan, ros_args, recorder, grace) -> int:
-    stopping = threading.Event()
-
-    def on_signal(signum, frame):
-        stopping.set()
-    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    children: list[Child] = []
-    failed = None
-    try:
-        if recorder:
-            children.append(Child('record', recorder))
-        for name, module in plan:
-            if stopping.is_set():
-                break
-            children.append(Child(name, [sys.executable, '-m', module, *ros_args]))
-        main_child = children[-1]            # the plant (or the composed process) ends a run
-        while not stopping.is_set():
-            for child in children:
-                code = child.proc.poll()
-                if code is None:
-                    continue
-                if code != 0:
-                    failed = (child.name, code)
-                stopping.set()
-                if code == 0 and child is not main_child:
-                    failed = (child.name, code)      # a node must not end by itself
-                break
-            stopping.wait(0.05)
-    finally:
-        codes = {}
-        for child in reversed(children):
-            codes[child.name] = child.stop(grace)
-        for s, handler in old.items():
-            signal.signal(s, handler)
-    if failed:
-        name, code = failed
-        print(f'[launch] {name} exited with code {code}; stopped the others', flush=True)
-        return code if code > 0 else 1
-    bad = {n: c for n, c in codes.items() if c not in (0, -signal.SIGINT, 130)}
-    if bad:
-        print(f'[launch] children exited with {bad}', flush=True)
-        return 1
-    print('[launch] every child stopped', flush=True)
-    return 0
+    return outcome.exit_code
 
 
 if __name__ == '__main__':

@@ -21,6 +21,7 @@ from bldc_commutator_pkg.interface.lockstep import PlantStop, ProtocolError
 from bldc_commutator_pkg.interface.specs import Spec, by_name
 from bldc_commutator_pkg.interface.wire import (
     ERROR,
+    MAX_STAMP_NS,
     OK,
     TELEMETRY_COLUMNS,
     WARN,
@@ -52,7 +53,7 @@ NODE_SPECS = by_name((
          'wall clock and apply gates on arrival', kind=str, default='lockstep',
          choices=('lockstep', 'realtime'), read_only=True),
     Spec('duration', 's', 'sim time to run, then stop and exit; 0: run until stopped',
-         default=0.0, low=0.0),
+         default=0.0, low=0.0, high=MAX_STAMP_NS / 1e9),
     Spec('commutation_delay', 's', 'lock-step: delay from a stop to applying its reply',
          default=0.0, low=0.0, high=0.01, read_only=True),
     Spec('watchdog_timeout', 's', 'wall time without a reply (lock-step) or a gates message '
@@ -86,6 +87,10 @@ NODE_SPECS = by_name((
          read_only=True),
     Spec('wait_for_commutator', 's', 'wall time to wait for the commutator (hall_readers) to '
          'appear before starting; 0: wait forever', default=0.0, low=0.0),
+    Spec('exit_on_fault', '-', 'end the process (exit code 1) when the run ends at a fault '
+         '(over-speed, the watchdog, a refused gate command), so that a launcher sees the run '
+         'end; false: idle with the bridge off until stopped. bldc_launch sets it true',
+         kind=bool, default=False),
 ))
 NODE_OPTIONS = tuple(OPTION_SPECS_BY_NAME[name] for name in ('hall_count', 'pwm',
                                                             'sample_rate_hz'))
@@ -159,6 +164,13 @@ class PlantRun:
     def make_plant(cls, params: Any, opts: dict[str, Any]) -> Plant:
         return Plant(params, PlantOptions(hall_count=opts['hall_count'], pwm=opts['pwm'],
                                           sample_rate_hz=opts['sample_rate_hz']))
+
+    @property
+    def ends_process(self) -> bool:
+        """Whether the process is done: the run finished, or ended at a fault and
+        exit_on_fault says to end then."""
+        return self.state == 'finished' or (self.state == 'fault'
+                                            and bool(self.opts['exit_on_fault']))
 
     @property
     def t_end(self) -> float:

@@ -177,8 +177,9 @@ class PlantNode(DriveNode):
 
     @property
     def done(self) -> bool:                  # type: ignore[override]
-        """A finished run ends the process; a faulted one idles until stopped."""
-        return self.run.state == 'finished'
+        """A finished run ends the process; a faulted one idles until stopped, unless
+        exit_on_fault."""
+        return self.run.ends_process
 
     @property
     def exit_code(self) -> int:              # type: ignore[override]

@@ -1,0 +1,204 @@
+"""Child processes that never outlive the command that started them: the one place where the
+terminal commands start, watch and stop processes (bldc_launch, bldc_demo, bldc_map's local
+workers, and the tests' harness).
+
+- `start()` runs a child in a session of its own, so that a Ctrl-C at the terminal reaches only
+  the parent, which then stops its children in its own order (a recorder last); and with
+  PR_SET_PDEATHSIG, so that the kernel signals the child when the parent dies, however it
+  dies (SIGKILL included). A pool worker, which the pool starts, ties itself with
+  `die_with_parent()` at its start instead.
+- `stop()` stops a child by its PID: SIGINT, then SIGTERM, then SIGKILL, each after a grace;
+  then SIGKILL to whatever else is left in the child's process group.
+- `StopSignals` turns SIGINT, SIGTERM and SIGHUP into an event while children run.
+- `descendants()`, `alive()`: what is still running under a process, read from /proc.
+
+Standard library only (no ROS): the test harness uses it too.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterable
+from types import FrameType
+from typing import Any
+
+PR_SET_PDEATHSIG = 1
+PR_SET_CHILD_SUBREAPER = 36
+POLL_S = 0.02              # s between looks at a child that is being stopped
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+# Resolved once, here: a child between fork and exec should not have to load a library.
+_prctl: Any = (ctypes.CDLL(None, use_errno=True).prctl if sys.platform.startswith('linux')
+               else None)
+
+
+def _set_parent_death_signal(sig: int) -> bool:
+    """PR_SET_PDEATHSIG for this process; False where the system has no such thing."""
+    if _prctl is None:
+        return False
+    return _prctl(PR_SET_PDEATHSIG, int(sig), 0, 0, 0) == 0
+
+
+def die_with_parent(sig: int = signal.SIGKILL, parent: int | None = None) -> None:
+    """Have the kernel send `sig` to this process when its parent dies. `parent`: the pid the
+    parent had (the pool's); if it is gone already (the race before this call), `sig` now."""
+    _set_parent_death_signal(sig)
+    if parent is not None and os.getppid() != parent:
+        os.kill(os.getpid(), sig)
+
+
+def _tie_to(parent: int, sig: int) -> Callable[[], None]:
+    """The preexec_fn of a child: die_with_parent, run between fork and exec."""
+    def preexec() -> None:
+        die_with_parent(sig, parent)
+    return preexec
+
+
+def start(argv: list[str], *, death_signal: int = signal.SIGTERM, **popen: Any
+          ) -> subprocess.Popen:
+    """`argv` as a child in a session of its own that gets `death_signal` when this process
+    dies (SIGTERM by default, so that a node or a recorder still ends cleanly). Popen's
+    keywords otherwise. Start children from the main thread: the kernel ties them to the
+    thread that started them."""
+    return subprocess.Popen(argv, start_new_session=True,
+                            preexec_fn=_tie_to(os.getpid(), death_signal), **popen)
+
+
+def exited(pid: int) -> bool:
+    """Whether child `pid` has exited, without reaping it (its pid stays reserved, so its
+    process group can still be signalled safely)."""
+    try:
+        return os.waitid(os.P_PID, pid, os.WEXITED | os.WNOHANG | os.WNOWAIT) is not None
+    except ChildProcessError:
+        return True
+
+
+def stop(child: subprocess.Popen, grace: float, *,
+         on_signal: Callable[[int], None] | None = None) -> int:
+    """Stop `child` by its PID: SIGINT, then SIGTERM, then SIGKILL, each `grace` seconds
+    after the one before, until it exits; then SIGKILL to whatever else is left in its process
+    group. Its exit code (negative: the signal that ended it). on_signal(sig): called before a
+    signal is sent."""
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+        if child.returncode is not None or exited(child.pid):
+            break
+        if on_signal is not None:
+            on_signal(sig)
+        try:
+            os.kill(child.pid, sig)
+        except ProcessLookupError:
+            break
+        deadline = time.monotonic() + grace
+        while not exited(child.pid) and time.monotonic() < deadline:
+            time.sleep(POLL_S)
+    if child.returncode is None:
+        with contextlib.suppress(ProcessLookupError, PermissionError):
+            os.killpg(child.pid, signal.SIGKILL)     # the leader is not reaped yet
+    return child.wait()
+
+
+class StopSignals:
+    """While in the with-block, SIGINT, SIGTERM and SIGHUP set `event` (and `received`, the
+    first one) instead of ending the process; the handlers before are restored at the end.
+    Only the main thread may enter it."""
+
+    def __init__(self) -> None:
+        self.event = threading.Event()
+        self.received: int | None = None
+        self._before: dict[int, Any] = {}
+
+    def _on_signal(self, signum: int, frame: FrameType | None) -> None:
+        if self.received is None:
+            self.received = signum
+        self.event.set()
+
+    def __enter__(self) -> StopSignals:
+        self._before = {s: signal.signal(s, self._on_signal) for s in STOP_SIGNALS}
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for s, handler in self._before.items():
+            signal.signal(s, handler)
+
+
+def signal_name(signum: int) -> str:
+    return signal.Signals(signum).name
+
+
+def exit_code_of(signum: int) -> int:
+    """The shell's exit code for a process ended by `signum` (130 for SIGINT)."""
+    return 128 + signum
+
+
+# -- what is running, from /proc ------------------------------------------------------------
+def _stat(pid: int) -> tuple[int, str] | None:
+    """(parent pid, state letter) of `pid`, or None if it is gone."""
+    try:
+        with open(f'/proc/{pid}/stat') as f:
+            fields = f.read().rsplit(')', 1)[1].split()
+    except (OSError, IndexError):
+        return None
+    return int(fields[1]), fields[0]
+
+
+def alive(pid: int) -> bool:
+    """Whether `pid` runs (a zombie, dead but not yet reaped, does not)."""
+    stat = _stat(pid)
+    return stat is not None and stat[1] not in ('Z', 'X')
+
+
+def descendants(pid: int) -> set[int]:
+    """Every living process under `pid` (children, their children, ...), from /proc."""
+    children: dict[int, list[int]] = {}
+    for entry in os.listdir('/proc'):
+        if entry.isdigit():
+            stat = _stat(int(entry))
+            if stat is not None and stat[1] not in ('Z', 'X'):
+                children.setdefault(stat[0], []).append(int(entry))
+    found: set[int] = set()
+    todo = [pid]
+    while todo:
+        for child in children.get(todo.pop(), ()):
+            if child not in found:
+                found.add(child)
+                todo.append(child)
+    return found
+
+
+def wait_gone(pids: Iterable[int], timeout: float) -> set[int]:
+    """Wait up to `timeout` s until none of `pids` runs; those still running."""
+    left = {pid for pid in pids if alive(pid)}
+    deadline = time.monotonic() + timeout
+    while left and time.monotonic() < deadline:
+        time.sleep(0.05)
+        left = {pid for pid in left if alive(pid)}
+    return left
+
+
+def command_line(pid: int) -> str:
+    try:
+        with open(f'/proc/{pid}/cmdline', 'rb') as f:
+            return f.read().replace(b'\0', b' ').decode(errors='replace').strip()
+    except OSError:
+        return '?'
+
+
+def become_subreaper() -> bool:
+    """Make orphans of this process's descendants its children rather than init's (Linux
+    PR_SET_CHILD_SUBREAPER), so that `descendants()` still sees them; whether it could."""
+    return _prctl is not None and _prctl(PR_SET_CHILD_SUBREAPER, 1, 0, 0, 0) == 0
+
+
+def reap(pids: Iterable[int]) -> None:
+    """Collect the exit status of those of `pids` that are dead children of this process (an
+    orphan handed to a subreaper is nobody else's to reap)."""
+    for pid in pids:
+        with contextlib.suppress(ChildProcessError):
+            os.waitpid(pid, os.WNOHANG)
