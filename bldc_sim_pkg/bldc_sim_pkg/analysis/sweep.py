@@ -168,8 +168,12 @@ def grid(speeds: Iterable[float], loads: Iterable[float], control: str = 'voltag
 
 
 def run_local(points: list[Point], workers: int, motor_file: str | None = None,
-              progress: Callable[[int, int], None] | None = None) -> list[dict[str, Any]]:
-    """On local processes (workers <= 1: in this process)."""
+              progress: Callable[[int, int], None] | None = None, *,
+              initializer: Callable[..., None] | None = None, initargs: tuple = ()
+              ) -> list[dict[str, Any]]:
+    """On local processes (workers <= 1: in this process). initializer(*initargs) runs in
+    each worker as it starts. An exception here (KeyboardInterrupt too) terminates the
+    workers before it goes on."""
     results: list[dict[str, Any]] = []
     if workers <= 1:
         for point in points:
@@ -177,11 +181,14 @@ def run_local(points: list[Point], workers: int, motor_file: str | None = None,
             if progress:
                 progress(len(results), len(points))
         return results
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        futures = [pool.submit(run_point, p, motor_file) for p in points]
-        for future in as_completed(futures):
-            results.append(future.result())
+    from functools import partial
+    from multiprocessing import get_context
+    # A Pool rather than a ProcessPoolExecutor: leaving its with-block terminates the workers,
+    # where the executor would wait for every point already running.
+    with get_context('fork').Pool(max(1, min(workers, len(points))), initializer,
+                                  initargs) as pool:
+        for result in pool.imap_unordered(partial(run_point, motor_file=motor_file), points):
+            results.append(result)
             if progress:
                 progress(len(results), len(points))
     return results

@@ -17,7 +17,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import signal
 import sys
 import tempfile
 import time
@@ -62,14 +61,6 @@ MODES = ((3, '3-Hall'), (6, '6-Hall'))
 
 class FailedRunError(Exception):
     """A mode's run ended at a fault, or one of its processes failed: it has no figures."""
-
-
-class StopSignalError(Exception):
-    """SIGINT, SIGTERM or SIGHUP to the demo: its run's processes are stopped, it ends."""
-
-    def __init__(self, signum: int, during: str = '') -> None:
-        super().__init__(signum)
-        self.signum, self.during = signum, during
 
 
 def speed_spec():
@@ -257,7 +248,7 @@ def run_over_ros(params, hall_count: int, label: str, args: argparse.Namespace, 
                              keep_fds=held_lock_fds())
     if outcome.signal is not None:
         print(' stopped', flush=True)
-        raise StopSignalError(outcome.signal, f'the {label} run')
+        raise processes.StopRequest(outcome.signal, f'the {label} run')
     print(f' {time.monotonic() - started:.1f} s', end='', flush=True)
     if outcome.failed:
         print(flush=True)
@@ -365,32 +356,25 @@ def report(args: argparse.Namespace) -> int:
     return 0
 
 
-def interrupt(signum: int, frame: object) -> None:
-    raise StopSignalError(signum)
-
-
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(sys.argv[1:] if argv is None else argv)
-    # Outside a run (the analysis, the report) a stop signal ends the demo with a word too;
-    # during a run the launcher's handlers stop its processes first.
-    before = {s: signal.signal(s, interrupt) for s in (signal.SIGTERM, signal.SIGHUP)}
     try:
-        return report(args)
+        # Outside a run (the analysis, the report) a stop signal ends the demo with a word
+        # too; during a run the launcher's handlers stop its processes first.
+        with processes.raise_on_stop():
+            return report(args)
     except (ParameterError, RunError) as exc:
         return user_error('bldc_demo', exc)
     except NoFreeDomainError as exc:
         print(f'bldc_demo: {exc}', file=sys.stderr)
         return 1
-    except (KeyboardInterrupt, StopSignalError) as exc:
-        signum = exc.signum if isinstance(exc, StopSignalError) else signal.SIGINT
-        during = exc.during if isinstance(exc, StopSignalError) else ''
+    except KeyboardInterrupt as exc:
+        signum = processes.stop_signal_of(exc)
+        during = getattr(exc, 'during', '')
         print(f'\nbldc_demo: stopped by {processes.signal_name(signum)}'
               + (f' during {during}; its processes are stopped' if during else ''),
               file=sys.stderr, flush=True)
         return processes.exit_code_of(signum)
-    finally:
-        for s, handler in before.items():
-            signal.signal(s, handler)
 
 
 if __name__ == '__main__':

@@ -13,12 +13,17 @@ from pathlib import Path
 
 import numpy as np
 
+from bldc_commutator_pkg.interface.specs import Spec
+
 from ..analysis import sweep
-from ..argtypes import OneLineParser, positive_int, user_error
+from ..argtypes import OneLineParser, spec_rule, spec_value, user_error
 from ..plant import ParameterError, load_params
+from . import processes
 from .options import add_control_options, add_output, check_control_options
 
 MAX_POINTS = 2000
+WORKERS = Spec('workers', '-', 'local processes', kind=int, default=os.cpu_count() or 1,
+                low=1, high=256)
 
 
 def grid_spec(text: str) -> list[float]:
@@ -50,15 +55,34 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     add_control_options(ap, speed='the point\'s speed')
     ap.add_argument('--motor', default=None, help='motor parameter file (default: the '
                     'packaged default motor)')
-    ap.add_argument('--workers', type=positive_int, default=os.cpu_count() or 1,
-                    help='local processes (default: the CPU count)')
+    ap.add_argument('--workers', type=spec_value(WORKERS), default=WORKERS.default,
+                    help=f'local processes, {WORKERS.range_text()} (default: the CPU count)')
     ap.add_argument('--scheduler', default=None,
                     help='Dask scheduler address (tcp://host:8786): run the points there')
     add_output(ap, 'folder for map.png, map.csv and map.md, replacing those there (default '
                'out/map)', default=Path('out/map'), old=('--out',))
     args = ap.parse_args(argv)
     check_control_options(ap, args)
+    check_grid(ap, args)
     return args
+
+
+def check_grid(ap: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """Every speed and load in the ranges of the node parameters they stand for: the
+    commutator's speed set-point, the plant's load torque (in torque mode also the torque the
+    commutator is commanded)."""
+    from bldc_commutator_pkg.control.drive import NODE_SPECS
+
+    from ..plant.params import SPECS_BY_NAME
+    checks = [('--speeds', args.speeds, NODE_SPECS['speed_setpoint'], 'commutator'),
+              ('--loads', args.loads, SPECS_BY_NAME['load_torque'], 'plant')]
+    if args.control == 'torque':
+        checks.append(('--loads', args.loads, NODE_SPECS['torque_setpoint'], 'commutator'))
+    for flag, values, spec, owner in checks:
+        for value in values or ():
+            rule = spec_rule(spec, value, owner)
+            if rule:
+                ap.error(f'argument {flag}: each {rule}, got {value:g}')
 
 
 def control_label(control: str, feedback: str) -> str:
@@ -85,12 +109,22 @@ def main(argv: list[str] | None = None) -> int:
           f'closed loops on {where}, {label}')
     started = time.monotonic()
     try:
-        if args.scheduler:
-            results = sweep.run_dask(points, args.scheduler, args.motor, sweep.stderr_progress)
-        else:
-            results = sweep.run_local(points, args.workers, args.motor, sweep.stderr_progress)
-    except KeyboardInterrupt:
-        return 130
+        with processes.raise_on_stop():
+            if args.scheduler:
+                results = sweep.run_dask(points, args.scheduler, args.motor,
+                                         sweep.stderr_progress)
+            else:
+                # Each worker dies with this process, however it ends; a Ctrl-C is this
+                # process's to handle: it stops the workers.
+                results = sweep.run_local(points, args.workers, args.motor,
+                                          sweep.stderr_progress,
+                                          initializer=processes.tie_worker,
+                                          initargs=(os.getpid(),))
+    except KeyboardInterrupt as exc:
+        signum = processes.stop_signal_of(exc)
+        print(f'\nbldc_map: stopped by {processes.signal_name(signum)}'
+              + ('' if args.scheduler else '; its workers are stopped'), file=sys.stderr)
+        return processes.exit_code_of(signum)
     except (RuntimeError, OSError) as exc:
         return user_error('bldc_map', exc)
     found = sweep.cells(results)

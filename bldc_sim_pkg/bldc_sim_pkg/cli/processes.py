@@ -25,7 +25,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from types import FrameType
 from typing import Any
 
@@ -52,6 +52,15 @@ def die_with_parent(sig: int = signal.SIGKILL, parent: int | None = None) -> Non
     _set_parent_death_signal(sig)
     if parent is not None and os.getppid() != parent:
         os.kill(os.getpid(), sig)
+
+
+def tie_worker(parent: int) -> None:
+    """A pool worker's initializer (initargs: the parent's pid): it dies with the parent,
+    and leaves a Ctrl-C at the terminal to the parent, which stops the pool."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    for sig in (signal.SIGTERM, signal.SIGHUP):     # not the parent's handlers (a fork's)
+        signal.signal(sig, signal.SIG_DFL)
+    die_with_parent(signal.SIGKILL, parent)
 
 
 def _tie_to(parent: int, sig: int) -> Callable[[], None]:
@@ -125,6 +134,33 @@ class StopSignals:
 
     def __exit__(self, *exc: object) -> None:
         for s, handler in self._before.items():
+            signal.signal(s, handler)
+
+
+class StopRequest(KeyboardInterrupt):
+    """SIGTERM or SIGHUP raised where SIGINT raises KeyboardInterrupt (`raise_on_stop`), so one
+    `except KeyboardInterrupt` stops a command's work whichever came; `signum` says which."""
+
+    def __init__(self, signum: int, during: str = '') -> None:
+        super().__init__(signum)
+        self.signum, self.during = signum, during
+
+
+def stop_signal_of(exc: KeyboardInterrupt) -> int:
+    return exc.signum if isinstance(exc, StopRequest) else signal.SIGINT
+
+
+@contextlib.contextmanager
+def raise_on_stop() -> Iterator[None]:
+    """While in the with-block, SIGTERM and SIGHUP raise StopRequest (SIGINT raises
+    KeyboardInterrupt as ever); the handlers before are restored at the end."""
+    def on_signal(signum: int, frame: FrameType | None) -> None:
+        raise StopRequest(signum)
+    before = {s: signal.signal(s, on_signal) for s in (signal.SIGTERM, signal.SIGHUP)}
+    try:
+        yield
+    finally:
+        for s, handler in before.items():
             signal.signal(s, handler)
 
 
