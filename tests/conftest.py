@@ -1,9 +1,57 @@
-"""Shared test settings: under CI, hypothesis runs derandomized so a run is repeatable."""
+"""Shared test settings: under CI, hypothesis runs derandomized so a run is repeatable; and no
+test leaves a process behind.
 
+The test process is made a subreaper (PR_SET_CHILD_SUBREAPER), so a process whose parent died
+(a launcher's node after a SIGKILL of the launcher) stays among its descendants instead of
+going to init. After each test, and after each module (its module-scoped fixtures), every
+descendant that was not there before it is given a grace to exit; one still running after that
+fails the test, named with its command line, and is killed so that it does not blame the next.
+"""
+
+import contextlib
 import os
+import signal
 
+import pytest
 from hypothesis import settings
+
+from bldc_sim_pkg.cli import processes
 
 settings.register_profile('ci', derandomize=True, print_blob=True)
 if os.environ.get('CI'):
     settings.load_profile('ci')
+
+# s a process started by a test may take to exit after it: a node's shutdown (up to 4 s for
+# its readers' acknowledgements) on a loaded machine, with room to spare.
+LEFT_BEHIND_GRACE_S = 30.0
+SUBREAPER = processes.become_subreaper()
+
+
+def _check_left_behind(before: set[int], what: str) -> None:
+    new = processes.descendants(os.getpid()) - before
+    left = processes.wait_gone(new, LEFT_BEHIND_GRACE_S)
+    processes.reap(new - left)             # orphans handed to this process, now dead
+    if not left:
+        return
+    lines = [f'{pid}: {processes.command_line(pid)}' for pid in sorted(left)]
+    for pid in left:
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(pid, signal.SIGKILL)
+    processes.wait_gone(left, 5.0)
+    processes.reap(left)
+    pytest.fail(f'{what} left {len(left)} process(es) running {LEFT_BEHIND_GRACE_S:g} s after '
+                f'it ended:\n' + '\n'.join(lines), pytrace=False)
+
+
+@pytest.fixture(autouse=True, scope='module')
+def no_process_left_by_the_module(request):
+    before = processes.descendants(os.getpid())
+    yield
+    _check_left_behind(before, f'module {request.module.__name__}')
+
+
+@pytest.fixture(autouse=True)
+def no_process_left_by_the_test(request):
+    before = processes.descendants(os.getpid())
+    yield
+    _check_left_behind(before, request.node.nodeid)
