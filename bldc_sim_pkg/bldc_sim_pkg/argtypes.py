@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 import sys
 from collections.abc import Callable
 from typing import Any, NoReturn, TypeVar
@@ -24,7 +25,14 @@ class UsageError(Exception):
 
 
 class OneLineParser(argparse.ArgumentParser):
-    """An ArgumentParser whose errors are one line on stderr (no usage block) and exit code 2."""
+    """An ArgumentParser whose errors are one line on stderr (no usage block) and exit code 2,
+    and that takes any value starting with a minus and a digit, a point, inf or nan as a value,
+    not as a flag: `--speed -1e9`, `--speed -inf`, `--loads -1:1:3` (argparse on Python 3.11
+    takes only -12 and -1.5 so)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(r'^-(?:\d|\.\d|inf|nan)', re.IGNORECASE)
 
     def error(self, message: str) -> NoReturn:
         self.exit(2, f'{self.prog}: error: {message}\n')

@@ -73,11 +73,14 @@ def test_the_rated_point_compares_the_modes_in_rad_per_s(capsys):
     assert 'p-p ripple 6-Hall vs 3-Hall: -14.' in out
 
 
-def test_an_overhauling_load_stops_at_the_over_speed_guard(capsys):
-    # Regression: --load 1000 spun the rotor up without bound and the run never ended.
-    code, out, _ = run_demo(capsys, '--load', '1000')
-    assert code == 0
-    assert out.count('run stopped: over-speed') == 2 and 'no comparison' in out
+def test_an_overhauling_load_stops_at_the_over_speed_guard(capsys, tmp_path):
+    # Regression: --load 1000 spun the rotor up without bound and the run never ended. A run
+    # stopped at a fault ends the demo: its reason under its mode, no report, exit code 1.
+    code, out, err = run_demo(capsys, '--load', '1000', '-o', str(tmp_path / 'r'))
+    assert code == 1
+    assert out.count('run stopped: over-speed') == 1 and '6-Hall' not in out
+    assert 'the 3-Hall run failed: no comparison, no report' in err
+    assert not (tmp_path / 'r').exists()
 
 
 def test_the_control_mode_is_a_dimension_of_the_demo(capsys, tmp_path):

@@ -40,7 +40,7 @@ def test_launcher_stops_every_child_on_sigint():
         out.wait_for(r'\[plant\] .*lockstep run', timeout=60)
         launcher.send_signal(signal.SIGINT)
         assert launcher.wait(timeout=30) == 0, out.text()
-    assert '[launch] every child stopped' in out.text()
+    assert '[launch] stopped by SIGINT; every child stopped' in out.text()
     assert all(_gone(pid) for pid in pids.values())
 
 
@@ -52,7 +52,37 @@ def test_launcher_stops_the_others_and_fails_when_a_child_dies():
         out.wait_for(r'\[plant\] .*lockstep run', timeout=60)
         os.kill(pids['commutator'], signal.SIGKILL)
         assert launcher.wait(timeout=30) != 0
-    assert 'commutator exited with code -9' in out.text()
+    assert '[launch] commutator exited with code -9 (SIGKILL): ' in out.text()
+    assert all(_gone(pid) for pid in pids.values())
+
+
+def test_a_plant_at_a_fault_ends_the_run_saying_why(tmp_path):
+    # Regression: the faulted plant idled with the bridge off and the launcher waited for ever
+    # (bldc_demo --load 1000 hung); now the plant ends its process (exit_on_fault, set by the
+    # launcher) and the launcher names it, its exit code and its error, and stops the others.
+    config = tmp_path / 'overload.yaml'
+    config.write_text('plant: {load_torque: 1000.0, duration: 0.6}\n')
+    with Processes() as procs:
+        launcher = procs.start(LAUNCH + [str(config), '-o', str(tmp_path / 'bag')])
+        out = Output(launcher)
+        pids = _pids(out, 3)
+        assert launcher.wait(timeout=120) == 1, out.text()
+    assert re.search(r'\[launch\] plant exited with code 1: over-speed at t=.* bridge off; '
+                     r'stopped the others$', out.text(), re.M), out.text()
+    assert all(_gone(pid) for pid in pids.values())
+    assert (tmp_path / 'bag' / 'metadata.yaml').exists()     # the recorder, stopped last
+
+
+def test_a_node_that_refuses_its_config_ends_the_run_saying_why(tmp_path):
+    config = tmp_path / 'absurd.yaml'
+    config.write_text('commutator: {speed_setpoint: 1.0e9}\n')
+    with Processes() as procs:
+        launcher = procs.start(LAUNCH + [str(config)])
+        out = Output(launcher)
+        pids = _pids(out, 2)
+        assert launcher.wait(timeout=120) == 2, out.text()
+    line = out.wait_for(r'^\[launch\] commutator exited')
+    assert "exited with code 2: " in line and "'speed_setpoint'" in line, line
     assert all(_gone(pid) for pid in pids.values())
 
 
@@ -76,6 +106,16 @@ def test_launcher_real_time_composed_is_paced_and_says_its_lag():
 @pytest.mark.parametrize('argv', [
     LAUNCH + ['/nonexistent/config.yaml'],
     LAUNCH + ['--duration', '-1'],
+    LAUNCH + ['--duration', 'nan'],
+    LAUNCH + ['--duration', 'inf'],
+    LAUNCH + ['--duration', '1e300'],
+    LAUNCH + ['--duration', 'soon'],
+    LAUNCH + ['--grace', '0'],
+    LAUNCH + ['--grace', '-1'],
+    LAUNCH + ['--grace', '1e9'],
+    LAUNCH + ['--grace', 'nan'],
+    LAUNCH + ['--grace', 'inf'],
+    LAUNCH + ['--grace', 'later'],
     LAUNCH + ['-o', '/tmp'],                          # exists: a bag is never overwritten
     LAUNCH + ['--record', '--output'],
     LAUNCH + ['--bogus'],

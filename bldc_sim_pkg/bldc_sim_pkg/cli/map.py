@@ -34,7 +34,8 @@ def grid_spec(text: str) -> list[float]:
             n = int(count)
             if n < 1 or n > 100:
                 raise ValueError
-            values = np.linspace(float(low), float(high), n)
+            ends = np.array([float(low), float(high)])
+            values = np.linspace(*ends, n) if np.all(np.isfinite(ends)) else ends
         else:
             values = np.array([float(v) for v in text.split(',')])
     except ValueError:
