@@ -11,6 +11,7 @@ fails the test, named with its command line, and is killed so that it does not b
 import contextlib
 import os
 import signal
+from multiprocessing import resource_tracker
 
 import pytest
 from hypothesis import settings
@@ -25,6 +26,9 @@ if os.environ.get('CI'):
 # its readers' acknowledgements) on a loaded machine, with room to spare.
 LEFT_BEHIND_GRACE_S = 30.0
 SUBREAPER = processes.become_subreaper()
+# multiprocessing's resource tracker serves this process until it exits (Dask's local cluster
+# starts it): started now, it is there before every test, not left by one.
+resource_tracker.ensure_running()
 
 
 def _check_left_behind(before: set[int], what: str) -> None:

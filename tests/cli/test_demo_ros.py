@@ -60,19 +60,18 @@ def test_two_demos_at_once_run_in_domains_of_their_own(tmp_path):
     from bldc_sim_pkg.cli import processes
     argv = [sys.executable, '-m', 'bldc_sim_pkg.cli.demo', '--duration', '0.05', '--settle',
             '0.02']
-    demos = [processes.start(argv + ['-o', str(tmp_path / name)], stdout=subprocess.PIPE,
-                             stderr=subprocess.PIPE, text=True, env=ros_env())
-             for name in ('a', 'b')]
+    runs = [processes.start(argv + ['-o', str(tmp_path / name)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=ros_env())
+            for name in ('a', 'b')]
     try:
-        outputs = [demo.communicate(timeout=300) for demo in demos]
+        outputs = [run.communicate(timeout=300) for run in runs]
     finally:
-        for demo in demos:
-            processes.stop(demo, 20.0)
+        for run in runs:
+            processes.stop(run, 20.0)
     domains = set()
-    for (stdout, stderr), demo in zip(outputs, demos, strict=True):
-        assert demo.returncode == 0, stdout + stderr
+    for (stdout, stderr), run, name in zip(outputs, runs, ('a', 'b'), strict=True):
+        assert run.returncode == 0, stdout + stderr
         domains.add(re.search(r'in ROS domain (\d+)', stdout).group(1))
-        for name in ('3hall_launch.log', '6hall_launch.log'):
-            log = (tmp_path / ('a' if demo is demos[0] else 'b') / name).read_text()
-            assert 'every child stopped' in log
+        for log in ('3hall_launch.log', '6hall_launch.log'):
+            assert 'every child stopped' in (tmp_path / name / log).read_text()
     assert len(domains) == 2 and ros_env()['ROS_DOMAIN_ID'] not in domains

@@ -81,8 +81,8 @@ def test_a_node_that_refuses_its_config_ends_the_run_saying_why(tmp_path):
         out = Output(launcher)
         pids = _pids(out, 2)
         assert launcher.wait(timeout=120) == 2, out.text()
-    line = out.wait_for(r'^\[launch\] commutator exited')
-    assert "exited with code 2: " in line and "'speed_setpoint'" in line, line
+    line = out.wait_for(r'^\[launch\] commutator exited with code 2: .*stopped the others$')
+    assert "parameter 'speed_setpoint' [rad/s] must be in [-10000, 10000]" in line, line
     assert all(_gone(pid) for pid in pids.values())
 
 

@@ -3,12 +3,12 @@
 Each child's output is printed with its name in front. A run ends when the plant finishes
 (its `duration`), when any child exits otherwise (a node that fails, or the plant at a fault:
 the launcher sets its exit_on_fault), or on Ctrl-C, SIGTERM or SIGHUP. Then every child still
-running is stopped by its PID, in the reverse order of their start (a recorder last): SIGINT,
-then SIGTERM and SIGKILL after a grace period each. The launcher says which child ended the
-run, with its exit code and its last error line, and exits non-zero if one failed; 0 when the
-run finished or was stopped. A child dies with the launcher, even with a SIGKILL of it (the
-kernel's parent-death signal). --composed runs both nodes in one process; --record (or
--o/--output DIR) also records the run with bldc_bag record.
+running is stopped by its PID, the nodes together, then a recorder (so it records all they
+say): SIGINT, then SIGTERM and SIGKILL after a grace period each. The launcher says which
+child ended the run, with its exit code and its last error line, and exits non-zero if one
+failed; 0 when the run finished or was stopped. A child dies with the launcher, even with a
+SIGKILL of it (the kernel's parent-death signal). --composed runs both nodes in one process;
+--record (or -o/--output DIR) also records the run with bldc_bag record.
 """
 
 from __future__ import annotations
@@ -43,6 +43,7 @@ from .options import add_output, default_bag_dir
 GRACE = Spec('grace', 's', 'seconds a child stopped is given after SIGINT, then after '
              'SIGTERM, before SIGKILL', default=5.0, low=0.0, low_open=True, high=3600.0)
 NODE_NAMES = {'plant': 'bldc_plant', 'commutator': 'bldc_commutator'}
+RECORDER = 'record'          # the child that records the run: started first, stopped last
 MODULES = {'plant': 'bldc_sim_pkg.nodes.plant_node',
            'commutator': 'bldc_commutator_pkg.node.commutator_node',
            'composed': 'bldc_sim_pkg.nodes.composed'}
@@ -149,9 +150,14 @@ class Child:
         return self.last_error or self.last_line or 'it printed nothing'
 
     def stop(self, grace: float) -> int:
-        code = processes.stop(self.proc, grace)
-        self.reader.join(1.0)
-        return code
+        return stop_together([self], grace)[0]
+
+
+def stop_together(children: list[Child], grace: float) -> list[int]:
+    codes = processes.stop_together([c.proc for c in children], grace)
+    for child in children:
+        child.reader.join(1.0)
+    return codes
 
 
 def say(out: TextIO, text: str) -> None:
@@ -209,9 +215,9 @@ def run(plan: list[tuple[str, list[str]]], *, grace: float = GRACE.default,
     """Start the children of `plan` (name, argv) in order; the last one (the plant, or the
     composed process) ends a run when it exits 0. Any other exit of a child, or SIGINT,
     SIGTERM or SIGHUP to this process, ends the run too. Then every child still running is
-    stopped by its PID in the reverse order (a recorder, started first, last), `grace` seconds
-    for each of SIGINT, SIGTERM and SIGKILL. Call from the main thread. keep_fds: descriptors
-    the children inherit (the ROS domain's lock)."""
+    stopped by its PID, the nodes together, then a recorder (named RECORDER) last, `grace`
+    seconds for each of SIGINT, SIGTERM and SIGKILL. Call from the main thread. keep_fds:
+    descriptors the children inherit (the ROS domain's lock)."""
     out = out or sys.stdout
     env = dict(os.environ) if env is None else env
     children: list[Child] = []
@@ -233,13 +239,16 @@ def run(plan: list[tuple[str, list[str]]], *, grace: float = GRACE.default,
                     break
                 stop.event.wait(0.05)
         finally:
-            for child in reversed(children):
-                if child.name in outcome.codes:
-                    continue
-                running = not processes.exited(child.proc.pid)
-                outcome.codes[child.name] = code = child.stop(grace)
-                if running and code not in CLEAN_STOP:
-                    outcome.stopped_badly[child.name] = code
+            # The nodes together, then a recorder (started first), so that it records all
+            # they say until they end.
+            left = [c for c in children if c.name not in outcome.codes]
+            for stage in ([c for c in left if c.name != RECORDER],
+                          [c for c in left if c.name == RECORDER]):
+                running = {c.name for c in stage if not processes.exited(c.proc.pid)}
+                for child, code in zip(stage, stop_together(stage, grace), strict=True):
+                    outcome.codes[child.name] = code
+                    if child.name in running and code not in CLEAN_STOP:
+                        outcome.stopped_badly[child.name] = code
         outcome.signal = stop.received
     say(out, outcome.describe() + ('; stopped the others' if outcome.ended_by else '')
         if outcome.failed else f'{outcome.describe()}; every child stopped')
@@ -310,7 +319,7 @@ def prepare(config: dict, *, composed: bool, record: Path | None, directory: str
     config['plant'].setdefault('exit_on_fault', True)
     plan = []
     if record is not None:
-        plan.append(('record', recorder_command(record, config['namespace'])))
+        plan.append((RECORDER, recorder_command(record, config['namespace'])))
         # Hall readers: the commutator and the recorder; so no sample is lost and the bag
         # replays from stop 0.
         config['plant'].setdefault('telemetry_readers', 1)

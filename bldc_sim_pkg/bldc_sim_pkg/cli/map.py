@@ -34,8 +34,9 @@ def grid_spec(text: str) -> list[float]:
             n = int(count)
             if n < 1 or n > 100:
                 raise ValueError
-            ends = np.array([float(low), float(high)])
-            values = np.linspace(*ends, n) if np.all(np.isfinite(ends)) else ends
+            start, stop = float(low), float(high)
+            finite = np.isfinite(start) and np.isfinite(stop)     # else refused below
+            values = np.linspace(start, stop, n) if finite else np.array([start, stop])
         else:
             values = np.array([float(v) for v in text.split(',')])
     except ValueError:

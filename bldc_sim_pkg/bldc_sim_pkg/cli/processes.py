@@ -7,8 +7,9 @@ workers, and the tests' harness).
   PR_SET_PDEATHSIG, so that the kernel signals the child when the parent dies, however it
   dies (SIGKILL included). A pool worker, which the pool starts, ties itself with
   `die_with_parent()` at its start instead.
-- `stop()` stops a child by its PID: SIGINT, then SIGTERM, then SIGKILL, each after a grace;
-  then SIGKILL to whatever else is left in the child's process group.
+- `stop()` and `stop_together()` stop children by their PIDs: SIGINT, then SIGTERM, then
+  SIGKILL, each after a grace; then SIGKILL to whatever else is left in each child's process
+  group.
 - `StopSignals` turns SIGINT, SIGTERM and SIGHUP into an event while children run.
 - `descendants()`, `alive()`: what is still running under a process, read from /proc.
 
@@ -89,28 +90,31 @@ def exited(pid: int) -> bool:
         return True
 
 
-def stop(child: subprocess.Popen, grace: float, *,
-         on_signal: Callable[[int], None] | None = None) -> int:
-    """Stop `child` by its PID: SIGINT, then SIGTERM, then SIGKILL, each `grace` seconds
-    after the one before, until it exits; then SIGKILL to whatever else is left in its process
-    group. Its exit code (negative: the signal that ended it). on_signal(sig): called before a
-    signal is sent."""
+def stop_together(children: list[subprocess.Popen], grace: float) -> list[int]:
+    """Stop `children` at once, by their PIDs: SIGINT to each still running, then SIGTERM and
+    SIGKILL to those still running `grace` seconds after the signal before; then SIGKILL to
+    whatever else is left in each one's process group. Their exit codes (negative: the signal
+    that ended it)."""
     for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
-        if child.returncode is not None or exited(child.pid):
+        running = [c for c in children if c.returncode is None and not exited(c.pid)]
+        if not running:
             break
-        if on_signal is not None:
-            on_signal(sig)
-        try:
-            os.kill(child.pid, sig)
-        except ProcessLookupError:
-            break
+        for child in running:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(child.pid, sig)
         deadline = time.monotonic() + grace
-        while not exited(child.pid) and time.monotonic() < deadline:
+        while any(not exited(c.pid) for c in running) and time.monotonic() < deadline:
             time.sleep(POLL_S)
-    if child.returncode is None:
-        with contextlib.suppress(ProcessLookupError, PermissionError):
-            os.killpg(child.pid, signal.SIGKILL)     # the leader is not reaped yet
-    return child.wait()
+    for child in children:
+        if child.returncode is None:
+            with contextlib.suppress(ProcessLookupError, PermissionError):
+                os.killpg(child.pid, signal.SIGKILL)     # the leader is not reaped yet
+    return [child.wait() for child in children]
+
+
+def stop(child: subprocess.Popen, grace: float) -> int:
+    """Stop one child as `stop_together` does; its exit code."""
+    return stop_together([child], grace)[0]
 
 
 class StopSignals:
