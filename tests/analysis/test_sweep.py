@@ -19,6 +19,34 @@ def test_rated_speed_light_load_hurts_rated_load_helps():
     assert '1 where 6 Halls lower the p-p ripple, 1 where they raise it' in lines[0]
 
 
+STOPPED_POOL = """
+import os, signal
+from bldc_sim_pkg.analysis import sweep
+from bldc_sim_pkg.cli import processes
+signal.signal(signal.SIGTERM, lambda signum, frame: None)    # as rclpy.init installs one
+def stop_after_the_first(done, total):
+    print(*processes.descendants(os.getpid()), flush=True)
+    raise KeyboardInterrupt
+try:
+    sweep.run_local(sweep.grid([20.0, 100.0, 160.0], [0.0, 2.0]), workers=2,
+                    progress=stop_after_the_first)
+except KeyboardInterrupt:
+    print('stopped', flush=True)
+"""
+
+
+def test_the_local_pool_ends_its_workers_on_an_exception_whatever_handles_sigterm_here():
+    # Regression: a SIGTERM handler in the parent (rclpy's, once a test ran rclpy.init) was
+    # inherited by the forked workers, and terminating the pool on an exception hung.
+    from bldc_sim_pkg.cli import processes
+    done = subprocess.run([sys.executable, '-c', STOPPED_POOL], capture_output=True,
+                          text=True, timeout=120)
+    workers, stopped = done.stdout.splitlines()
+    assert done.returncode == 0 and stopped == 'stopped', done.stdout + done.stderr
+    assert len(workers.split()) == 2
+    assert not processes.wait_gone([int(pid) for pid in workers.split()], 30)
+
+
 def test_a_point_beyond_the_drive_is_marked_not_plotted():
     (cell,) = sweep.cells(sweep.run_local(sweep.grid([228.0], [2.0]), workers=1))
     assert not cell.valid and cell.change_percent != cell.change_percent   # nan

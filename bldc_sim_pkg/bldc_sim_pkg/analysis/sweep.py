@@ -183,15 +183,27 @@ def run_local(points: list[Point], workers: int, motor_file: str | None = None,
         return results
     from functools import partial
     from multiprocessing import get_context
-    # A Pool rather than a ProcessPoolExecutor: leaving its with-block terminates the workers,
-    # where the executor would wait for every point already running.
-    with get_context('fork').Pool(max(1, min(workers, len(points))), initializer,
-                                  initargs) as pool:
+    # A Pool rather than a ProcessPoolExecutor: on an exception its with-block terminates the
+    # workers, where the executor would wait for every point already running.
+    with get_context('fork').Pool(max(1, min(workers, len(points))), _start_worker,
+                                  (initializer, initargs)) as pool:
         for result in pool.imap_unordered(partial(run_point, motor_file=motor_file), points):
             results.append(result)
             if progress:
                 progress(len(results), len(points))
+        pool.close()                   # done: the workers end by themselves
+        pool.join()
     return results
+
+
+def _start_worker(initializer: Callable[..., None] | None, initargs: tuple) -> None:
+    """In a new worker: SIGTERM ends it (the pool's terminate() sends it; a fork would keep
+    the parent's handler, such as rclpy's, which does not end a process), then the caller's
+    initializer."""
+    import signal
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    if initializer is not None:
+        initializer(*initargs)
 
 
 def run_dask(points: list[Point], scheduler: str, motor_file: str | None = None,

@@ -5,8 +5,8 @@ workers, and the tests' harness).
 - `start()` runs a child in a session of its own, so that a Ctrl-C at the terminal reaches only
   the parent, which then stops its children in its own order (a recorder last); and with
   PR_SET_PDEATHSIG, so that the kernel signals the child when the parent dies, however it
-  dies (SIGKILL included). A pool worker, which the pool starts, ties itself with
-  `die_with_parent()` at its start instead.
+  dies (SIGKILL included). A pool's worker, which the pool starts, ties itself at its start
+  (`tie_worker`, the pool's initializer).
 - `stop()` and `stop_together()` stop children by their PIDs: SIGINT, then SIGTERM, then
   SIGKILL, each after a grace; then SIGKILL to whatever else is left in each child's process
   group.
