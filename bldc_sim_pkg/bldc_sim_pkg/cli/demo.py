@@ -57,6 +57,9 @@ MAX_DURATION = 30.0          # s simulated per mode: a longer run belongs in a s
 PROGRESS_AFTER = 3.0         # s of wall time before in-process progress is shown
 CHUNK = 0.02                 # s simulated between progress checks
 MODES = ((3, '3-Hall'), (6, '6-Hall'))
+# Wall time a run over ROS 2 may take before it is stopped: the start (numba may compile on a
+# cold cache) and the sim time at a real-time factor of 1/30 (a loaded machine).
+RUN_START_S, SLOWEST_RTF = 120.0, 1 / 30
 
 
 class FailedRunError(Exception):
@@ -245,7 +248,8 @@ def run_over_ros(params, hall_count: int, label: str, args: argparse.Namespace, 
     with log.open('w') as stream, tempfile.TemporaryDirectory(prefix='bldc_demo_') as tmp:
         plan = launch.prepare(config, composed=False, record=bag, directory=tmp)
         outcome = launch.run(plan, env=domain_env(domain), out=stream,
-                             keep_fds=held_lock_fds())
+                             keep_fds=held_lock_fds(),
+                             timeout=RUN_START_S + args.duration / SLOWEST_RTF)
     if outcome.signal is not None:
         print(' stopped', flush=True)
         raise processes.StopRequest(outcome.signal, f'the {label} run')

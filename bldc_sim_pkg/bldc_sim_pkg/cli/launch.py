@@ -21,6 +21,7 @@ import subprocess
 import sys
 import tempfile
 import threading
+import time
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -178,10 +179,11 @@ class Outcome:
     reason: str = ''
     signal: int | None = None
     stopped_badly: dict[str, int] = field(default_factory=dict)
+    timed_out: float | None = None          # the run outlived this many seconds
 
     @property
     def failed(self) -> bool:
-        return self.ended_by is not None or bool(self.stopped_badly)
+        return self.ended_by is not None or bool(self.stopped_badly) or bool(self.timed_out)
 
     @property
     def exit_code(self) -> int:
@@ -189,7 +191,7 @@ class Outcome:
         stopped badly, else 0 (a finished run, or one stopped by a signal)."""
         if self.ended_by is not None:
             return self.code if self.code > 0 else 1
-        return 1 if self.stopped_badly else 0
+        return 1 if self.stopped_badly or self.timed_out else 0
 
     def describe(self) -> str:
         """One line: why the run ended."""
@@ -198,6 +200,8 @@ class Outcome:
             text = f'{self.ended_by} exited with code {self.code}{killed}: {self.reason}'
         elif self.signal is not None:
             text = f'stopped by {processes.signal_name(self.signal)}'
+        elif self.timed_out:
+            text = f'the run took over {self.timed_out:g} s of wall time: stopped'
         else:
             text = 'the run finished'
         if self.stopped_badly:
@@ -211,13 +215,14 @@ CLEAN_STOP = (0, -signal.SIGINT, processes.exit_code_of(signal.SIGINT))
 
 def run(plan: list[tuple[str, list[str]]], *, grace: float = GRACE.default,
         env: dict[str, str] | None = None, out: TextIO | None = None,
-        keep_fds: tuple[int, ...] = ()) -> Outcome:
+        keep_fds: tuple[int, ...] = (), timeout: float | None = None) -> Outcome:
     """Start the children of `plan` (name, argv) in order; the last one (the plant, or the
     composed process) ends a run when it exits 0. Any other exit of a child, or SIGINT,
     SIGTERM or SIGHUP to this process, ends the run too. Then every child still running is
     stopped by its PID, the nodes together, then a recorder (named RECORDER) last, `grace`
     seconds for each of SIGINT, SIGTERM and SIGKILL. Call from the main thread. keep_fds:
-    descriptors the children inherit (the ROS domain's lock)."""
+    descriptors the children inherit (the ROS domain's lock). timeout: the wall time after
+    which a run that has not ended is stopped, a failure."""
     out = out or sys.stdout
     env = dict(os.environ) if env is None else env
     children: list[Child] = []
@@ -228,7 +233,11 @@ def run(plan: list[tuple[str, list[str]]], *, grace: float = GRACE.default,
                 if stop.event.is_set():
                     break
                 children.append(Child(name, argv, out, env, keep_fds))
+            deadline = None if timeout is None else time.monotonic() + timeout
             while not stop.event.is_set() and children:
+                if deadline is not None and time.monotonic() > deadline:
+                    outcome.timed_out = timeout
+                    break
                 ended = next((c for c in children if processes.exited(c.proc.pid)), None)
                 if ended is not None:
                     code = outcome.codes[ended.name] = ended.stop(grace)    # reaped only now
