@@ -168,8 +168,12 @@ def grid(speeds: Iterable[float], loads: Iterable[float], control: str = 'voltag
 
 
 def run_local(points: list[Point], workers: int, motor_file: str | None = None,
-              progress: Callable[[int, int], None] | None = None) -> list[dict[str, Any]]:
-    """On local processes (workers <= 1: in this process)."""
+              progress: Callable[[int, int], None] | None = None, *,
+              initializer: Callable[..., None] | None = None, initargs: tuple = ()
+              ) -> list[dict[str, Any]]:
+    """On local processes (workers <= 1: in this process). initializer(*initargs) runs in
+    each worker as it starts. An exception here (KeyboardInterrupt too) terminates the
+    workers before it goes on."""
     results: list[dict[str, Any]] = []
     if workers <= 1:
         for point in points:
@@ -177,14 +181,29 @@ def run_local(points: list[Point], workers: int, motor_file: str | None = None,
             if progress:
                 progress(len(results), len(points))
         return results
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        futures = [pool.submit(run_point, p, motor_file) for p in points]
-        for future in as_completed(futures):
-            results.append(future.result())
+    from functools import partial
+    from multiprocessing import get_context
+    # A Pool rather than a ProcessPoolExecutor: on an exception its with-block terminates the
+    # workers, where the executor would wait for every point already running.
+    with get_context('fork').Pool(max(1, min(workers, len(points))), _start_worker,
+                                  (initializer, initargs)) as pool:
+        for result in pool.imap_unordered(partial(run_point, motor_file=motor_file), points):
+            results.append(result)
             if progress:
                 progress(len(results), len(points))
+        pool.close()                   # done: the workers end by themselves
+        pool.join()
     return results
+
+
+def _start_worker(initializer: Callable[..., None] | None, initargs: tuple) -> None:
+    """In a new worker: SIGTERM ends it (the pool's terminate() sends it; a fork would keep
+    the parent's handler, such as rclpy's, which does not end a process), then the caller's
+    initializer."""
+    import signal
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    if initializer is not None:
+        initializer(*initargs)
 
 
 def run_dask(points: list[Point], scheduler: str, motor_file: str | None = None,
