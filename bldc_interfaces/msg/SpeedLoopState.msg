@@ -9,3 +9,5 @@ float64 open_loop_duty       # [1] that duty, signed
 float64 output               # [1 or A] the last output, signed
 bool has_last_tick
 float64 last_tick            # [s] time of the last tick
+bool has_last_angle
+float64 last_angle           # [rad] the rotor angle (mechanical, unwrapped) at the last tick

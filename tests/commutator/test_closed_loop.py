@@ -89,8 +89,10 @@ def test_speed_reversal_with_braking_respects_the_dead_time_in_the_plant(motor, 
     assert fig['omega_mean'] == pytest.approx(-120.0, rel=5e-3)
     assert loop.commutator.status.direction == -1 and not loop.commutator.status.faults
     tr = loop.trace.arrays()
-    all_off = ~tr['duties'].any(axis=1) & (tr['t'] > 0.2)
-    gaps = np.diff(tr['t'])[all_off[:-1]]
+    # Where the loop's duty changes sign the legs that flip are held off (in sectors where
+    # every conducting leg flips, all six switches are), and the next update is the release.
+    flips = (np.sign(tr['duty'][1:]) * np.sign(tr['duty'][:-1]) < 0) & (tr['t'][1:] > 0.2)
+    gaps = np.diff(tr['t'])[1:][flips[:-1]]
     assert np.any(np.isclose(gaps, 2e-6, rtol=1e-6))        # a switch held for the dead time
 
 

@@ -61,13 +61,19 @@ def test_estimate_tracks_the_plant_at_constant_speed_and_under_acceleration(moto
     tr = loop.trace.arrays()
     # While the rotor accelerates, the estimate is the mean speed over the last electrical
     # revolution of edges: between the true speed one revolution (and a sector) ago and now.
-    accel = (tr['t'] > 0.03) & (tr['t'] < 0.08)
+    # (The rated load rolls the rotor back first; a revolution of forward edges is in by
+    # 0.045 s.)
+    accel = (tr['t'] > 0.045) & (tr['t'] < 0.09)
     assert tr['omega_m'][accel][-1] - tr['omega_m'][accel][0] > 50.0   # really accelerating
     t = tr['t'][accel]
     revolution = 2 * np.pi / (motor.pole_pairs * tr['omega_m'][accel])
-    before = np.interp(t - revolution * (1 + 2 / (2 * hall_count)), tr['t'], tr['omega_m'])
+    # The mean over the window is at least the slowest the rotor went in it (a revolution
+    # and a sector back, the estimate new at edges only).
+    start = np.searchsorted(tr['t'], t - revolution * (1 + 2 / (2 * hall_count)))
+    stop = np.searchsorted(tr['t'], t)
+    slowest = np.array([tr['omega_m'][a:b + 1].min() for a, b in zip(start, stop, strict=True)])
     est = tr['omega_estimate'][accel]
-    assert np.all(est >= 0.99 * before) and np.all(est <= 1.01 * tr['omega_m'][accel])
+    assert np.all(est >= 0.99 * slowest) and np.all(est <= 1.01 * tr['omega_m'][accel])
     assert np.mean(tr['omega_m'][accel] - est) > 1.0                # it lags, as it must
     steady = tr['t'] > 0.2
     rel = np.abs(tr['omega_estimate'][steady] / tr['omega_m'][steady] - 1)

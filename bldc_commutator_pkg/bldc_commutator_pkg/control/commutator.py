@@ -149,6 +149,7 @@ class Commutator:
                                         pole_pairs=p.pole_pairs)
         self.loop = SpeedLoop(self.loop_params)
         self.interlock = Interlock(p.dead_time)
+        self._sector_width_rad = math.radians(tables.sector_width_deg(p.hall_count))
         self._period = 1.0 / self.loop_params.control_rate_hz
         self._set_up_tables(p.pwm_scheme)
         self._regulated = self.current_params.regulated
@@ -208,7 +209,7 @@ class Commutator:
         self._period = 1.0 / cp.current_rate_hz
         self.loop = SpeedLoop(self.loop_params, kp=cp.speed_kp_current,
                               ki=cp.speed_ki_current, limit=cp.current_limit,
-                              rate_limit=cp.speed_rate_limit_current)
+                              rate_limit=cp.speed_rate_limit_current, schedule_speed=0.0)
         self.current_loop = CurrentLoop(cp.current_kp, cp.current_ki, self.loop_params.duty_max)
         self.torque_estimate = TorqueEstimate(cp.ke, cp.emf_shape, cp.flat_top_deg)
         self._two_ke = 2.0 * cp.ke          # torque / (2 ke): the line current it stands for
@@ -220,7 +221,6 @@ class Commutator:
             'torque_estimate': self.torque_estimate}
         self.feedback: FeedbackFunction = (feedback if feedback is not None
                                            else builtin[cp.current_feedback])
-        self._sector_width_rad = math.radians(tables.sector_width_deg(self.params.hall_count))
         # Legs (0 A, 1 B, 2 C) that conduct in each sector, per direction.
         self._legs = {
             direction: tuple(frozenset(k for k in range(3)
@@ -290,6 +290,17 @@ class Commutator:
         t_edge, boundary, omega_e = edge
         travel = omega_e * (t - t_edge)
         return boundary + min(max(travel, -width), width)
+
+    def _rotor_angle(self, t: float) -> float | None:
+        """The speed loop's rotor angle [rad mechanical, unwrapped]: as _angle_estimate,
+        None without a real edge since the last fault or reset (the angle is not known)."""
+        edge = self._last_edge
+        if edge is None:
+            return None
+        t_edge, boundary, omega_e = edge
+        width = self._sector_width_rad
+        travel = min(max(omega_e * (t - t_edge), -width), width)
+        return (boundary + travel) / self.params.pole_pairs
 
     def _commutation_bookkeeping(self, sector: int, direction: int) -> None:
         legs = self._legs[direction][sector]
@@ -425,7 +436,7 @@ class Commutator:
             if regulated:
                 self._current_tick(t, sector, currents)
             else:
-                self.loop.step(t, self.estimator.omega_m(t))
+                self.loop.step(t, self.estimator.omega_m(t), self._rotor_angle(t))
             self._tick_index += 1
             if self._tick_origin + self._tick_index * self._period - TIME_TOLERANCE <= t:
                 # The first update, or a late one that missed a tick: start the grid here.
@@ -487,6 +498,7 @@ class Commutator:
         if not self._regulated:
             self.loop.kp, self.loop.ki = loop.kp, loop.ki
             self.loop.limit, self.loop.rate_limit = loop.duty_max, loop.setpoint_rate_limit
+            self.loop.schedule_speed = loop.gain_schedule_speed
 
     def check_retune(self, new: CommutatorParams, loop: SpeedLoopParams) -> None:
         """ParameterError if `retune(new, loop)` would refuse them now; changes nothing."""

@@ -13,7 +13,12 @@ from typing import Any
 
 from .params import SpeedLoopParams
 
-__all__ = ['SpeedLoop', 'SpeedLoopState', 'design_speed_gains', 'speed_estimate_delay']
+__all__ = ['GAIN_SCHEDULE_FLOOR', 'SpeedLoop', 'SpeedLoopState', 'design_speed_gains',
+           'schedule_factor', 'speed_estimate_delay']
+
+# The integral gain's factor at standstill (gain_schedule_speed): what holds the rotor where it
+# stands (its angle is the integral's input) at a zero set-point.
+GAIN_SCHEDULE_FLOOR = 0.25
 
 
 @dataclass(frozen=True)
@@ -29,6 +34,8 @@ class SpeedLoopState:
     output: float                # the last output, signed
     has_last_tick: bool
     last_tick: float             # s
+    has_last_angle: bool
+    last_angle: float            # rad mechanical, unwrapped: the rotor angle at the last tick
 
 
 def speed_estimate_delay(omega_m: float, pole_pairs: int, hall_count: int) -> float:
@@ -60,19 +67,32 @@ def design_speed_gains(*, inertia: float, ke: float, pole_pairs: int, min_speed:
     return kp, kp * omega_c / zero_ratio
 
 
+def schedule_factor(reference: float, schedule_speed: float) -> float:
+    """The integral gain's factor at the ramped set-point `reference` [rad/s]: |reference| /
+    schedule_speed below schedule_speed, at least GAIN_SCHEDULE_FLOOR; 1 above it, and
+    always with schedule_speed 0 (no schedule)."""
+    if schedule_speed <= 0.0:
+        return 1.0
+    return min(1.0, max(abs(reference) / schedule_speed, GAIN_SCHEDULE_FLOOR))
+
+
 class SpeedLoop:
-    """params: the voltage-mode loop. kp, ki, limit and rate_limit, when given, replace
-    params.kp, params.ki, params.duty_max and params.setpoint_rate_limit (the cascade loop: A per
-    rad/s, A per rad, the current limit [A], its set-point ramp [rad/s^2])."""
+    """params: the voltage-mode loop. kp, ki, limit, rate_limit and schedule_speed, when
+    given, replace params.kp, params.ki, params.duty_max, params.setpoint_rate_limit and
+    params.gain_schedule_speed (the cascade loop: A per rad/s, A per rad, the current limit
+    [A], its set-point ramp [rad/s^2], no schedule)."""
 
     def __init__(self, params: SpeedLoopParams, *, kp: float | None = None,
                  ki: float | None = None, limit: float | None = None,
-                 rate_limit: float | None = None) -> None:
+                 rate_limit: float | None = None,
+                 schedule_speed: float | None = None) -> None:
         self.params = params
         self.rate_limit = params.setpoint_rate_limit if rate_limit is None else rate_limit
         self.kp = params.kp if kp is None else kp
         self.ki = params.ki if ki is None else ki
         self.limit = params.duty_max if limit is None else limit
+        self.schedule_speed = (params.gain_schedule_speed if schedule_speed is None
+                               else schedule_speed)
         self.reset()
 
     def reset(self) -> None:
@@ -82,12 +102,15 @@ class SpeedLoop:
         self.open_loop_duty: float | None = None   # signed duty, or None in speed mode
         self.duty = 0.0              # last output, signed
         self._t: float | None = None
+        self._angle: float | None = None     # rad mechanical, the rotor angle at the last tick
 
     def state(self) -> SpeedLoopState:
         return SpeedLoopState(self.target, self.reference, self.integral,
                               self.open_loop_duty is not None, self.open_loop_duty or 0.0,
                               self.duty, self._t is not None,
-                              self._t if self._t is not None else 0.0)
+                              self._t if self._t is not None else 0.0,
+                              self._angle is not None,
+                              self._angle if self._angle is not None else 0.0)
 
     def restore(self, state: Any) -> None:
         """Back to a state() (or any object with its fields)."""
@@ -95,6 +118,7 @@ class SpeedLoop:
         self.integral, self.duty = float(state.integral), float(state.output)
         self.open_loop_duty = float(state.open_loop_duty) if state.open_loop else None
         self._t = float(state.last_tick) if state.has_last_tick else None
+        self._angle = float(state.last_angle) if state.has_last_angle else None
 
     def set_speed(self, omega_ref: float) -> None:
         """Speed mode with set-point omega_ref [rad/s mechanical]; the sign is the direction."""
@@ -116,10 +140,16 @@ class SpeedLoop:
         low, high = self._limits()
         self.integral = min(max(float(value), low), high)
 
-    def step(self, t: float, omega_m: float) -> float:
-        """One control tick at time t with measured speed omega_m [rad/s]; signed duty."""
+    def step(self, t: float, omega_m: float, angle_m: float | None = None) -> float:
+        """One control tick at time t with measured speed omega_m [rad/s]; signed duty.
+        angle_m: the rotor angle [rad mechanical, unwrapped] where it is known (the last Hall
+        edge's boundary moved on between edges); the integral then takes the angle the
+        reference travelled less the angle the rotor did since the last tick, so it holds
+        the position error, and omega_m only the proportional term. None: unknown (before
+        the first edge, after a fault), and the integral takes omega_m dt instead."""
         dt = 0.0 if self._t is None else t - self._t
         self._t = t
+        last_angle, self._angle = self._angle, angle_m
         if self.open_loop_duty is not None:
             self.duty = self.open_loop_duty
             return self.duty
@@ -129,11 +159,14 @@ class SpeedLoop:
         low, high = self._limits()
         error = reference - omega_m
         proportional = self.kp * error
-        increment = self.ki * error * dt
+        travelled = (angle_m - last_angle if angle_m is not None and last_angle is not None
+                     else omega_m * dt)
+        ki = self.ki * schedule_factor(reference, self.schedule_speed)
+        increment = ki * (reference * dt - travelled)
         unsaturated = proportional + self.integral + increment
         # Anti-windup by clamping: integrate only while the output is inside its limits or the
-        # error drives it back inside.
-        if low < unsaturated < high or (unsaturated >= high) == (error < 0.0):
+        # increment drives it back inside.
+        if low < unsaturated < high or (unsaturated >= high) == (increment < 0.0):
             self.integral = min(max(self.integral + increment, low), high)
         self.duty = min(max(proportional + self.integral, low), high)
         return self.duty
