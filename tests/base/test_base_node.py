@@ -1,6 +1,9 @@
 """base_node as a ROS stack drives it: a real process on an isolated domain, cmd_vel in over
-DDS, odom and joint_states out; ~/enable false on a wheel stops the base and /diagnostics says
-why; SIGINT ends it with exit code 0; a bad parameter is one line and exit code 2."""
+DDS (TwistStamped by default, as Jazzy's diff_drive_controller; Twist with use_stamped_vel
+false), odom, /tf, joint_states and robot_description out; a stale stamp is ignored and a
+cmd_vel publisher of the other type is named in /diagnostics; ~/enable false on a wheel stops
+the base and /diagnostics says why; SIGINT ends it with exit code 0; a bad parameter is one
+line and exit code 2."""
 
 from __future__ import annotations
 
@@ -16,6 +19,19 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'nodes'))
 from node_harness import Listener, Output, Processes, ros_env, use_isolated_ros_domain  # noqa: E402
 
 BASE_NODE = [sys.executable, '-m', 'bldc_sim_pkg.nodes.base_node']
+# A publisher of another cmd_vel type, in a process of its own (one DDS participant cannot
+# hold two types on one topic): it publishes nothing, being there is what the base must see.
+OTHER_PUBLISHER = """
+import importlib, sys, time
+import rclpy
+rclpy.init()
+module, name = sys.argv[1].rsplit('/msg/', 1)
+node = rclpy.create_node('other_cmd_vel')
+node.create_publisher(getattr(importlib.import_module(module + '.msg'), name), 'cmd_vel', 10)
+print('publishing', flush=True)
+while True:
+    rclpy.spin_once(node, timeout_sec=0.1)
+"""
 RADIUS = 0.1                       # m, the default wheel_radius
 
 
@@ -32,12 +48,25 @@ def stamp(msg) -> int:
     return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
-def test_cmd_vel_in_odom_and_joint_states_out_and_a_wheel_disabled(ros):
+def said(diags, predicate) -> bool:
+    """Whether a base status among the diagnostics received satisfies predicate."""
+    return any(predicate(s) for msg in list(diags) for s in msg.status
+               if s.name.endswith(': base'))
+
+
+def values(status) -> dict[str, str]:
+    return {kv.key: kv.value for kv in status.values}
+
+
+def test_twist_stamped_in_odom_tf_joint_states_and_the_model_out_and_a_wheel_disabled(ros):
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-    from geometry_msgs.msg import Twist
+    from geometry_msgs.msg import TwistStamped
     from nav_msgs.msg import Odometry
+    from rclpy.qos import DurabilityPolicy, QoSProfile
     from sensor_msgs.msg import JointState
+    from std_msgs.msg import String
     from std_srvs.srv import SetBool
+    from tf2_msgs.msg import TFMessage
     with Processes() as procs:
         child = procs.start(BASE_NODE)
         out = Output(child)
@@ -45,15 +74,20 @@ def test_cmd_vel_in_odom_and_joint_states_out_and_a_wheel_disabled(ros):
         listener = Listener('base_test')
         try:
             odom = listener.subscribe(Odometry, 'odom')
+            tf = listener.subscribe(TFMessage, '/tf')
             joints = listener.subscribe(JointState, 'joint_states')
             diags = listener.subscribe(DiagnosticArray, '/diagnostics')
-            pub = listener.node.create_publisher(Twist, 'cmd_vel', 10)
+            model = listener.subscribe(String, 'robot_description', QoSProfile(
+                depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+            pub = listener.node.create_publisher(TwistStamped, 'cmd_vel', 10)
             listener.wait(lambda: pub.get_subscription_count() > 0, 30, 'a cmd_vel reader')
-            command = Twist()
-            command.linear.x = 0.5
+            listener.wait(lambda: odom, 30, 'odom')
+            command = TwistStamped()
+            command.twist.linear.x = 0.5
             deadline = time.monotonic() + 60
             while not (odom and odom[-1].pose.pose.position.x > 0.3):
                 assert time.monotonic() < deadline, 'odom never reached 0.3 m'
+                command.header.stamp = odom[-1].header.stamp     # the base's (sim) time
                 pub.publish(command)                 # 20 Hz, well within cmd_vel_timeout
                 time.sleep(0.05)
             last = odom[-1]
@@ -61,6 +95,18 @@ def test_cmd_vel_in_odom_and_joint_states_out_and_a_wheel_disabled(ros):
             assert last.twist.twist.linear.x == pytest.approx(0.5, rel=0.05)
             assert last.pose.pose.position.y == 0.0 and last.pose.pose.orientation.w == 1.0
             assert last.pose.covariance[0] > 0.0 and last.twist.covariance[35] > 0.0
+            # /tf: odom -> base_link, the odometry's pose at the odometry's stamps
+            by_time = {stamp(o): o for o in list(odom)}
+            transforms = [t for msg in list(tf) for t in msg.transforms]
+            matched = [(t, by_time[stamp(t)]) for t in transforms if stamp(t) in by_time]
+            assert len(matched) > 10
+            for t, o in matched:
+                assert (t.header.frame_id, t.child_frame_id) == ('odom', 'base_link')
+                assert t.transform.translation.x == o.pose.pose.position.x
+                assert t.transform.rotation.w == o.pose.pose.orientation.w
+            # robot_description, kept for a late joiner: the wheels' joints are joint_states'
+            listener.wait(lambda: model, 30, 'robot_description')
+            assert 'name="left_wheel_joint" type="continuous"' in model[0].data
             # joint_states: both wheels, and the odometry is their arc (straight: r phi)
             by_stamp = {stamp(j): j for j in list(joints)}
             same = [(o, by_stamp[stamp(o)]) for o in list(odom) if stamp(o) in by_stamp]
@@ -71,6 +117,20 @@ def test_cmd_vel_in_odom_and_joint_states_out_and_a_wheel_disabled(ros):
                     RADIUS * 0.5 * (j.position[0] + j.position[1]), rel=1e-9, abs=1e-12)
             efforts = [j.effort[0] for j in list(joints)[-50:]]
             assert max(efforts) - min(efforts) > 1.0              # N*m at the wheel: ripple
+            # a stamp older than cmd_vel_timeout (0.5 s) is ignored, and said so
+            command.header.stamp.sec = max(0, odom[-1].header.stamp.sec - 2)
+            pub.publish(command)
+            out.wait_for('ignored: older than cmd_vel_timeout', 30)
+            # a Twist publisher does not match: the diagnostics name it
+            wrong = procs.start([sys.executable, '-c', OTHER_PUBLISHER,
+                                 'geometry_msgs/msg/Twist'])
+            Output(wrong).wait_for('publishing', 60)
+            listener.wait(lambda: said(diags, lambda s: 'cmd_vel has a publisher of another '
+                                       'type (geometry_msgs/msg/Twist)' in s.message
+                                       and s.level == DiagnosticStatus.WARN), 30,
+                          'the diagnostics naming the Twist publisher')
+            out.wait_for(re.escape('cmd_vel has a publisher of another type'), 30)
+            Processes.stop(wrong)
             # ~/enable false on the left wheel: the base stops and says why
             client = listener.node.create_client(SetBool, '/left_wheel/bldc_commutator/enable')
             assert client.wait_for_service(timeout_sec=30)
@@ -78,14 +138,50 @@ def test_cmd_vel_in_odom_and_joint_states_out_and_a_wheel_disabled(ros):
             listener.wait(future.done, 20, 'the enable response')
             assert future.result().success
             reason = 'left_wheel gates off (~/enable false): base stopped'
-
-            def said_so():
-                return any(s.name.endswith(': base') and s.message == reason
-                           and s.level == DiagnosticStatus.WARN
-                           for msg in list(diags) for s in msg.status)
-            listener.wait(said_so, 30, 'the base saying it stopped')
+            listener.wait(lambda: said(diags, lambda s: s.message == reason
+                                       and s.level == DiagnosticStatus.WARN), 30,
+                          'the base saying it stopped')
+            command.header.stamp = odom[-1].header.stamp
             pub.publish(command)
             out.wait_for(re.escape(f'cmd_vel refused: {reason}'), 30)
+        finally:
+            listener.close()
+        assert Processes.stop(child) == 0
+
+
+def test_twist_drives_a_base_told_use_stamped_vel_false(ros):
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import Twist
+    from nav_msgs.msg import Odometry
+    with Processes() as procs:
+        child = procs.start([*BASE_NODE, '--ros-args', '-p', 'use_stamped_vel:=false',
+                             '-p', 'enable_odom_tf:=false'])
+        out = Output(child)
+        out.wait_for('base on left_wheel and right_wheel', 60)
+        listener = Listener('base_test_twist')
+        try:
+            odom = listener.subscribe(Odometry, 'odom')
+            diags = listener.subscribe(DiagnosticArray, '/diagnostics')
+            pub = listener.node.create_publisher(Twist, 'cmd_vel', 10)
+            listener.wait(lambda: pub.get_subscription_count() > 0, 30, 'a cmd_vel reader')
+            assert listener.node.count_publishers('/tf') == 0          # enable_odom_tf false
+            command = Twist()
+            command.angular.z = 1.0
+            deadline = time.monotonic() + 60
+            while not (odom and odom[-1].pose.pose.orientation.z > 0.2):
+                assert time.monotonic() < deadline, 'the base never turned'
+                pub.publish(command)
+                time.sleep(0.05)
+            assert odom[-1].twist.twist.angular.z == pytest.approx(1.0, rel=0.05)
+            wrong = procs.start([sys.executable, '-c', OTHER_PUBLISHER,
+                                 'geometry_msgs/msg/TwistStamped'])
+            Output(wrong).wait_for('publishing', 60)
+            listener.wait(lambda: said(diags, lambda s: 'cmd_vel has a publisher of another '
+                                       'type (geometry_msgs/msg/TwistStamped)' in s.message
+                                       and values(s).get('cmd_vel type')
+                                       == 'geometry_msgs/msg/Twist'), 30,
+                          'the diagnostics naming the TwistStamped publisher')
+            Processes.stop(wrong)
         finally:
             listener.close()
         assert Processes.stop(child) == 0

@@ -117,3 +117,21 @@ def test_the_run_finishes_at_its_duration():
     assert run.work(budget=5.0) is None
     assert run.state == 'finished' and run.t == pytest.approx(0.05)
     assert said.lines[-1][1].startswith('finished: 0.05 s sim')
+
+
+def test_a_stamped_cmd_vel_older_than_the_timeout_is_ignored_and_the_timeout_runs_from_it():
+    # diff_drive_controller's TwistStamped rule: age = now - stamp; older than
+    # cmd_vel_timeout (0.5 s) is not taken; a zero stamp is now; the timeout counts from it.
+    run, said = new_run()
+    run.run_until(1.0)
+    refused = run.command(0.5, 0.0, stamp=0.4)
+    assert refused.startswith('cmd_vel stamped 0.400 s ignored: older than cmd_vel_timeout')
+    assert run.stale_commands == 1 and run.state == 'idle'
+    assert run.command(0.5, 0.0, stamp=0.0) is None and run.command_at == 1.0   # zero: now
+    assert run.command(0.5, 0.0, stamp=0.7) is None and run.command_at == 0.7
+    run.run_until(1.2)
+    assert run.state == 'running'
+    run.run_until(1.25)                     # 0.5 s after the stamp, not after its arrival
+    assert run.state == 'idle' and run.timeouts == 1
+    assert run.command(0.5, 0.0, stamp=99.0) is None and run.command_at == run.t   # future
+    assert run.diagnostics()[2]['cmd_vel_stale'] == '1'

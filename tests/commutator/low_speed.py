@@ -99,3 +99,21 @@ def measure(hall_count: int, setpoint: float, load: float, **kwargs: object) -> 
     mean, pp, duty = closed_loop(hall_count, setpoint, load, **kwargs)  # type: ignore[arg-type]
     ol_mean, ol_pp = open_loop(hall_count, duty, load)
     return LowSpeedPoint(hall_count, setpoint, load, mean, pp, duty, ol_mean, ol_pp)
+
+
+def zero_setpoint(hall_count: int, load: float, *, reverse_braking: bool = False,
+                  settle: float = SETTLE, window: float = WINDOW) -> tuple[float, float]:
+    """(mean speed, p-p speed) [rad/s] of the rotor held at a zero set-point from standstill
+    under a constant load: the mean is the angle travelled over the window / its length."""
+    motor = load_params(load_torque=load)
+    c = Commutator(CommutatorParams(hall_count=hall_count, pole_pairs=motor.pole_pairs),
+                   SpeedLoopParams(reverse_braking=reverse_braking))
+    c.set_speed(0.0)
+    loop = ClosedLoop(motor, c)
+    loop.run_until(settle)
+    loop.plant.samples(clear=True)
+    start = loop.plant.measurement().theta_m
+    loop.run_until(settle + window)
+    speed = loop.plant.samples()['omega_m']
+    return ((loop.plant.measurement().theta_m - start) / window,
+            float(speed.max() - speed.min()))

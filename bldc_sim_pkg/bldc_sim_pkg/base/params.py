@@ -91,6 +91,12 @@ NODE_SPECS: dict[str, Spec] = by_name((
          default='left_wheel_joint', read_only=True),
     Spec('right_wheel_name', '-', 'joint name of the right wheel in joint_states', kind=str,
          default='right_wheel_joint', read_only=True),
+    Spec('use_stamped_vel', '-', 'cmd_vel as geometry_msgs/TwistStamped (Jazzy\'s '
+         'diff_drive_controller; a stamp older than cmd_vel_timeout is ignored, a zero stamp '
+         'is now); false: geometry_msgs/Twist', kind=bool, default=True, read_only=True),
+    Spec('enable_odom_tf', '-', 'publish the odometry also as the transform odom_frame_id -> '
+         'base_frame_id on /tf (tf2_msgs/TFMessage), as diff_drive_controller does',
+         kind=bool, default=True, read_only=True),
     Spec('pose_covariance_diagonal', '-', 'odom pose covariance diagonal (x, y, z, roll, '
          'pitch, yaw) [m^2, rad^2]; all 0: derived from the Hall resolution '
          '(docs/base.md)', length=6, default=(0.0,) * 6, low=0.0, read_only=True),

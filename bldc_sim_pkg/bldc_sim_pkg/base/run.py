@@ -185,6 +185,7 @@ class BaseRun:
         self.command_at: float | None = None      # sim time it came
         self.commands = 0             # cmd_vel taken
         self.refused_commands = 0
+        self.stale_commands = 0       # stamped cmd_vel older than cmd_vel_timeout
         self.timeouts = 0
         self.stops = 0                # stops for gates off
         self.torque_mode = any(w.drive.mode == 'torque' for w in self.wheels)
@@ -202,9 +203,12 @@ class BaseRun:
                            '(cmd_vel refused); command each wheel\'s torque_command')
 
     # -- commands -----------------------------------------------------------------------------
-    def command(self, v: float, w: float) -> str | None:
+    def command(self, v: float, w: float, stamp: float | None = None) -> str | None:
         """A cmd_vel (linear.x [m/s], angular.z [rad/s]) from now on; None if taken (values
-        beyond the limits are taken and limited), else why it was refused."""
+        beyond the limits are taken and limited), else why it was refused. stamp: a stamped
+        command's time [s of sim time], as diff_drive_controller takes a TwistStamped: one
+        older than cmd_vel_timeout is refused, a zero stamp counts as now, and the timeout
+        runs from the stamp (from now for one in the future)."""
         if not (isinstance(v, (int, float)) and isinstance(w, (int, float))
                 and math.isfinite(v) and math.isfinite(w)):
             self.refused_commands += 1
@@ -212,8 +216,13 @@ class BaseRun:
         if self.state in ('stopped', 'fault', 'finished') or self.torque_mode:
             self.refused_commands += 1
             return f'cmd_vel refused: {self.reason}'
+        at = self.t if not stamp else min(float(stamp), self.t)
+        if self.t - at > self.base.cmd_vel_timeout + EPS_S:
+            self.stale_commands += 1
+            return (f'cmd_vel stamped {at:.3f} s ignored: older than cmd_vel_timeout '
+                    f'({self.base.cmd_vel_timeout:g} s) at t = {self.t:.3f} s')
         self.command_v, self.command_w = float(v), float(w)
-        self.command_at = self.t
+        self.command_at = at
         self.commands += 1
         if self.state != 'running':
             self.state, self.reason = 'running', 'following cmd_vel'
@@ -424,6 +433,7 @@ class BaseRun:
             'commanded v [m/s]': f'{self.limiter.v:.6g}',
             'commanded w [rad/s]': f'{self.limiter.w:.6g}',
             'cmd_vel_received': str(self.commands), 'cmd_vel_refused': str(self.refused_commands),
+            'cmd_vel_stale': str(self.stale_commands),
             'timeouts': str(self.timeouts), 'gate_stops': str(self.stops),
             'chunks': str(self.chunks), 'chunk [s]': f'{self.opts.chunk:g}',
         }

@@ -7,7 +7,8 @@ commutated by its own commutator (the libraries base_node runs), advanced chunk 
 Printed: the odometry at each corner and at the end against the ideal square (the base's
 kinematics alone: a held cmd_vel of v for T moves v T), and each wheel's torque ripple on the
 straight sides (per electrical period, from the 20 kHz samples, and as joint_states' effort
-shows it). -o DIR writes odom.csv, joint_states.csv and corners.csv.
+shows it). -o DIR writes odom.csv, joint_states.csv and corners.csv. --urdf FILE writes the
+base's robot model (what base_node publishes on robot_description, at the defaults) instead.
 """
 
 from __future__ import annotations
@@ -52,7 +53,14 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
                     help='sim time between the base\'s load updates [s] (default 0.001)')
     add_output(ap, 'folder for odom.csv, joint_states.csv and corners.csv (an existing '
                'folder is refused)')
+    ap.add_argument('--urdf', type=Path, metavar='FILE', default=None,
+                    help='write the base\'s URDF (the robot_description base_node publishes, '
+                         'at the defaults) to FILE and exit, running nothing')
     args = ap.parse_args(argv)
+    if args.urdf is not None:
+        if args.urdf.is_dir() or not args.urdf.parent.is_dir():
+            ap.error(f'argument --urdf: {args.urdf} is not a file in an existing folder')
+        return args
     from ..base import BaseParams
     base = BaseParams()
     if args.speed > base.linear_x_max_velocity:
@@ -138,6 +146,11 @@ def write_csv(path: Path, header: list[str], rows: Sequence[tuple[float, ...]]) 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(sys.argv[1:] if argv is None else argv)
     from ..base import BaseParams, BaseRun, RunOptions, default_drive
+    if args.urdf is not None:
+        from ..base.urdf import robot_description
+        args.urdf.write_text(robot_description(BaseParams()))
+        print(f'wrote {args.urdf}')
+        return 0
     from ..base.script import drive, ideal_poses, square
     base = BaseParams()
     try:

@@ -4,10 +4,13 @@ Three nodes: the two wheels' commutators as CommutatorNode(local=True) under the
 `left_wheel` and `right_wheel` (their topics, `~/enable` and `~/reset` services and
 parameters as for one drive: `left_wheel/bldc_commutator/enable`, ...), and the base
 (`bldc_base`), which runs both wheels' plants against them (base/run.py's BaseRun, paced to
-the wall clock x `rate`), subscribes `cmd_vel` (geometry_msgs/Twist: linear.x and angular.z;
-the other components are ignored, as diff_drive_controller does) and publishes `odom`
-(nav_msgs/Odometry), `joint_states` (both wheels in one message), `/clock` and
-`/diagnostics`. No /tf: tf2_msgs is not on PyPI (docs/base.md). The logic is base/'s; this
+the wall clock x `rate`), subscribes `cmd_vel` (geometry_msgs/TwistStamped as Jazzy's
+diff_drive_controller takes it, or geometry_msgs/Twist with use_stamped_vel false: linear.x
+and angular.z; the other components are ignored, as diff_drive_controller does) and publishes
+`odom` (nav_msgs/Odometry), `/tf` (odom -> base_link, tf2_msgs/TFMessage), `joint_states`
+(both wheels in one message), `robot_description` (the URDF, transient local), `/clock` and
+`/diagnostics`. A publisher on cmd_vel of another type than the one taken is named in the
+diagnostics (DDS does not match it, so nothing else would say so). The logic is base/'s; this
 module moves its messages.
 """
 
@@ -19,16 +22,19 @@ import sys
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import Twist
+from geometry_msgs.msg import TransformStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+from tf2_msgs.msg import TFMessage
 
 from bldc_commutator_pkg.interface.specs import ParameterError
-from bldc_commutator_pkg.interface.wire import OK, stop_ns
+from bldc_commutator_pkg.interface.wire import OK, WARN, ns_to_s, stop_ns
 from bldc_commutator_pkg.node import ros_params
 from bldc_commutator_pkg.node.commutator_node import CommutatorNode
 from bldc_commutator_pkg.node.messages import diagnostic_array
@@ -48,10 +54,15 @@ from ..base import (
     hall_covariances,
     yaw_quaternion,
 )
+from ..base.urdf import robot_description
 from ..plant import load_params
 
 ALL_SPECS = {**BASE_SPECS, **RUN_SPECS, **NODE_SPECS}
 DESCRIBE_PERIOD = 0.5      # s of wall time between refreshes of the wheels' descriptions
+TWIST_TYPES = {True: 'geometry_msgs/msg/TwistStamped', False: 'geometry_msgs/msg/Twist'}
+# robot_description as robot_state_publisher offers it: kept for late joiners.
+LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                     reliability=ReliabilityPolicy.RELIABLE)
 
 
 def _stamp(msg: Any, ns: int) -> None:
@@ -88,10 +99,23 @@ class BaseNode(DriveNode):
         self._joints = [values['left_wheel_name'], values['right_wheel_name']]
         self._clock_ns = 0
         self.odom_pub = self.create_publisher(Odometry, 'odom', 10)
+        self.tf_pub = (self.create_publisher(TFMessage, '/tf', 100)
+                       if values['enable_odom_tf'] else None)
         self.joint_pub = self.create_publisher(JointState, 'joint_states', 10)
         self.clock_pub = self.create_publisher(ClockMsg, '/clock', 10)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_subscription(Twist, 'cmd_vel', self._on_cmd_vel, 10)
+        self.description_pub = self.create_publisher(String, 'robot_description', LATCHED)
+        self.description_pub.publish(String(data=robot_description(
+            self.run.base, base_frame=self._frames[1], left_joint=self._joints[0],
+            right_joint=self._joints[1])))
+        self.stamped = values['use_stamped_vel']
+        self._cmd_vel_type = TWIST_TYPES[self.stamped]
+        self.other_cmd_vel_types: list[str] = []    # publishers' types we do not take
+        if self.stamped:
+            self.create_subscription(TwistStamped, 'cmd_vel', self._on_cmd_vel_stamped, 10)
+        else:
+            self.create_subscription(Twist, 'cmd_vel', self._on_cmd_vel, 10)
+        self._cmd_vel_topic = self.resolve_topic_name('cmd_vel')
         self.add_on_set_parameters_callback(self._on_set_parameters)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(1.0, self.status, clock=steady)
@@ -125,6 +149,30 @@ class BaseNode(DriveNode):
         refused = self.run.command(msg.linear.x, msg.angular.z)
         if refused:
             self.get_logger().warning(refused, throttle_duration_sec=1.0)
+
+    def _on_cmd_vel_stamped(self, msg: TwistStamped) -> None:
+        stamp = msg.header.stamp
+        refused = self.run.command(msg.twist.linear.x, msg.twist.angular.z,
+                                   ns_to_s(stamp.sec * 1_000_000_000 + stamp.nanosec))
+        if refused:
+            self.get_logger().warning(refused, throttle_duration_sec=1.0)
+
+    def _check_cmd_vel_types(self) -> None:
+        """The types of cmd_vel's publishers that this base does not take (they never
+        match its subscription); a change is logged."""
+        others = sorted({info.topic_type for info in
+                         self.get_publishers_info_by_topic(self._cmd_vel_topic)}
+                        - {self._cmd_vel_type})
+        if others != self.other_cmd_vel_types:
+            self.other_cmd_vel_types = others
+            if others:
+                self.get_logger().warning(self._mismatch())
+
+    def _mismatch(self) -> str:
+        switch = 'false' if self.stamped else 'true'
+        return (f'cmd_vel has a publisher of another type ({", ".join(self.other_cmd_vel_types)}'
+                f'): this base takes {self._cmd_vel_type} (use_stamped_vel:={switch} for the '
+                'other)')
 
     def _on_set_parameters(self, params) -> SetParametersResult:
         try:
@@ -164,10 +212,23 @@ class BaseNode(DriveNode):
         msg.twist.twist.angular.z = state.w
         msg.twist.covariance = self._twist_covariance
         self.odom_pub.publish(msg)
+        if self.tf_pub is not None:
+            tf = TransformStamped()
+            tf.header = msg.header
+            tf.child_frame_id = msg.child_frame_id
+            tf.transform.translation.x, tf.transform.translation.y = state.x, state.y
+            tf.transform.rotation = pose.orientation
+            self.tf_pub.publish(TFMessage(transforms=[tf]))
 
     def status(self) -> None:
+        self._check_cmd_vel_types()
         level, message, pairs = self.run.diagnostics()
         pairs['callback_errors'] = str(self.callback_errors)
+        pairs['cmd_vel type'] = self._cmd_vel_type
+        if self.other_cmd_vel_types:
+            pairs['cmd_vel publishers of another type'] = ', '.join(self.other_cmd_vel_types)
+            level = WARN if level == OK else level
+            message = f'{message}; {self._mismatch()}'
         self.diag_pub.publish(diagnostic_array(
             f'{self.get_fully_qualified_name()}: base', 'bldc_base', (level, message, pairs),
             stop_ns(self.run.t)))
