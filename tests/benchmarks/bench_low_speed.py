@@ -4,7 +4,8 @@ against the same plant open loop at the loop's mean duty.
 Default motor, voltage mode, the speed loop's defaults, a constant load from standstill; the
 rotor speed over 2 s after 3 s (tests/commutator/low_speed.py). Set-points 5, 10 and 15 % of
 the rated speed, loads 0, a quarter of rated and rated, 3 and 6 Halls; then the zero set-point
-(the rotor's mean speed over the same window, against one Hall edge per second). Prints the
+(the rotor's mean speed over the same window, against one Hall edge per second: from
+standstill, and stopped from 10 % with reverse_braking, as the base's wheels run). Prints the
 table of docs/commutator.md ("Speed loop"); --markdown as it stands there.
 Run: .venv/bin/python tests/benchmarks/bench_low_speed.py [--markdown]
 """
@@ -55,17 +56,20 @@ def main() -> None:
                       f'{100 * p.ripple_limit / setpoint:.1f} % | {p.duty:.4f} | '
                       f'{"met" if p.meets_goal else "MISSED"} |', flush=True)
     print()
-    print('| Halls | load [N m] | reverse_braking | mean speed [rad/s] | one edge per second '
-          '[rad/s] | p-p [rad/s] | goal |')
-    print('| --- | --- | --- | --- | --- | --- | --- |')
+    print('| Halls | load [N m] | reverse_braking | from | mean speed [rad/s] | one edge per '
+          'second [rad/s] | p-p [rad/s] | goal |')
+    print('| --- | --- | --- | --- | --- | --- | --- | --- |')
+    stop_from = 0.10 * motor.rated_speed
     for halls in HALLS:
         edge = 2.0 * math.pi / (2 * halls * motor.pole_pairs)
-        for braking in (False, True):
+        for braking, from_speed in ((False, 0.0), (True, stop_from)):
             for load in loads:
-                mean, pp = zero_setpoint(halls, load, reverse_braking=braking)
+                mean, pp = zero_setpoint(halls, load, reverse_braking=braking,
+                                         from_speed=from_speed)
                 met = abs(mean) < edge
                 failed += not met
-                print(f'| {halls} | {load:g} | {str(braking).lower()} | {mean:+.4f} | '
+                start = f'{from_speed:.2f} rad/s' if from_speed else 'standstill'
+                print(f'| {halls} | {load:g} | {str(braking).lower()} | {start} | {mean:+.4f} | '
                       f'{edge:.3f} | {pp:.3f} | {"met" if met else "MISSED"} |', flush=True)
     if not args.markdown:
         print(f'\n{failed} point(s) missed the goal; window {WINDOW:g} s after {SETTLE:g} s; '

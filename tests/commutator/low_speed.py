@@ -102,14 +102,19 @@ def measure(hall_count: int, setpoint: float, load: float, **kwargs: object) -> 
 
 
 def zero_setpoint(hall_count: int, load: float, *, reverse_braking: bool = False,
-                  settle: float = SETTLE, window: float = WINDOW) -> tuple[float, float]:
-    """(mean speed, p-p speed) [rad/s] of the rotor held at a zero set-point from standstill
-    under a constant load: the mean is the angle travelled over the window / its length."""
+                  from_speed: float = 0.0, settle: float = SETTLE, window: float = WINDOW
+                  ) -> tuple[float, float]:
+    """(mean speed, p-p speed) [rad/s] of the rotor held at a zero set-point under a constant
+    load: from standstill, or commanded to 0 after 0.5 s at from_speed. The mean is the angle
+    travelled over the window / its length."""
     motor = load_params(load_torque=load)
     c = Commutator(CommutatorParams(hall_count=hall_count, pole_pairs=motor.pole_pairs),
                    SpeedLoopParams(reverse_braking=reverse_braking))
-    c.set_speed(0.0)
+    c.set_speed(from_speed)
     loop = ClosedLoop(motor, c)
+    if from_speed:
+        loop.run_until(0.5)
+        c.set_speed(0.0)
     loop.run_until(settle)
     loop.plant.samples(clear=True)
     start = loop.plant.measurement().theta_m
