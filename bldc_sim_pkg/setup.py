@@ -46,6 +46,8 @@ setup(
             # the differential-drive base on two wheel drives (one process) and its demo
             'base_node = bldc_sim_pkg.nodes.base_node:main',
             'bldc_base = bldc_sim_pkg.cli.base:main',
+            # a keyboard teleop in the shape of teleop_twist_keyboard (stamped by default)
+            'bldc_teleop = bldc_sim_pkg.cli.teleop:main',
         ],
     },
 )
