@@ -146,7 +146,8 @@ class SpeedLoop:
         edge's boundary moved on between edges); the integral then takes the angle the
         reference travelled less the angle the rotor did since the last tick, so it holds
         the position error, and omega_m only the proportional term. None: unknown (before
-        the first edge, after a fault), and the integral takes omega_m dt instead."""
+        the first edge, after a fault), and the integral takes omega_m dt instead, as it does
+        at a zero reference."""
         dt = 0.0 if self._t is None else t - self._t
         self._t = t
         last_angle, self._angle = self._angle, angle_m
@@ -159,8 +160,11 @@ class SpeedLoop:
         low, high = self._limits()
         error = reference - omega_m
         proportional = self.kp * error
+        # At a zero reference there is no speed to hold exactly, and the angle's quantum (a
+        # sector) would be the integral's step: the rotor would rock across a boundary. The
+        # estimate, zero while the rotor stands, lets the integral rest there instead.
         travelled = (angle_m - last_angle if angle_m is not None and last_angle is not None
-                     else omega_m * dt)
+                     and reference != 0.0 else omega_m * dt)
         ki = self.ki * schedule_factor(reference, self.schedule_speed)
         increment = ki * (reference * dt - travelled)
         unsaturated = proportional + self.integral + increment
