@@ -34,9 +34,9 @@ def ros():
 class Terminal:
     """A child on a pseudo-terminal: type(keys), and what it printed so far."""
 
-    def __init__(self, procs: Processes, argv: list[str]) -> None:
+    def __init__(self, procs: Processes, argv: list[str], **popen) -> None:
         self.master, slave = os.openpty()
-        self.child = procs.start(argv, stdin=slave, stdout=slave, stderr=slave)
+        self.child = procs.start(argv, stdin=slave, stdout=slave, stderr=slave, **popen)
         os.close(slave)
         self.text = ''
         self._thread = threading.Thread(target=self._read, daemon=True)

@@ -119,7 +119,7 @@ def read_key(fd: int, timeout: float | None) -> str | None:
     """One key from the terminal in raw mode ('' at end of input; None after timeout s)."""
     settings = termios.tcgetattr(fd)
     try:
-        tty.setraw(fd)
+        tty.setraw(fd, termios.TCSANOW)      # keys typed ahead are kept, not flushed
         ready, _, _ = select.select([fd], [], [], timeout)
         return os.read(fd, 1).decode(errors='replace') if ready else None
     finally:
