@@ -87,7 +87,7 @@ def test_the_compare_command(rated_3hall, tmp_path):
                                  str(tmp_path / 'report')], capture_output=True, text=True,
                           timeout=120)
     assert done.returncode == 0, done.stderr
-    assert 'p-p ripple 6-Hall vs 3-Hall: -14.' in done.stdout
+    assert 'p-p ripple 6-Hall vs 3-Hall: -15.' in done.stdout
     assert (tmp_path / 'report' / 'report.md').exists()
     for argv, message in (([str(tmp_path / 'three')], 'two or more bags'),
                           ([str(tmp_path / 'three'), str(tmp_path / 'nothing')], 'nothing'),

@@ -70,7 +70,7 @@ def test_the_rated_point_compares_the_modes_in_rad_per_s(capsys):
     code, out, _ = run_demo(capsys, '--duration', '0.45', '--settle', '0.35')
     assert code == 0 and '!' not in out
     assert 'rad/s' in out and ' r/s' not in out
-    assert 'p-p ripple 6-Hall vs 3-Hall: -14.' in out
+    assert 'p-p ripple 6-Hall vs 3-Hall: -15.' in out
 
 
 def test_an_overhauling_load_stops_at_the_over_speed_guard(capsys):

@@ -19,7 +19,7 @@ def test_the_demo_over_ros_records_compares_and_reports(tmp_path):
                           env=ros_env())
     assert done.returncode == 0, done.stdout + done.stderr
     assert 'over ROS 2 (lock-step, two processes)' in done.stdout
-    assert 'p-p ripple 6-Hall vs 3-Hall: -14.' in done.stdout and '!' not in done.stdout
+    assert 'p-p ripple 6-Hall vs 3-Hall: -15.' in done.stdout and '!' not in done.stdout
     report = (out / 'report.md').read_text()
     assert 'eq. 9 x I' in report and (out / 'torque_vs_angle.png').stat().st_size > 10_000
     # The same figures as the in-process loop (the nodes carry times as integer ns).

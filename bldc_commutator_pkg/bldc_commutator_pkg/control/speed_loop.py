@@ -169,9 +169,15 @@ class SpeedLoop:
         increment = ki * (reference * dt - travelled)
         unsaturated = proportional + self.integral + increment
         # Anti-windup by clamping: integrate only while the output is inside its limits or the
-        # increment drives it back inside.
+        # increment drives it back inside; an increment that would carry the output past a
+        # limit takes it to the limit and no further (the output saturates, as it must where
+        # the drive cannot do what is asked).
         if low < unsaturated < high or (unsaturated >= high) == (increment < 0.0):
             self.integral = min(max(self.integral + increment, low), high)
+        elif unsaturated >= high:
+            self.integral = min(max(self.integral, high - proportional), high)
+        else:
+            self.integral = max(min(self.integral, low - proportional), low)
         self.duty = min(max(proportional + self.integral, low), high)
         return self.duty
 
