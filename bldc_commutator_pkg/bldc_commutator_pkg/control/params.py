@@ -62,10 +62,10 @@ SPECS: dict[str, Spec] = by_name((
     Spec('control_rate_hz', 'Hz', 'speed-loop update rate (control ticks)',
          default=2000.0, low=1.0, high=1e6, read_only=True),
     Spec('gain_schedule_speed', 'rad/s', 'below this speed set-point (the ramped one, either '
-         'way) the integral gain ki scales down in proportion to it, to 0.05 ki at standstill: '
-         'the Hall edges that measure the rotor come in proportion to its speed, and a loop '
-         'as fast as at speed limit-cycles between them (docs/commutator.md, speed loop); 0: '
-         'ki at every speed', default=33.5, low=0.0, high=1e4),
+         'way) the integral gain ki scales down in proportion to it, to ki / 4 at a quarter of '
+         'it and below: the Hall edges that measure the rotor come in proportion to its speed, '
+         'and a loop as fast as at speed limit-cycles between them (docs/commutator.md, speed '
+         'loop); 0: ki at every speed', default=33.5, low=0.0, high=1e4),
     Spec('reverse_braking', '-', 'let the loop command the reverse table to brake (plugging, '
          'no current limit); false: output stays on the set-point side of zero',
          kind=bool, default=False),

@@ -1,5 +1,8 @@
 """Speed loop: set-point rate limit, PI with anti-windup, duty limits, or open-loop duty.
 
+In voltage mode the integral takes the rotor angle from the Hall edges (the position error)
+and its gain is scheduled below gain_schedule_speed (docs/commutator.md, "Speed loop").
+
 The output is a signed duty: its sign picks the table direction, its size the PWM duty. In the
 current-regulated modes the same loop, with its own gains and limit (cascade), outputs a signed
 current reference [A] for the inner current loop instead.
@@ -16,8 +19,9 @@ from .params import SpeedLoopParams
 __all__ = ['GAIN_SCHEDULE_FLOOR', 'SpeedLoop', 'SpeedLoopState', 'design_speed_gains',
            'schedule_factor', 'speed_estimate_delay']
 
-# The integral gain's factor at standstill (gain_schedule_speed): what holds the rotor where it
-# stands (its angle is the integral's input) at a zero set-point.
+# The integral gain's least factor (gain_schedule_speed), at the lowest set-points and at a
+# zero one: enough to take up a held load promptly (at 0.05 a rated load at a zero set-point
+# rolled the rotor back more than a revolution before the integral held it).
 GAIN_SCHEDULE_FLOOR = 0.25
 
 
