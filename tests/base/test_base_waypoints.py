@@ -40,8 +40,9 @@ def wrap(angle: float) -> float:
 
 class WaypointFollower:
     """Turn toward the next waypoint in place, then pure pursuit along the segment to it,
-    slowing down to stop on it; at the end turn back to the start heading. One command per
-    odom message: step(x, y, yaw) -> (v, w) or None when done."""
+    slowing down to stop on it; at the end turn back to the start heading and wait until the
+    base stands. One command per odom message: step(x, y, yaw, moving) -> (v, w); `phase` is
+    'done' at the end."""
 
     SPEED, TURN = 0.4, 1.0           # m/s, rad/s: cruise
     LOOKAHEAD = 0.3                  # m
@@ -55,6 +56,7 @@ class WaypointFollower:
         self.start = (0.0, 0.0)
         self.phase = 'turn'
         self.reached: list[tuple[float, float]] = []     # the pose where each was reached
+        self.end = (0, 0.0, 0.0, 0.0)    # (stamp ns, x, y, yaw) where it stood, done
 
     def _turn_toward(self, error: float) -> float | None:
         if abs(error) < self.ALIGNED:
@@ -62,13 +64,16 @@ class WaypointFollower:
         rate = min(self.TURN, math.sqrt(2 * self.ANGULAR_DECEL * abs(error)), 4.0 * abs(error))
         return math.copysign(max(rate, 0.03), error)
 
-    def step(self, x: float, y: float, yaw: float) -> tuple[float, float] | None:
+    def step(self, x: float, y: float, yaw: float, moving: bool = False
+             ) -> tuple[float, float]:
         if self.phase == 'done':
-            return None
+            return 0.0, 0.0
         if self.phase == 'final':
             w = self._turn_toward(wrap(self.final_heading - yaw))
             if w is None:
-                self.phase = 'done'
+                # done once the base stands aligned (the odometry it answers may lag the base
+                # on a loaded machine: it may still be turning)
+                self.phase = 'final' if moving else 'done'
                 return 0.0, 0.0
             return 0.0, w
         gx, gy = self.waypoints[self.index]
@@ -136,10 +141,12 @@ def test_a_waypoint_follower_drives_the_base_around_a_square(ros, tmp_path):
                 yaw = 2.0 * math.atan2(q.z, q.w)
                 stamp = msg.header.stamp
                 seen.append((stamp.sec * 1_000_000_000 + stamp.nanosec, p.x, p.y, yaw))
-                command = follower.step(p.x, p.y, yaw)
-                if command is None:
+                twist = msg.twist.twist
+                moving = abs(twist.linear.x) > 1e-4 or abs(twist.angular.z) > 1e-3
+                command = follower.step(p.x, p.y, yaw, moving)
+                if follower.phase == 'done' and not done.is_set():
+                    follower.end = seen[-1]
                     done.set()
-                    return
                 out_msg = TwistStamped()
                 out_msg.header.stamp = msg.header.stamp
                 out_msg.header.frame_id = 'base_link'
@@ -159,13 +166,13 @@ def test_a_waypoint_follower_drives_the_base_around_a_square(ros, tmp_path):
     assert len(follower.reached) == len(SQUARE)
     for (x, y), (gx, gy) in zip(follower.reached, SQUARE, strict=True):
         assert math.hypot(x - gx, y - gy) < REACHED, (x, y, gx, gy)
-    _, x, y, yaw = seen[-1]
+    _, x, y, yaw = follower.end
     assert math.hypot(x, y) < REACHED and abs(wrap(yaw)) < FINAL_HEADING, (x, y, yaw)
     print('waypoint errors [mm]:', ', '.join(
         f'{1e3 * math.hypot(x - gx, y - gy):.1f}'
         for (x, y), (gx, gy) in zip(follower.reached, SQUARE, strict=True)),
         f'; end {1e3 * math.hypot(x, y):.1f} mm, {math.degrees(wrap(yaw)):.3f} deg, '
-        f'{seen[-1][0] * 1e-9:.1f} s of sim time')
+        f'{follower.end[0] * 1e-9:.1f} s of sim time')
     # the bag, read by rosbags: the odometry the follower saw, and its commands, stamped
     messages = rosbags_messages(bag)
     topics = {topic for topic, _, _ in messages}

@@ -136,6 +136,7 @@ def main(argv: list[str] | None = None) -> int:
     from rclpy.utilities import remove_ros_args
 
     from bldc_commutator_pkg.node.discovery import keep_discovery_local
+    from bldc_commutator_pkg.node.spin import wait_until_acked
     keep_discovery_local('bldc_teleop')
     try:
         rclpy.init(args=['bldc_teleop', *ros_args])
@@ -183,6 +184,7 @@ def main(argv: list[str] | None = None) -> int:
         pass
     finally:
         send((0.0, 0.0, 0.0, 0.0))
+        wait_until_acked((pub,))         # the stop reaches the base before the writer goes
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
