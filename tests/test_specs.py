@@ -33,8 +33,8 @@ def test_a_key_given_twice_in_a_file_is_refused_naming_the_key(tmp_path):
     # Regression: duplicate keys were accepted, the last value winning.
     path = tmp_path / 'motor.yaml'
     path.write_text(default_motor_path().read_text() + 'resistance: 0.3\n')
-    with pytest.raises(ParameterError, match=rf"{path}: parameter 'resistance' is given twice "
-                                             r'\(lines \d+ and \d+\)'):
+    with pytest.raises(ParameterError, match=rf"parameter file {path}: key 'resistance' is given "
+                                             r'twice \(lines \d+ and \d+\)'):
         load_params(path)
 
 

@@ -12,20 +12,18 @@ import argparse
 import math
 import sys
 from collections.abc import Callable
-from typing import Any, NoReturn, TypeVar
+from typing import Any, TypeVar
+
+# One parser for the nodes and the commands of both packages: one-line errors, negative numbers
+# as values (the commutator package's, the lower of the two).
+from bldc_commutator_pkg.command_line import OneLineParser as OneLineParser
+from bldc_commutator_pkg.command_line import split_ros_args as split_ros_args
 
 Number = TypeVar('Number', int, float)
 
 
 class UsageError(Exception):
     """A user's mistake found after parsing: reported in one line, exit code 2 (`user_error`)."""
-
-
-class OneLineParser(argparse.ArgumentParser):
-    """An ArgumentParser whose errors are one line on stderr (no usage block) and exit code 2."""
-
-    def error(self, message: str) -> NoReturn:
-        self.exit(2, f'{self.prog}: error: {message}\n')
 
 
 def finite_float(text: str) -> float:
@@ -83,14 +81,6 @@ def remap(text: str) -> tuple[str, str]:
     if not sep or not old or not new:
         raise argparse.ArgumentTypeError(f'{text!r} is not old:=new')
     return old, new
-
-
-def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
-    """(our arguments, ROS arguments from `--ros-args` on, with `--ros-args` itself)."""
-    if '--ros-args' in argv:
-        i = argv.index('--ros-args')
-        return argv[:i], argv[i:]
-    return argv, []
 
 
 def user_error(prog: str, error: Exception | str) -> int:

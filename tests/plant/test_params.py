@@ -38,9 +38,9 @@ def test_unknown_and_missing_names_are_reported(tmp_path):
     with pytest.raises(ParameterError, match=f'{path}.*missing parameter.*inertia'):
         load_params(path)
     path.write_text('resistance: [1, 2')
-    with pytest.raises(ParameterError, match='not valid YAML'):
+    with pytest.raises(ParameterError, match=f'parameter file {path} is not YAML'):
         load_params(path)
-    with pytest.raises(ParameterError, match='cannot read'):
+    with pytest.raises(ParameterError, match='absent.yaml: no such file'):
         load_params(tmp_path / 'absent.yaml')
 
 

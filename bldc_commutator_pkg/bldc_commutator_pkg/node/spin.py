@@ -31,6 +31,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.subscription import Subscription
 
+from ..command_line import node_arguments
 from ..interface.specs import ParameterError
 from ..interface.wire import ERROR, WARN
 from .discovery import keep_discovery_local
@@ -222,7 +223,10 @@ def _turn(executor: Executor, nodes: Sequence[DriveNode], timeout: float) -> Non
 def main(prog: str, build: Callable[[], Sequence[DriveNode]], args: list[str] | None = None
          ) -> int:
     """Run the nodes `build` makes until they are done or the process is told to stop; the
-    process's exit code (the highest of the nodes')."""
+    process's exit code (the highest of the nodes'). `--help` prints the docstring of the
+    module that defines `build` (the node's) and exits 0 before ROS starts."""
+    args = node_arguments(prog, sys.argv if args is None else args,
+                          getattr(sys.modules.get(build.__module__), '__doc__', None))
     keep_discovery_local(prog)
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)

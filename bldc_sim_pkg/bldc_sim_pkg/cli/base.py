@@ -26,6 +26,7 @@ import numpy as np
 from ..argtypes import OneLineParser, at_most, positive_float, user_error
 from ..plant import SAMPLE_COLUMNS, ParameterError, PlantError
 from .options import add_output
+from .stopping import interruptible
 
 CMD_PERIOD = 0.1          # s of sim time between cmd_vel messages
 SETTLE = 0.3              # s after a side's ramp up before its ripple is taken
@@ -135,6 +136,7 @@ def write_csv(path: Path, header: list[str], rows: Sequence[tuple[float, ...]]) 
         out.writerows([f'{v:.9g}' for v in row] for row in rows)
 
 
+@interruptible
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(sys.argv[1:] if argv is None else argv)
     from ..base import BaseParams, BaseRun, RunOptions, default_drive

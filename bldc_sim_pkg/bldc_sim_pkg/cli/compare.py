@@ -15,6 +15,7 @@ from ..argtypes import OneLineParser, nonnegative_float, user_error
 from ..bag import BagError
 from ..bag.errors import one_line
 from .options import add_output
+from .stopping import interruptible
 
 
 def parse_args(argv: list[str]):
@@ -41,6 +42,7 @@ def parse_args(argv: list[str]):
     return args
 
 
+@interruptible
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(sys.argv[1:] if argv is None else argv)
     try:

@@ -25,6 +25,7 @@ import yaml
 
 from ..argtypes import OneLineParser, UsageError, nonnegative_float, user_error, warn_deprecated
 from .options import add_output, default_bag_dir
+from .ros_values import load_yaml_file
 
 GRACE_S = 5.0
 NODE_NAMES = {'plant': 'bldc_plant', 'commutator': 'bldc_commutator'}
@@ -38,12 +39,7 @@ def default_config() -> Path:
 
 
 def read_config(path: Path) -> dict:
-    try:
-        config = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise UsageError(f'cannot read config {path}: {exc.strerror}') from None
-    except yaml.YAMLError as exc:
-        raise UsageError(f'config {path} is not valid YAML: {exc}') from None
+    config = load_yaml_file(path, f'config {path}')
     if not isinstance(config, dict):
         raise UsageError(f'config {path}: expected a mapping with plant: and commutator:')
     allowed = ('namespace', 'plant', 'commutator')

@@ -53,7 +53,7 @@ from ..bag.replay import (
     starting_values,
 )
 from .options import add_output
-from .ros_values import load_yaml
+from .ros_values import load_yaml, load_yaml_file
 
 PROG = 'bldc_bag replay'
 _PARTS = __doc__.split('\n\n', 2)
@@ -154,11 +154,7 @@ def _node_pattern(key: str) -> re.Pattern[str]:
 def file_values(path: Path, namespace: str) -> list[tuple[str, Any, str]]:
     """The parameters a ROS params file gives the commutator node (its name in the drive's
     namespace, or a wildcard), in the file's order."""
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise UsageError(f'--commutator-params {path}: {exc.strerror or exc}') from None
-    document = load_yaml(text, f'--commutator-params {path}')
+    document = load_yaml_file(path, f'--commutator-params {path}')
     if not isinstance(document, dict):
         raise UsageError(f'--commutator-params {path}: expected a ROS params file (NODE: '
                          '{ros__parameters: {...}})')

@@ -31,7 +31,11 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any, TypeVar
 
+from bldc_commutator_pkg.command_line import check_params_files
+from bldc_commutator_pkg.yaml_input import InputError
+
 from ..argtypes import UsageError, nonnegative_float, positive_float, split_ros_args, user_error
+from .stopping import INTERRUPTED, interrupted_by_stop_signals, quiet_stdout
 
 # Topics every node has, the tool's own included: seeing only these means discovery has not
 # found another node yet.
@@ -121,14 +125,22 @@ class RosTool:
     def __init__(self, prog: str, ros_args: Sequence[str]) -> None:
         import rclpy
         from rclpy.node import Node
+        from rclpy.signals import SignalHandlerOptions
 
         from bldc_commutator_pkg.node.discovery import keep_discovery_local
         self.rclpy = rclpy
         self.prog = prog
+        try:
+            check_params_files(ros_args)       # rcl would wait on a FIFO for ever
+        except InputError as exc:
+            raise UsageError(str(exc)) from None
         keep_discovery_local(prog)
         with stderr_held() as held:   # rcl logs a malformed --ros-args before it raises
             try:
-                rclpy.init(args=[prog, *ros_args])
+                # No rclpy signal handlers: they would shut ROS down under the tool
+                # (ExternalShutdownException); SIGINT and SIGTERM are the tool's (stopping).
+                rclpy.init(args=[prog, *ros_args],
+                           signal_handler_options=SignalHandlerOptions.NO)
             except Exception as exc:
                 held.drop()
                 raise UsageError(f'bad --ros-args: {str(exc).splitlines()[0]}') from None
@@ -302,22 +314,28 @@ def run(prog: str, parse_args: Callable[[list[str]], argparse.Namespace],
         prepare: Callable[[argparse.Namespace], None] | None = None) -> int:
     """A tool's main: parse (exit code 2 on a bad flag), `prepare` (checks that need no ROS,
     e.g. a message's values, so a mistake is refused before anything starts), then the
-    command; a UsageError is one line and exit code 2, NoAnswerError one line and exit code 1."""
+    command; a UsageError is one line and exit code 2, NoAnswerError one line and exit code 1,
+    SIGINT or SIGTERM the end as from Ctrl-C (exit code 0, `stopping`)."""
     ours, ros_args = split_ros_args(sys.argv[1:] if argv is None else list(argv))
     args = parse_args(ours)
     tool = None
     try:
-        if prepare is not None:
-            prepare(args)
-        tool = RosTool(prog, ros_args)
-        return commands[args.command](tool, args)
+        with interrupted_by_stop_signals():
+            try:
+                if prepare is not None:
+                    prepare(args)
+                tool = RosTool(prog, ros_args)
+                return commands[args.command](tool, args)
+            finally:
+                if tool is not None:
+                    tool.close()
     except UsageError as exc:
         return user_error(prog, exc)
     except NoAnswerError as exc:
         print(f'{prog}: {exc}', file=sys.stderr)
         return 1
-    except (KeyboardInterrupt, BrokenPipeError):
+    except KeyboardInterrupt:
+        return INTERRUPTED
+    except BrokenPipeError:
+        quiet_stdout()
         return 0
-    finally:
-        if tool is not None:
-            tool.close()

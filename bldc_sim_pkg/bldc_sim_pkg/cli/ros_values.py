@@ -2,9 +2,11 @@
 becomes a ROS message (bldc_topic pub, bldc_service call) or a message becomes text (bldc_topic
 echo, the service responses).
 
-- `load_yaml` reads the text `ros2 topic pub` takes (`"{data: 120.0}"`), one line on a syntax
-  error. It reads YAML 1.1 as ros2 does, and also YAML 1.2's floats: `1e300` and `-2.5E-3` (no
-  dot) are numbers, as are unquoted `nan`, `inf` and `-inf`; quoted, they stay strings.
+- `load_yaml` reads the text `ros2 topic pub` takes (`"{data: 120.0}"`) and `load_yaml_file`
+  a YAML file, both through the one loader (`bldc_commutator_pkg.yaml_input`: limits, checked
+  tags, UTF-8), a mistake one line (UsageError). YAML 1.1 as ros2 reads it, and also YAML
+  1.2's floats: `1e300` and `-2.5E-3` (no dot) are numbers, as are unquoted `nan`, `inf` and
+  `-inf`; quoted, they stay strings.
 - `fill` walks a message's fields by their ROS types (`SLOT_TYPES`), so it works for any
   installed message: nested messages as mappings, arrays and sequences as lists, a
   builtin_interfaces/Time as `{sec: .., nanosec: ..}` or `now`, a std_msgs/Header as a mapping
@@ -24,12 +26,12 @@ from __future__ import annotations
 
 import importlib
 import math
+import os
 import re
 import time
 from collections.abc import Callable, Mapping
 from typing import Any
 
-import yaml
 from rosidl_parser.definition import (
     AbstractGenericString,
     AbstractNestedType,
@@ -38,6 +40,9 @@ from rosidl_parser.definition import (
     BoundedSequence,
     NamespacedType,
 )
+
+from bldc_commutator_pkg import yaml_input
+from bldc_commutator_pkg.yaml_input import OverflowedFloat
 
 from ..argtypes import UsageError
 
@@ -61,53 +66,30 @@ class FieldError(UsageError):
 
 
 # -- YAML ------------------------------------------------------------------------------------
-class _Loader(yaml.SafeLoader):
-    """PyYAML's safe loader, with YAML 1.2's exponent floats and bare nan/inf as floats."""
-
-
-_Loader.add_implicit_resolver(
-    'tag:yaml.org,2002:float',
-    re.compile(r'''^(?:[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+
-                  |[-+]?\.[0-9_]+[eE][-+]?[0-9]+
-                  |[-+]?(?:[iI][nN][fF](?:[iI][nN][iI][tT][yY])?)
-                  |[nN][aA][nN])$''', re.X),
-    list('-+0123456789.iInN'))
-
-
-class OverflowedFloat(float):
-    """A float literal beyond a double's range (1e400): inf to Python, refused as a value."""
-
-    text = ''
-
-
-def _construct_float(loader: yaml.SafeLoader, node: yaml.ScalarNode) -> float:
-    value = loader.construct_yaml_float(node)
-    if math.isinf(value) and 'inf' not in str(node.value).lower():
-        overflowed = OverflowedFloat(value)
-        overflowed.text = str(node.value)
-        return overflowed
-    return value
-
-
-_Loader.add_constructor('tag:yaml.org,2002:float', _construct_float)
-
-
 def out_of_double_range(value: Any) -> bool:
     """A float literal that no double holds (1e400, -1e999)."""
     return isinstance(value, OverflowedFloat)
 
 
 def load_yaml(text: str, what: str) -> Any:
-    """The value of YAML `text` (None for an empty one); a syntax error is one line naming
-    `what` (e.g. 'VALUES') and where."""
+    """The value of YAML `text` given on the command line (None for an empty one), read by
+    the one loader; a mistake (not YAML, beyond its limits, a bad tagged value) is one line
+    naming `what` (e.g. 'VALUES'), where, and the text."""
     try:
-        return yaml.load(text, Loader=_Loader)   # noqa: S506 (a safe loader)
-    except yaml.YAMLError as exc:
-        problem = getattr(exc, 'problem', None) or str(exc).splitlines()[0]
-        mark = getattr(exc, 'problem_mark', None)
-        where = f' at column {mark.column + 1}' if mark is not None and mark.line == 0 else (
-            f' at line {mark.line + 1}, column {mark.column + 1}' if mark is not None else '')
-        raise UsageError(f'{what} is not YAML: {problem}{where}: {text!r}') from None
+        return yaml_input.load(text, what)
+    except yaml_input.InputError as exc:
+        shown = repr(text) if len(text) <= 60 else repr(text[:57]) + '...'
+        raise UsageError(f'{exc}: {shown}') from None
+
+
+def load_yaml_file(path: str | os.PathLike[str], what: str) -> Any:
+    """The YAML document of a file named on the command line, read by the one loader; one
+    line naming `what` (e.g. 'config x.yaml') if it is no regular file, too big, not UTF-8,
+    not YAML or beyond the loader's limits."""
+    try:
+        return yaml_input.load_file(path, what)
+    except yaml_input.InputError as exc:
+        raise UsageError(str(exc)) from None
 
 
 # -- types -----------------------------------------------------------------------------------

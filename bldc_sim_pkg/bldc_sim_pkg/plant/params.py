@@ -14,8 +14,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-import yaml
-
+from bldc_commutator_pkg import yaml_input
 from bldc_commutator_pkg.interface.specs import (
     ParameterError,
     Spec,
@@ -223,33 +222,13 @@ def _plain(value: Any) -> Any:
     return list(value) if isinstance(value, tuple) else value
 
 
-class _UniqueKeyLoader(yaml.SafeLoader):
-    """A YAML loader that refuses a key given twice (the default keeps the last silently)."""
-
-
-def _unique_mapping(loader: _UniqueKeyLoader, node: yaml.MappingNode) -> dict:
-    seen: dict[Any, int] = {}
-    for key_node, _ in node.value:
-        key = loader.construct_object(key_node)
-        line = key_node.start_mark.line + 1
-        if key in seen:
-            raise ParameterError(f'parameter {key!r} is given twice (lines {seen[key]} and '
-                                 f'{line}); name each parameter once')
-        seen[key] = line
-    return loader.construct_mapping(node)
-
-
-_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _unique_mapping)
-
-
-def read_yaml_mapping(text: str, source: str) -> dict[str, Any]:
-    """A YAML mapping of names to values, each name once; errors name `source`."""
+def read_yaml_mapping(path: str | Path, source: str) -> dict[str, Any]:
+    """A YAML file's mapping of names to values, each name once, read by the one loader
+    (a regular file within its limits); errors name `source`."""
     try:
-        values = yaml.load(text, Loader=_UniqueKeyLoader)  # a SafeLoader
-    except ParameterError as exc:
-        raise ParameterError(f'{source}: {exc}') from None
-    except yaml.YAMLError as exc:
-        raise ParameterError(f'{source}: not valid YAML: {exc}') from None
+        values = yaml_input.load_file(path, f'parameter file {source}')
+    except yaml_input.InputError as exc:
+        raise ParameterError(str(exc)) from None
     if not isinstance(values, dict):
         raise ParameterError(f'{source}: expected a mapping of parameter names to values')
     return values
@@ -275,11 +254,7 @@ def load_params(path: str | Path | None = None, *, overrides_from: str = 'keywor
         source = f'<package>/config/{DEFAULT_MOTOR_FILE}'
     else:
         source = str(path)
-    try:
-        text = Path(path).read_text()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ParameterError(f'cannot read parameter file {source}: {exc}') from None
-    values = check_mapping(SPECS_BY_NAME, read_yaml_mapping(text, source), source=source,
+    values = check_mapping(SPECS_BY_NAME, read_yaml_mapping(path, source), source=source,
                            require_all=False)
     values.update(check_mapping(SPECS_BY_NAME, overrides, source=overrides_from,
                                 require_all=False))
