@@ -26,7 +26,7 @@ import numpy as np
 from ..argtypes import OneLineParser, at_most, positive_float, user_error
 from ..plant import SAMPLE_COLUMNS, ParameterError, PlantError
 from .options import add_output
-from .stopping import interruptible
+from .stopping import INTERRUPTED, interruptible
 
 CMD_PERIOD = 0.1          # s of sim time between cmd_vel messages
 SETTLE = 0.3              # s after a side's ramp up before its ripple is taken
@@ -169,6 +169,10 @@ def main(argv: list[str] | None = None) -> int:
         poses = drive(run, segments, CMD_PERIOD)
     except PlantError as exc:
         return user_error('bldc_base', exc)
+    except KeyboardInterrupt:                        # Ctrl-C or SIGTERM: where it got to
+        print(f'bldc_base: stopped after {run.t:g} s of sim time '
+              f'({time.perf_counter() - wall0:.1f} s wall), before the square was done')
+        return INTERRUPTED
     wall = time.perf_counter() - wall0
     if run.state == 'fault':
         print(f'bldc_base: the run ended at a fault: {run.reason}', file=sys.stderr)
