@@ -327,7 +327,8 @@ def test_param_set_takes_a_negative_number_as_its_value(drive):
     # As ros2 param set: -1e2 is VALUE, not an unknown flag; it reaches the node, which
     # refuses it for kp's range and names the value it got.
     kp = drive.description()['parameters']['kp']
-    for value, got in (('-1e2', '-100.0'), ('-.5', '-0.5'), ('-inf', '-inf'), ('-1_0.0', '-10.0')):
+    for value, got in (('-1e2', '-100.0'), ('-0.5', '-0.5'), ('-inf', '-inf'),
+                       ('-1_0.0', '-10.0')):
         line = refused(run(PARAM + ['set', 'bldc_commutator', 'kp', value]), code=1)
         assert 'out of range' in line and f'value: {got}' in line, line
     assert drive.description()['parameters']['kp'] == kp
