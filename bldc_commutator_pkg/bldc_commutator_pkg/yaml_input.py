@@ -42,7 +42,8 @@ from yaml.constructor import ConstructorError
 
 MAX_FILE_BYTES = 1 << 20     # a motor file is 3 kB, a dumped params file of both nodes 5 kB
 MAX_DEPTH = 64               # a params file nests 4 deep, a message 10
-MAX_NODES = 100_000          # about 0.6 s to load; an alias counts as the node it repeats
+MAX_NODES = 20_000           # 0.1-0.3 s and 10 MB to load; an alias counts as the node it
+                             # repeats (a command line holds at most 128 kB)
 # rcl's params-file parser takes quadratic time (30,000 keys 1.6 s, 300,000 list items 180 s
 # measured): a file it is to read is held to fewer nodes.
 MAX_RCL_NODES = 10_000

@@ -67,9 +67,9 @@ def _laughs(levels: int = 9) -> str:
     ('[' * 20_000 + ']' * 20_000, 'VALUES is not YAML: exceeded maximum nesting depth'),
     ('{a: ' * 20_000 + '1' + '}' * 20_000, 'VALUES: YAML nested more than 64 levels deep'),
     ('- ' * 100 + '1', 'VALUES: YAML nested more than 64 levels deep'),
-    (_laughs(), 'VALUES: more than 100000 YAML nodes (an alias counts as the node it '
+    (_laughs(), 'VALUES: more than 20000 YAML nodes (an alias counts as the node it '
                 'repeats); not loaded'),
-    ('[' + ', '.join(['1'] * 100_001) + ']', 'more than 100000 YAML nodes'),
+    ('[' + ', '.join(['1'] * 20_001) + ']', 'more than 20000 YAML nodes'),
     ('&a [*a]', 'VALUES: recursive alias *a at column 5'),
     ('a: &a {b: *a}', 'VALUES: recursive alias *a'),
     ('[*a]', 'VALUES: undefined alias *a at column 2'),
@@ -96,8 +96,8 @@ def test_hostile_text_is_one_error_naming_what_is_wrong(text, said):
 
 
 def test_a_document_of_the_largest_size_still_loads():
-    text = '[' + ', '.join(['1.5'] * 99_000) + ']'
-    assert load(text, 'VALUES') == [1.5] * 99_000
+    text = '[' + ', '.join(['1.5'] * 19_990) + ']'
+    assert load(text, 'VALUES') == [1.5] * 19_990
 
 
 def test_a_file_a_node_reads_with_rcl_has_fewer_nodes():

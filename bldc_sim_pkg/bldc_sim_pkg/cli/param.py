@@ -9,7 +9,8 @@
 Through the node's parameter services (rcl_interfaces). VALUE is YAML, typed as `ros2 param
 set` types it: `120` an integer, `120.0` (or 1.2e2, nan, inf) a double, `true` a bool, `'abc'`
 or abc a string, `[1.0, 2.0]` a double array (integers and doubles mixed: doubles), `[1, 2]`
-an integer array, `[a, b]` a string array. ROS does not convert: a double parameter refuses an
+an integer array, `[a, b]` a string array; a negative number is a VALUE (`-1e2`), other text
+starting with `-` goes after `--`. ROS does not convert: a double parameter refuses an
 integer, so write `1.0`, not `1`.
 
 `set` prints `Set parameter successful`, or `Setting parameter failed: ` and the node's reason

@@ -18,6 +18,11 @@ turns a user's mistake into one line and exit code 2.
   its node.
 - Names resolve as ros2's do: relative names in the tool's namespace (`--ros-args -r
   __ns:=/left_wheel`), remappings applied.
+- SIGINT and SIGTERM end a tool as Ctrl-C does, whatever SIGINT was at its start (a background
+  job of a script starts with it ignored): rclpy's own handlers are not installed (they would
+  shut ROS down under the tool, whose next wait raised ExternalShutdownException); the node
+  is destroyed, ROS shut down, exit code 0 (`stopping`). A --params-file in the ROS arguments
+  is read by the one loader before rcl reads it (`command_line.check_params_files`).
 """
 
 from __future__ import annotations
