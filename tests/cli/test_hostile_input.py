@@ -7,8 +7,8 @@ also a FIFO, /dev/zero, a directory, a huge file, one just over the size cap) go
 each entry point as a user gives it: as text (bldc_topic pub VALUES, bldc_param set VALUE,
 bldc_service call VALUES, bldc_bag replay -p) or as a file (bldc_launch CONFIG, bldc_bag
 replay --commutator-params, bldc_map --motor, plant_node's and base_node's motor_file, and
---params-file of commutator_node and bldc_param; the other nodes and tools take --params-file
-through the same check, each tried with a FIFO and an alias bomb).
+--params-file of commutator_node and bldc_param; the other nodes and tools, and the bag
+player, take --params-file through the same check, each tried with a FIFO and an alias bomb).
 
 Each must end with exit code 2 and one line on stderr naming the argument or file, no
 traceback, within 10 s and within 100 MB of what the same entry point uses to refuse a
@@ -135,6 +135,7 @@ PARAMS_FILE_ENTRY_POINTS = {
     'bldc_topic --params-file': [PY, '-m', 'bldc_sim_pkg.cli.topic', 'list'],
     'bldc_service --params-file': [PY, '-m', 'bldc_sim_pkg.cli.service', 'list'],
     'bldc_node --params-file': [PY, '-m', 'bldc_sim_pkg.cli.node', 'list'],
+    'player_node --params-file': [PY, '-m', 'bldc_sim_pkg.cli.play', BAG],
 }
 
 

@@ -24,6 +24,9 @@ import signal
 import sys
 import time
 
+from bldc_commutator_pkg.command_line import check_params_files
+from bldc_commutator_pkg.yaml_input import InputError
+
 from ..argtypes import (
     OneLineParser,
     at_most,
@@ -109,7 +112,8 @@ def main(args: list[str] | None = None) -> int:
         if opts.start_offset > duration:
             raise BagError(f'--start-offset {opts.start_offset:g} s is past the end of '
                            f'{opts.bag} (it lasts {duration:.6f} s)')
-    except BagError as exc:
+        check_params_files(ros_args)            # before rcl, which would wait on a FIFO
+    except (BagError, InputError) as exc:
         return user_error(PROG, exc)
     # rclpy only now: a bad flag or bag above is refused without starting ROS.
     import rclpy
