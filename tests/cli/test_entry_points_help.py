@@ -12,7 +12,6 @@ from __future__ import annotations
 import re
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -26,7 +25,7 @@ REPO = Path(__file__).resolve().parents[2]
 SETUPS = [REPO / 'bldc_sim_pkg' / 'setup.py', REPO / 'bldc_commutator_pkg' / 'setup.py']
 SCRIPT = re.compile(r"'(\w+) = ([\w.]+):(\w+)'")
 NO_ROS = ros_env(ROS_DOMAIN_ID='not_a_number')
-HELP_S = 60.0        # s: generous for a loaded machine (measured: 0.1-1.5 s)
+HELP_S = 300.0       # s: a --help still running then has hung (measured: 0.1-1.8 s)
 
 
 def console_scripts() -> list[tuple[str, str, str]]:
@@ -52,14 +51,11 @@ def test_the_setup_files_list_the_nodes_and_tools():
 @pytest.mark.parametrize('name, module, function', console_scripts(),
                          ids=[s[0] for s in console_scripts()])
 def test_every_entry_point_answers_help_without_starting_ros(name, module, function):
-    start = time.monotonic()
     done = run_script(name, module, function, '--help')
-    wall = time.monotonic() - start
     assert done.returncode == 0, (done.returncode, done.stdout, done.stderr)
     assert done.stderr == '', done.stderr          # rcl would say the domain id is wrong
     assert re.search(r'^usage: |^\s*bldc_\w+ \w', done.stdout, re.M), done.stdout
     assert len(done.stdout.splitlines()) >= 3, done.stdout
-    assert wall < HELP_S
 
 
 @pytest.mark.parametrize('node', ['plant_node', 'commutator_node', 'base_node'])

@@ -11,11 +11,13 @@ replay --commutator-params, bldc_map --motor, plant_node's and base_node's motor
 player, take --params-file through the same check, each tried with a FIFO and an alias bomb).
 
 Each must end with exit code 2 and one line on stderr naming the argument or file, no
-traceback, within 10 s and within 100 MB of what the same entry point uses to refuse a
-missing file (or text that is not YAML): the bounds are generous for a loaded machine (the
-measured figures are in docs/nodes-and-protocol.md#hostile-input), and a child that outlives
-them is killed by its PID. Each child has 4 GiB of address space at most, so a regression
-cannot take the machine's memory.
+traceback, within 10 s of CPU time and within 100 MB of what the same entry point uses to
+refuse a missing file (or text that is not YAML). CPU time, not wall time: on a machine
+loaded by other test runs a plant_node that takes 2 s to refuse took 50 s of wall time, while
+what the bound is for (an alias bomb expanded, /dev/zero read) costs CPU whatever the load. A
+child that has not ended after WALL_S (a FIFO waited on for ever) is killed by its PID and
+fails. The measured figures are in docs/nodes-and-protocol.md#hostile-input. Each child has
+4 GiB of address space at most, so a regression cannot take the machine's memory.
 """
 
 from __future__ import annotations
@@ -41,7 +43,8 @@ from ros_isolation import ros_env  # noqa: E402
 PY = sys.executable
 REPO = Path(__file__).resolve().parents[2]
 BAG = str(REPO / 'bags' / 'rated_3hall')
-WALL_S = 10.0                 # s: the longest a refusal may take (measured: 0.3-1.5 s)
+CPU_S = 10.0                  # s of CPU time a refusal may take (measured: 0.2-2 s)
+WALL_S = 180.0                # s: a child still running then has hung (measured: 0.3-2.5 s)
 EXTRA_MB = 100.0              # MB above the entry point's own refusal of a plain mistake
 ADDRESS_SPACE = 4 << 30       # bytes a child may map (a node maps about 1 GB)
 WORKERS = 2                   # children at a time (a 2-core machine)
@@ -143,6 +146,7 @@ PARAMS_FILE_ENTRY_POINTS = {
 class Ended:
     code: int | str
     wall: float
+    cpu: float
     peak_mb: float
     stdout: str
     stderr: str
@@ -152,9 +156,9 @@ def _limit_address_space() -> None:
     resource.setrlimit(resource.RLIMIT_AS, (ADDRESS_SPACE, ADDRESS_SPACE))
 
 
-def run_measured(argv: list, timeout: float = 60.0) -> Ended:
+def run_measured(argv: list, timeout: float = WALL_S) -> Ended:
     """One child to its end: exit code ('killed' if it outlived `timeout`, then stopped by
-    its PID), wall time and peak resident memory (its own rusage, from wait4)."""
+    its PID), wall and CPU time, peak resident memory (its own rusage, from wait4)."""
     start = time.monotonic()
     proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, env=ros_env(), start_new_session=True,
@@ -192,7 +196,7 @@ def run_measured(argv: list, timeout: float = 60.0) -> Ended:
         os.killpg(proc.pid, signal.SIGKILL)
     assert not left, f'{argv[:4]}: processes of its session were left running'
     return Ended('killed' if killed.is_set() else proc.returncode, wall,
-                 usage.ru_maxrss / 1024.0,
+                 usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024.0,
                  b''.join(out).decode(errors='replace'), b''.join(err).decode(errors='replace'))
 
 
@@ -200,7 +204,9 @@ def refusal_problems(label: str, ended: Ended, names: str, baseline_mb: float) -
     """What is wrong with how a hostile run ended (nothing: a one-line refusal in bounds)."""
     problems = []
     lines = [line for line in ended.stderr.splitlines() if line.strip()]
-    if ended.code != 2:
+    if ended.code == 'killed':
+        problems.append(f'still running after {WALL_S:g} s (killed by its PID)')
+    elif ended.code != 2:
         problems.append(f'exit code {ended.code}, not 2')
     if 'Traceback' in ended.stderr + ended.stdout:
         problems.append('a traceback')
@@ -208,8 +214,8 @@ def refusal_problems(label: str, ended: Ended, names: str, baseline_mb: float) -
         problems.append(f'{len(lines)} lines on stderr, not 1: {lines[-3:]}')
     elif names not in lines[0]:
         problems.append(f'the line does not name {names!r}: {lines[0]!r}')
-    if ended.wall >= WALL_S:
-        problems.append(f'{ended.wall:.1f} s, not under {WALL_S:g} s')
+    if ended.cpu >= CPU_S:
+        problems.append(f'{ended.cpu:.1f} s of CPU time, not under {CPU_S:g} s')
     if ended.peak_mb > baseline_mb + EXTRA_MB:
         problems.append(f'{ended.peak_mb:.0f} MB peak, above {baseline_mb:.0f} + {EXTRA_MB:g}')
     return [f'{label}: {problem}' for problem in problems]

@@ -31,8 +31,8 @@ PY = sys.executable
 REPO = Path(__file__).resolve().parents[2]
 BAGS = REPO / 'bags'
 TOPIC = [PY, '-m', 'bldc_sim_pkg.cli.topic']
-START = 120.0        # s: the longest a tool takes to get where it is stopped (a loaded machine)
-END = 30.0           # s: the longest a stopped tool takes to end
+START = 180.0        # s: the longest a tool takes to get where it is stopped (a loaded machine)
+END = 60.0           # s: the longest a stopped tool takes to end (measured: under 1 s)
 SIGTERM_CAUGHT = 1 << (signal.SIGTERM - 1)      # its bit in /proc/PID/status SigCgt
 DDS_THREADS = 4      # a Python process with a DDS participant runs more threads than this
 
