@@ -10,11 +10,14 @@ from __future__ import annotations
 
 import argparse
 import math
-import re
 import sys
 from collections.abc import Callable
-from typing import Any, NoReturn, TypeVar
+from typing import Any, TypeVar
 
+# One parser for the nodes and the commands of both packages: one-line errors, negative numbers
+# as values (the commutator package's, the lower of the two).
+from bldc_commutator_pkg.command_line import OneLineParser as OneLineParser
+from bldc_commutator_pkg.command_line import split_ros_args as split_ros_args
 from bldc_commutator_pkg.interface.specs import Spec
 
 Number = TypeVar('Number', int, float)
@@ -22,20 +25,6 @@ Number = TypeVar('Number', int, float)
 
 class UsageError(Exception):
     """A user's mistake found after parsing: reported in one line, exit code 2 (`user_error`)."""
-
-
-class OneLineParser(argparse.ArgumentParser):
-    """An ArgumentParser whose errors are one line on stderr (no usage block) and exit code 2,
-    and that takes any value starting with a minus and a digit, a point, inf or nan as a value,
-    not as a flag: `--speed -1e9`, `--speed -inf`, `--loads -1:1:3` (argparse on Python 3.11
-    takes only -12 and -1.5 so)."""
-
-    def __init__(self, *args: Any, **kwargs: Any) -> None:
-        super().__init__(*args, **kwargs)
-        self._negative_number_matcher = re.compile(r'^-(?:\d|\.\d|inf|nan)', re.IGNORECASE)
-
-    def error(self, message: str) -> NoReturn:
-        self.exit(2, f'{self.prog}: error: {message}\n')
 
 
 def finite_float(text: str) -> float:
@@ -123,14 +112,6 @@ def remap(text: str) -> tuple[str, str]:
     if not sep or not old or not new:
         raise argparse.ArgumentTypeError(f'{text!r} is not old:=new')
     return old, new
-
-
-def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
-    """(our arguments, ROS arguments from `--ros-args` on, with `--ros-args` itself)."""
-    if '--ros-args' in argv:
-        i = argv.index('--ros-args')
-        return argv[:i], argv[i:]
-    return argv, []
 
 
 def user_error(prog: str, error: Exception | str) -> int:

@@ -27,6 +27,7 @@ import numpy as np
 from ..argtypes import OneLineParser, at_most, positive_float, user_error
 from ..plant import SAMPLE_COLUMNS, ParameterError, PlantError
 from .options import add_output
+from .stopping import INTERRUPTED, interruptible
 
 CMD_PERIOD = 0.1          # s of sim time between cmd_vel messages
 SETTLE = 0.3              # s after a side's ramp up before its ripple is taken
@@ -143,6 +144,7 @@ def write_csv(path: Path, header: list[str], rows: Sequence[tuple[float, ...]]) 
         out.writerows([f'{v:.9g}' for v in row] for row in rows)
 
 
+@interruptible
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(sys.argv[1:] if argv is None else argv)
     from ..base import BaseParams, BaseRun, RunOptions, default_drive
@@ -180,6 +182,10 @@ def main(argv: list[str] | None = None) -> int:
         poses = drive(run, segments, CMD_PERIOD)
     except PlantError as exc:
         return user_error('bldc_base', exc)
+    except KeyboardInterrupt:                        # Ctrl-C or SIGTERM: where it got to
+        print(f'bldc_base: stopped after {run.t:g} s of sim time '
+              f'({time.perf_counter() - wall0:.1f} s wall), before the square was done')
+        return INTERRUPTED
     wall = time.perf_counter() - wall0
     if run.state == 'fault':
         print(f'bldc_base: the run ended at a fault: {run.reason}', file=sys.stderr)

@@ -40,6 +40,7 @@ from ..argtypes import (
 )
 from . import processes
 from .options import add_output, default_bag_dir
+from .ros_values import load_yaml_file
 
 GRACE = Spec('grace', 's', 'seconds a child stopped is given after SIGINT, then after '
              'SIGTERM, before SIGKILL', default=5.0, low=0.0, low_open=True, high=3600.0)
@@ -55,12 +56,7 @@ def default_config() -> Path:
 
 
 def read_config(path: Path) -> dict:
-    try:
-        config = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise UsageError(f'cannot read config {path}: {exc.strerror}') from None
-    except yaml.YAMLError as exc:
-        raise UsageError(f'config {path} is not valid YAML: {exc}') from None
+    config = load_yaml_file(path, f'config {path}')
     if not isinstance(config, dict):
         raise UsageError(f'config {path}: expected a mapping with plant: and commutator:')
     allowed = ('namespace', 'plant', 'commutator')
