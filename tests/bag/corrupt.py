@@ -13,9 +13,16 @@ one directory per case (the bag keeps its name inside it). Each generator method
   file size, 2^63, 2^64-1 ..., with the summary CRC left stale or recomputed to match;
 - `record_fields()`: record lengths and chunk fields (sizes, compression) set to absurd
   values;
-- `log_times()`: one message's log time moved (18 years, 26 days, 90 s later; 0; 2^64-1)
-  with the chunk and data-section CRCs recomputed: a well-formed bag whose span or gaps are
-  absurd (`hostile`: its messages differ from the recording on purpose);
+- `log_times()`: one message's log time moved (18 years, 26 days, 90 s later; 0; 2^64-1),
+  the file written again by the mcap writer: a well-formed bag whose span or gaps are absurd
+  (`hostile`: its messages differ from the recording on purpose); `stale_times()`: the same
+  moves in place, the CRCs recomputed but the chunk's stated times left as they were (rosbags
+  leaves such a message out);
+- `relaid()`: the data section laid out again, its CRCs recomputed: two chunks swapped with
+  the summary left as it was (the summary's index then points at the wrong chunks: rosbags
+  and mcap's indexed reader fail), or with the index moved along (a sound file); a chunk
+  repeated after itself, not indexed, or indexed and counted in the statistics (its messages
+  twice);
 - `metadata_wrong_types()`: every field of metadata.yaml in turn given each wrong type;
   `metadata_hostile()`: deep nesting, huge, not YAML, aliases, hostile file names and loss
   keys; `metadata_bit_flips()`;
@@ -50,6 +57,7 @@ from mcap.reader import make_reader
 
 MAGIC = b'\x89MCAP0\r\n'
 OP_FOOTER, OP_MESSAGE, OP_CHUNK, OP_DATA_END = 0x02, 0x05, 0x06, 0x0F
+OP_MESSAGE_INDEX, OP_CHUNK_INDEX, OP_STATISTICS, OP_SUMMARY_OFFSET = 0x07, 0x08, 0x0B, 0x0E
 FOOTER_BYTES = 9 + 20 + 8                 # the footer record and the closing magic
 ABSURD = (0, 1, 2**31, 2**32 - 1, 2**63, 2**64 - 1)
 WRONG_VALUES: tuple[Any, ...] = (7, -1, 2**70, 1.5, True, None, 'x', [1, 2], {'a': 1})
@@ -86,6 +94,137 @@ def records(data: bytes) -> list[Record]:
             break
         pos += 9 + length
     return out
+
+
+def _record_bytes(record: Any) -> bytes:
+    """An mcap record (mcap.records) as its bytes, opcode and length included."""
+    from mcap.data_stream import RecordBuilder
+    builder = RecordBuilder()
+    record.write(builder)
+    return builder.end()
+
+
+def _read_record(cls: Any, data: bytes, record: Record) -> Any:
+    from mcap.data_stream import ReadDataStream
+    return cls.read(ReadDataStream(io.BytesIO(data[record.offset + 9:record.end])))
+
+
+def relaid(data: bytes, arrange: Callable[[list[list[Record]]], list[list[Record]]], *,
+           move_index: bool, index_repeats: bool = False) -> bytes:
+    """An MCAP file's data section laid out again: `arrange` takes its units after the header
+    (a chunk with the message indexes after it, or another record) and returns them in a new
+    order, perhaps some twice. The data-section CRC is recomputed, and the summary moved along
+    with the data end (its offsets records and the footer, its CRC recomputed). With
+    `move_index` the summary's chunk index follows each chunk (its first copy) to where it is
+    now, else it stays as it was; with `index_repeats` a repeated chunk is indexed too and
+    counted in the statistics."""
+    from mcap.records import ChunkIndex, Statistics
+    layout = records(data)
+    data_end = next(r for r in layout if r.opcode == OP_DATA_END)
+    footer = next(r for r in layout if r.opcode == OP_FOOTER)
+    units: list[list[Record]] = []
+    for r in layout[1:layout.index(data_end)]:
+        if r.opcode == OP_MESSAGE_INDEX and units and units[-1][0].opcode == OP_CHUNK:
+            units[-1].append(r)
+        else:
+            units.append([r])
+    out = bytearray(data[:layout[0].end])
+    moved: dict[int, int] = {}
+    repeats: list[tuple[int, int]] = []          # (first copy's old offset, new offset)
+    for unit in arrange(units):
+        if unit[0].offset in moved:
+            repeats.append((unit[0].offset, len(out)))
+        for r in unit:
+            moved.setdefault(r.offset, len(out))
+            out += data[r.offset:r.end]
+    (crc,) = struct.unpack_from('<I', data, data_end.offset + 9)
+    data_crc = zlib.crc32(bytes(out)) if crc else 0
+    out += data[data_end.offset:data_end.offset + 9] + data_crc.to_bytes(4, 'little')
+    out += data[data_end.offset + 13:data_end.end]
+    summary_start = len(out)
+
+    def chunk_index(entry: Any, at: dict[int, int]) -> Any:
+        base = entry.chunk_start_offset
+        entry.message_index_offsets = {c: o - base + at[base]
+                                       for c, o in entry.message_index_offsets.items()}
+        entry.chunk_start_offset = at[base]
+        return entry
+
+    groups: dict[int, list[int]] = {}          # opcode -> [start, length] in the new file
+    offset_records = []
+    for r in layout[layout.index(data_end) + 1:layout.index(footer)]:
+        body = data[r.offset:r.end]
+        if r.opcode == OP_SUMMARY_OFFSET:
+            offset_records.append(r)
+            continue
+        if r.opcode == OP_CHUNK_INDEX and move_index:
+            entry = _read_record(ChunkIndex, data, r)
+            copies = [new for old, new in repeats if old == entry.chunk_start_offset]
+            body = _record_bytes(chunk_index(entry, moved))
+            for new in copies if index_repeats else ():
+                again = _read_record(ChunkIndex, data, r)
+                body += _record_bytes(chunk_index(again, {again.chunk_start_offset: new}))
+        elif r.opcode == OP_STATISTICS and index_repeats and repeats:
+            stats = _read_record(Statistics, data, r)
+            for old, _ in repeats:
+                chunk = next(c for c in layout if c.offset == old)
+                for channel, n in _chunk_counts(data, chunk).items():
+                    stats.message_count += n
+                    stats.channel_message_counts[channel] += n
+                stats.chunk_count += 1
+            body = _record_bytes(stats)
+        group = groups.setdefault(r.opcode, [len(out), 0])
+        group[1] = len(out) + len(body) - group[0]
+        out += body
+    offsets_start = len(out)
+    for r in offset_records:               # each group where it is now
+        opcode = data[r.offset + 9]
+        start, length = groups.get(opcode, (0, 0))
+        out += data[r.offset:r.offset + 10] + struct.pack('<QQ', start, length)
+    (start, offsets, _) = struct.unpack_from('<QQI', data, footer.offset + 9)
+    foot = bytearray(data[footer.offset:footer.end])
+    foot[9:25] = struct.pack('<QQ', summary_start if start else 0,
+                             offsets_start if offsets else 0)
+    summary_crc = zlib.crc32(bytes(out[summary_start:]) + bytes(foot[:25]))
+    foot[25:29] = summary_crc.to_bytes(4, 'little')
+    return bytes(out + foot + data[footer.end:])
+
+
+def _chunk_counts(data: bytes, chunk: Record) -> dict[int, int]:
+    """Messages per channel in an uncompressed chunk record."""
+    from mcap.records import Chunk, Message
+    from mcap.stream_reader import breakup_chunk
+    counts: dict[int, int] = {}
+    for record in breakup_chunk(_read_record(Chunk, data, chunk)):
+        if isinstance(record, Message):
+            counts[record.channel_id] = counts.get(record.channel_id, 0) + 1
+    return counts
+
+
+def rewritten(data: bytes, change: Callable[[int, Any], Any]) -> bytes:
+    """An MCAP file written again by the mcap writer (chunked, with every index and CRC),
+    each message through `change(k, message)`, k its place in the file."""
+    from mcap.reader import make_reader
+    from mcap.writer import Writer
+    stream = io.BytesIO()
+    writer = Writer(stream, chunk_size=1500, enable_data_crcs=True)
+    reader = make_reader(io.BytesIO(data))
+    writer.start(profile=reader.get_header().profile, library=reader.get_header().library)
+    schemas: dict[int, int] = {}
+    channels: dict[int, int] = {}
+    for k, (schema, channel, message) in enumerate(reader.iter_messages(log_time_order=False)):
+        if schema is not None and schema.id not in schemas:
+            schemas[schema.id] = writer.register_schema(schema.name, schema.encoding,
+                                                        schema.data)
+        if channel.id not in channels:
+            channels[channel.id] = writer.register_channel(
+                channel.topic, channel.message_encoding,
+                schemas[schema.id] if schema is not None else 0, dict(channel.metadata))
+        message = change(k, message)
+        writer.add_message(channels[channel.id], message.log_time, message.data,
+                           message.publish_time, message.sequence)
+    writer.finish()
+    return stream.getvalue()
 
 
 def sample_bag(path: Path, *, n: int = 40, compression: str = 'none', chunk_size: int = 1500,
@@ -339,21 +478,66 @@ class Corruptor:
                 what = f'compression of the chunk at {record.offset} = {name!r}'
             yield self._with_file('record-fields', what, file, bytes(out))
 
+    SHIFTS = {'18 years later': 18 * 365 * 86_400 * 10**9, '26 days later': 26 * 86_400 * 10**9,
+              '90 s later': 90 * 10**9, 'set to 0': None, 'set to 2^64-1': -1}
+
     def log_times(self) -> Iterator[Case]:
-        """A message's log time moved, CRCs recomputed (needs uncompressed chunks)."""
-        day = 86_400 * 10**9
+        """A message's log time moved (the last one's later, a random one's to 0 or
+        2^64-1), the file written again: a well-formed file."""
+        file = sorted(self.files)[-1]
+        data = self.files[file]
+        total = sum(1 for r in self._chunks(file) for _ in range(sum(
+            _chunk_counts(data, r).values())))
+        for name, shift in self.SHIFTS.items():
+            at = total - 1 if shift and shift > 0 else self.rng.randrange(total)
+
+            def change(k: int, message: Any, at: int = at, shift: int | None = shift) -> Any:
+                if k == at:
+                    message.log_time = 0 if shift is None else 2**64 - 1 if shift < 0 else (
+                        message.log_time + shift)
+                return message
+            yield self._with_file('log-time', f'message {at} of the file {name}', file,
+                                  rewritten(data, change), hostile=True)
+
+    def stale_times(self) -> Iterator[Case]:
+        """A message's log time moved in place, its chunk's and the data-section CRCs
+        recomputed, the times its chunk and the summary state left as they were (needs
+        uncompressed chunks)."""
         file = sorted(self.files)[-1]
         data = self.files[file]
         chunks = self._chunks(file)
-        shifts = {'18 years later': 18 * 365 * day, '26 days later': 26 * day,
-                  '90 s later': 90 * 10**9, 'set to 0': None, 'set to 2^64-1': -1}
-        for name, shift in shifts.items():
+        for name, shift in self.SHIFTS.items():
             chunk = chunks[-1] if shift and shift > 0 else self.rng.choice(chunks)
             moved = self._move_log_time(data, chunk, shift)
             if moved is None:
                 return                                        # compressed chunks: not here
-            yield self._with_file('log-time', f'last message of the chunk at {chunk.offset} '
-                                  f'{name}', file, moved, hostile=True)
+            yield self._with_file('stale-times', f'last message of the chunk at '
+                                  f'{chunk.offset} {name}', file, moved, hostile=True)
+
+    def relaid(self) -> Iterator[Case]:
+        """Chunks swapped or repeated, the CRCs recomputed (see `relaid`)."""
+        file = sorted(self.files)[0]
+        data = self.files[file]
+
+        def swapped(units: list[list[Record]]) -> list[list[Record]]:
+            chunks = [k for k, u in enumerate(units) if u[0].opcode == OP_CHUNK]
+            first, second = chunks[0], chunks[1]
+            out = list(units)
+            out[first], out[second] = units[second], units[first]
+            return out
+
+        def repeated(units: list[list[Record]]) -> list[list[Record]]:
+            k = [k for k, u in enumerate(units) if u[0].opcode == OP_CHUNK][1]
+            return units[:k + 1] + [units[k]] + units[k + 1:]
+        for name, arrange, move, index in (
+                ('two chunks swapped, the data-section CRC recomputed', swapped, False, False),
+                ('two chunks swapped, the index and every CRC recomputed', swapped, True,
+                 False),
+                ('a chunk repeated after itself, not indexed', repeated, True, False),
+                ('a chunk repeated after itself, indexed and counted', repeated, True, True)):
+            yield self._with_file('relaid', name, file,
+                                  relaid(data, arrange, move_index=move, index_repeats=index),
+                                  hostile=True)
 
     def _move_log_time(self, data: bytes, chunk: Record, shift: int | None) -> bytes | None:
         base = chunk.offset + 9
@@ -514,6 +698,8 @@ class Corruptor:
         yield from self.footer_fields()
         yield from self.record_fields(4 * scale)
         yield from self.log_times()
+        yield from self.stale_times()
+        yield from self.relaid()
         yield from self.metadata_wrong_types(limit=8 * scale)
         yield from self.metadata_hostile()
         yield from self.metadata_bit_flips(3 * scale)

@@ -22,11 +22,13 @@ from typing import Any
 
 from mcap.records import Channel
 
+from .drive import PARTIAL_HINT, DriveRun, drive_runs
 from .errors import BagError
 from .metadata import (
     DROPPED_KEY,
     LOSS_KEY,
     LOSSLESS_KEY,
+    UNKNOWN_TOPIC,
     BagLoss,
     bag_loss,
     kind,
@@ -351,23 +353,80 @@ def loss_problems(info: BagInfo) -> list[str]:
     return []
 
 
-def check_bag(path: str | os.PathLike) -> list[str]:
-    """Every problem found in the bag (an empty list: the bag is sound). Reads every record
-    with CRC checks, and compares metadata.yaml with the files."""
+def count_problems(info: BagInfo) -> list[str]:
+    """Where the files do not hold what the recorder says it received: more messages (some
+    twice), or fewer than it received less what was lost and what reindex dropped."""
+    out = []
+    dropped_unknown = info.dropped.get(UNKNOWN_TOPIC, 0)
+    for topic, counts in sorted((info.loss or {}).items()):
+        received = counts.get('received')
+        if received is None:
+            continue
+        held = info.counts.get(topic, 0)
+        if held > received:
+            out.append(f'{topic}: the files hold {held} messages, the recorder received '
+                       f'{received} (some are there twice)')
+        elif held + info.dropped.get(topic, 0) + dropped_unknown < received:
+            out.append(f'{topic}: the recorder received {received} messages, the files hold '
+                       f'{held}' + (f' and reindex dropped {info.dropped[topic]}'
+                                    if info.dropped.get(topic) else ''))
+    return out
+
+
+@dataclass
+class Check:
+    """What `check` found: `problems` fail the bag; `notes` are said and do not (a loss
+    that could not be counted, a partial recording that was accepted); `drives` are the
+    drive runs it read."""
+    problems: list[str] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+    drives: list[DriveRun] = field(default_factory=list)
+
+
+def drive_problems(bag: Bag, info: BagInfo) -> tuple[list[DriveRun], list[str]]:
+    """The bag's drive runs and what is wrong with them as records of one run each (two
+    publishers on a lock-step topic, stops the decoder refuses); partial runs are not among
+    the problems (DriveRun.partial)."""
+    try:
+        drives = drive_runs(bag, info.recorded, str(bag.path))
+    except BagError as exc:
+        return [], [str(exc)]
+    return drives, [p for d in drives for p in d.mixed() + d.unreadable()]
+
+
+def check(path: str | os.PathLike, *, partial_ok: bool = False) -> Check:
+    """Every problem found in the bag (none: the bag is sound, the whole record of its
+    runs). Reads every record with CRC checks, compares metadata.yaml with the files and the
+    recorder's counts with the messages, and reads where each drive's recording starts and
+    ends in its run; a part of a run is a problem unless `partial_ok`."""
     bag = open_bag(path)
     scans = bag.scans(validate_crcs=True)
     info = bag.info()
-    problems = list(info.problems)
+    out = Check(problems=list(info.problems))
     for scan in scans:
         for topic in scan.topics.values():
             if not topic.type or not topic.definition:
-                problems.append(f'{scan.path.name}: topic {topic.name} has no schema')
+                out.problems.append(f'{scan.path.name}: topic {topic.name} has no schema')
     if bag.metadata is not None:
-        problems.extend(metadata_problems(bag.metadata, info))
-    problems.extend(loss_problems(info))
-    return problems
+        out.problems.extend(metadata_problems(bag.metadata, info))
+    out.problems.extend(loss_problems(info))
+    out.problems.extend(count_problems(info))
+    out.drives, problems = drive_problems(bag, info)
+    out.problems.extend(problems)
+    partial = [p for d in out.drives for p in d.partial()]
+    if partial and partial_ok:
+        out.notes.append('a part of its run (accepted by --partial-ok): ' + '; '.join(partial))
+    elif partial:
+        out.problems.append('a part of its run only: ' + '; '.join(partial) + f' ({PARTIAL_HINT}'
+                            '; bldc_bag check --partial-ok accepts it)')
+    return out
+
+
+def check_bag(path: str | os.PathLike, *, partial_ok: bool = False) -> list[str]:
+    """Every problem `check` finds in the bag (an empty list: the bag is sound)."""
+    return check(path, partial_ok=partial_ok).problems
 
 
 __all__ = ['DROPPED_KEY', 'LOSSLESS_KEY', 'LOSS_KEY', 'MAGIC', 'Bag', 'BagInfo', 'BagMessage',
-           'FileScan', 'check_bag', 'directory_files', 'listed_files', 'metadata_problems',
-           'open_bag', 'scan_file']
+           'Check', 'FileScan', 'check', 'check_bag', 'count_problems', 'directory_files',
+           'drive_problems', 'listed_files', 'metadata_problems', 'open_bag', 'scan_file']

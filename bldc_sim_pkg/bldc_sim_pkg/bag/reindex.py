@@ -1,22 +1,26 @@
 """Repairing a bag: `reindex_bag` rewrites only what it can trust and says what it dropped.
 
 A file that is not sound (cut short, a chunk that fails its CRC or does not decompress, an
-unreadable record, a damaged summary, bytes after the end) is rewritten from the chunks and
-records that passed their checks (bag/scan.py), never from a damaged chunk given a fresh CRC;
-the original is kept beside it (`<file>.unfinished` if it was only cut short,
-`<file>.damaged` otherwise). metadata.yaml is then rebuilt from the files, the old one kept as
-`metadata.yaml.orig`. Any of these names already there is refused before anything changes.
+unreadable record, a damaged summary or one that does not describe the chunks, bytes after the
+end) is rewritten from the chunks and records that passed their checks (bag/scan.py), never
+from a damaged chunk given a fresh CRC, and each message once: a chunk that repeats an earlier
+one is dropped by the scan, a message that repeats one already written (the same channel,
+sequence number, times and bytes) here, both counted; the original is kept beside it
+(`<file>.unfinished` if it was only cut short, `<file>.damaged` otherwise). metadata.yaml is
+then rebuilt from the files, the old one kept as `metadata.yaml.orig`. Any of these names
+already there is refused before anything changes.
 
 The recorder's loss counts (custom_data `bldc_bag.loss`) are kept as they are: they still say
-what the recorder received. If messages were dropped (damaged parts, or a cut-off tail that
-the old metadata.yaml counted), `bldc_bag.dropped` says how many per topic (added to any
-earlier repair's) and `bldc_bag.lossless` becomes false: the bag is no longer the whole
-recording.
+what the recorder received. If messages were dropped (damaged or repeated parts, or a cut-off
+tail that the old metadata.yaml counted), `bldc_bag.dropped` says how many per topic (added to
+any earlier repair's) and `bldc_bag.lossless` becomes false: whatever was dropped, the bag is
+no longer known to be the recording as it was made.
 """
 
 from __future__ import annotations
 
 import os
+import zlib
 from pathlib import Path
 from typing import IO, Any, cast
 
@@ -41,10 +45,11 @@ from .writer import COMPRESSIONS, LIBRARY, DirectFile, TopicInfo, metadata_dict,
 OUR_KEYS = (LOSS_KEY, LOSSLESS_KEY, DROPPED_KEY)
 
 
-def _rewrite(scan: FileScan, out_path: Path) -> int:
-    """A new, finished MCAP file with the trusted messages of `scan` in their file order;
-    the number written. Metadata records and attachments (outside the chunks) are copied
-    only if the data section CRC vouches for them."""
+def _rewrite(scan: FileScan, out_path: Path) -> tuple[int, dict[int, int]]:
+    """A new, finished MCAP file with the trusted messages of `scan` in their file order,
+    each once; the number written and the repeats left out, per channel. Metadata records
+    and attachments (outside the chunks) are copied only if the data section CRC vouches
+    for them."""
     compression = 'zstd' if 'zstd' in scan.compression else 'none'
     trusted = scan.data_crc == 'ok'
     stream = DirectFile(out_path)
@@ -66,14 +71,23 @@ def _rewrite(scan: FileScan, out_path: Path) -> int:
                 topic=channel.topic, message_encoding=channel.message_encoding,
                 schema_id=schema_id, metadata=dict(channel.metadata))
         written = 0
+        seen: set[tuple[int, int, int, int, int, int]] = set()
+        repeats: dict[int, int] = {}
         with open(scan.path, 'rb') as source:
             for segment in sorted(scan.segments, key=lambda s: s.offset):
                 for msg in read_segment(source, scan, segment):
-                    if msg.channel_id in channel_ids:
-                        writer.add_message(channel_id=channel_ids[msg.channel_id],
-                                           log_time=msg.log_time, data=msg.data,
-                                           publish_time=msg.publish_time, sequence=msg.sequence)
-                        written += 1
+                    if msg.channel_id not in channel_ids:
+                        continue
+                    key = (msg.channel_id, msg.sequence, msg.log_time, msg.publish_time,
+                           len(msg.data), zlib.crc32(msg.data))
+                    if key in seen:
+                        repeats[msg.channel_id] = repeats.get(msg.channel_id, 0) + 1
+                        continue
+                    seen.add(key)
+                    writer.add_message(channel_id=channel_ids[msg.channel_id],
+                                       log_time=msg.log_time, data=msg.data,
+                                       publish_time=msg.publish_time, sequence=msg.sequence)
+                    written += 1
         if trusted:
             for record in scan.metadata_records:
                 writer.add_metadata(record.name, dict(record.metadata))
@@ -83,7 +97,7 @@ def _rewrite(scan: FileScan, out_path: Path) -> int:
         writer.finish()
     finally:
         stream.close()
-    return written
+    return written, repeats
 
 
 def _dropped_by_topic(scan: FileScan) -> dict[str, int]:
@@ -113,7 +127,7 @@ def _custom_from_records(scans: list[FileScan]) -> dict[str, str]:
     return {}
 
 
-def _report_drops(scan: FileScan) -> list[str]:
+def _report_drops(scan: FileScan, repeats: dict[int, int]) -> list[str]:
     """What was wrong with a rewritten file and what of it was left out."""
     name = scan.path.name
     lines = scan.problems()
@@ -121,7 +135,11 @@ def _report_drops(scan: FileScan) -> list[str]:
         chunks = sum(1 for d in scan.dropped if d.what == 'chunk')
         messages = sum(d.messages for d in scan.dropped)
         lines.append(f'{name}: dropped {plural(chunks, "chunk")} and '
-                     f'{plural(messages, "message")} that failed their checks (not rewritten)')
+                     f'{plural(messages, "message")} that failed their checks or repeat '
+                     'others (not rewritten)')
+    if repeats:
+        lines.append(f'{name}: dropped {plural(sum(repeats.values()), "message")} written '
+                     'twice (the same channel, sequence number, times and bytes; kept once)')
     if scan.metadata_records and scan.data_crc != 'ok':
         n = len(scan.metadata_records)
         lines.append(f'{name}: {plural(n, "metadata record")} not copied (no CRC vouches '
@@ -205,6 +223,9 @@ def reindex_bag(path: str | os.PathLike) -> list[str]:
     info = bag.info()
     mismatch = metadata_problems(meta, info) if meta is not None else []
     broken = [s for s in scans if not s.sound]
+    if any(info.counts.get(topic, 0) > counts.get('received', info.counts.get(topic, 0))
+           for topic, counts in (info.loss or {}).items()):
+        broken = scans            # more messages than the recorder received: some twice
     if meta is not None and not broken and not mismatch and not info.recorded.problems:
         return [f'{path}: every file is complete and sound and metadata.yaml agrees with them: '
                 'nothing to repair (bldc_bag check validates it)']
@@ -227,13 +248,14 @@ def reindex_bag(path: str | os.PathLike) -> list[str]:
         tmp = scan.path.with_name(scan.path.name + '.reindex')
         if tmp.exists():
             tmp.unlink()                  # left by a reindex that was itself interrupted
-        written = _rewrite(scan, tmp)
+        written, repeats = _rewrite(scan, tmp)
         os.replace(scan.path, kept)
         os.replace(tmp, scan.path)
         done.append(f'{scan.path.name}: rewritten with {written} messages (original kept as '
                     f'{kept.name})')
-        done.extend(_report_drops(scan))
-        dropped = _sum_counts(dropped, _dropped_by_topic(scan))
+        done.extend(_report_drops(scan, repeats))
+        dropped = _sum_counts(dropped, _dropped_by_topic(scan), {
+            scan.topic_of(cid) or UNKNOWN_TOPIC: n for cid, n in repeats.items()})
         cut = cut or bool(scan.cut)
     scans = [scan_file(f) for f in files]
     topics: dict[str, TopicInfo] = {}

@@ -51,7 +51,6 @@ from bldc_commutator_pkg.interface.specs import ParameterError, check_mapping
 from bldc_commutator_pkg.interface.wire import (
     COMMUTATOR_DESCRIPTION,
     GATES_TOPIC,
-    GATES_TYPE,
     HALL_TOPIC,
     HALL_TYPE,
     NO_WAKE,
@@ -61,6 +60,7 @@ from bldc_commutator_pkg.interface.wire import (
     encode_state,
 )
 
+from .drive import GATES_TYPES, HALL_TYPES, DriveRun, drive_namespaces, drive_runs
 from .errors import BagError
 from .reader import Bag, open_bag
 
@@ -74,9 +74,6 @@ REORDER_WINDOW = 4096        # stops held back to put them in seq order (they ar
 STRING = codec('std_msgs/msg/String')
 STATE = codec('bldc_interfaces/msg/CommutatorState')
 REGULATED_MODES = ('current', 'torque')
-# The types a drive's lock-step topics are recorded as: today's, and before bldc_interfaces.
-HALL_TYPES = (HALL_TYPE, legacy.JOINT_STATE)
-GATES_TYPES = (GATES_TYPE, legacy.FLOAT64_MULTIARRAY)
 
 
 # -- what is compared -------------------------------------------------------------------------
@@ -279,8 +276,7 @@ def drive_topics(topics: Mapping[str, Any], namespace: str | None, source: str) 
     if namespace is not None:
         ns = '/' + namespace.strip('/') if namespace.strip('/') else ''
     else:
-        drives = sorted(t[:-len(HALL_TOPIC) - 1] for t in topics
-                        if t == f'/{HALL_TOPIC}' or t.endswith(f'/{HALL_TOPIC}'))
+        drives = drive_namespaces(topics)
         if len(drives) > 1:
             raise BagError(f'{source}: {len(drives)} drives ('
                            f'{", ".join(d or "/" for d in drives)}): say which with --namespace')
@@ -318,6 +314,12 @@ class Recording:
         self.bag: Bag = open_bag(path)
         self.bag.require_complete()              # a damaged bag is refused, as everywhere
         self.topics = drive_topics(self.bag.topics, namespace, self.source)
+        info = self.bag.info()
+        self.run = self._run(info)
+        if not info.counts.get(self.topics.gates):
+            raise BagError(f'{self.source}: {self.topics.gates} holds no message: no recorded '
+                           'answer to compare the replayed ones with (record the commutator\'s '
+                           'replies too)')
         self.descriptions = self._descriptions()
         self.described = bool(self.descriptions)
         if not self.descriptions and not described:
@@ -347,6 +349,18 @@ class Recording:
         # pickles are not read), as bytes of the one codec.
         self.states: ByPublishTime[int, bytes] = ByPublishTime()
 
+    def _run(self, info: Any) -> DriveRun:
+        """The drive's run as the bag tells it; BagError if its lock-step topics had more
+        than one publisher (two drives, or runs, mixed their stops and replies)."""
+        runs = {run.namespace: run for run in drive_runs(self.bag, info.recorded, self.source,
+                                                         stops=False)}
+        run = runs.get(self.topics.namespace, DriveRun(self.topics.namespace))
+        mixed = run.mixed()
+        if mixed:
+            raise BagError(f'{self.source}: {mixed[0]}; a replay needs one run of one drive '
+                           '(record each drive on a domain of its own)')
+        return run
+
     def _descriptions(self) -> list[dict[str, Any]]:
         topic = self.topics.description
         if topic is None:
@@ -355,6 +369,9 @@ class Recording:
         for m in self.bag.messages(topics=[topic]):
             try:
                 document = json.loads(STRING.decode(m.data, topic).data)
+            except RecursionError:
+                raise BagError(f'{self.source}: the {topic} message at log time {m.log_time} '
+                               'is JSON nested too deeply to be a description') from None
             except (CdrError, ValueError) as exc:
                 raise BagError(f'{self.source}: {topic} is not a JSON description ({exc})') \
                     from None
@@ -391,6 +408,9 @@ class Recording:
                 self.gaps += seq - emitted[1] - 1
             elif (emitted is None or emitted[0] != run_of) and seq != 0:
                 self.gaps += seq
+            if self.run.first_stop is None:
+                self.run.first_stop = seq
+            self.run.last_stop = seq                 # of the last run, at the end
             emitted = key
             reply = replies.take((seq, stop.stamp), published)
             recorded = None
@@ -468,6 +488,10 @@ class Recording:
         if self.late:
             said.append(f'{self.late} stops recorded more than {REORDER_WINDOW} stops late '
                         'left out')
+        ends = self.run.early_end()
+        if ends:
+            said.append(f'the recording is not the whole run ({"; ".join(ends)}): the stops '
+                        'after its end are not replayed')
         return said
 
 

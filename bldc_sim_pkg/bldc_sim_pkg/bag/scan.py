@@ -4,12 +4,18 @@
 package's readers, which trust the summary section and record lengths): every record must fit
 in the file, every chunk must decompress to its stated size and match its CRC, the data
 section must match the CRC in DataEnd and the summary the CRC in the footer (when the writer
-wrote them), and nothing may follow the closing magic. What passes becomes `segments` (a
-chunk, or a run of messages outside chunks) that `read_segment` reads back; what fails is
-`dropped` (with the messages it held, from its message index where there is one) or a
-problem. A damaged record never stops the scan if the records around it can still be told
-apart; a record whose length runs past the end of the file, or an opcode no writer uses,
-ends it (`cut`).
+wrote them), and nothing may follow the closing magic. The summary must describe the data
+section as the independent readers (rosbags, mcap's indexed reader) take it: they read the
+chunks through the summary's chunk index, so every chunk must be indexed once, at its offset,
+with its times, sizes, compression and message index, its messages inside the times it
+states; the message indexes must list each chunk's messages, the statistics count them, the
+summary's channels be the data section's, and a file without a chunk index hold its messages
+in log-time order. A chunk that repeats an earlier one (the same bytes and times) is dropped:
+its messages would be read twice. What passes becomes `segments` (a chunk, or a run of
+messages outside chunks) that `read_segment` reads back; what fails is `dropped` (with the
+messages it held, from its message index where there is one) or a problem. A damaged record
+never stops the scan if the records around it can still be told apart; a record whose length
+runs past the end of the file, or an opcode no writer uses, ends it (`cut`).
 """
 
 from __future__ import annotations
@@ -20,6 +26,7 @@ import struct
 import zlib
 from collections.abc import Iterator
 from dataclasses import dataclass, field
+from itertools import pairwise
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +36,7 @@ from mcap.records import (
     Attachment,
     Channel,
     Chunk,
+    ChunkIndex,
     DataEnd,
     Footer,
     Header,
@@ -36,6 +44,7 @@ from mcap.records import (
     MessageIndex,
     Metadata,
     Schema,
+    Statistics,
 )
 
 from .errors import BagError
@@ -54,10 +63,39 @@ _READERS: dict[int, Any] = {
     Opcode.MESSAGE_INDEX: MessageIndex.read, Opcode.METADATA: Metadata.read,
     Opcode.ATTACHMENT: Attachment.read,
 }
+_SUMMARY_READERS: dict[int, Any] = {
+    Opcode.SCHEMA: Schema.read, Opcode.CHANNEL: Channel.read,
+    Opcode.CHUNK_INDEX: ChunkIndex.read, Opcode.STATISTICS: Statistics.read,
+}
+SUMMARY_PROBLEMS = 5            # summary mismatches said per file (then how many more)
 
 
 class Damaged(Exception):  # noqa: N818 (a reason, said in the scan's problems)
     """Why a chunk or record cannot be trusted."""
+
+
+@dataclass
+class ChunkSeen:
+    """A chunk of the data section that passed its checks, as the summary's chunk index must
+    describe it, and the message indexes after it (checked against `positions`, which are
+    then let go)."""
+    offset: int
+    length: int                              # the whole record, opcode and length included
+    start: int                               # message_start_time, as the record says
+    end: int
+    compression: str
+    compressed_size: int
+    uncompressed_size: int
+    messages: int
+    positions: dict[int, list[tuple[int, int]]] | None    # channel -> [(log time, offset)]
+    index_offsets: dict[int, int] = field(default_factory=dict)   # channel -> its message
+    index_end: int = 0                       # index record's offset; where the last one ends
+    unindexed: list[int] = field(default_factory=list)    # channels without a message index
+    misindexed: list[int] = field(default_factory=list)   # channels whose index is not theirs
+
+    @property
+    def index_length(self) -> int:
+        return self.index_end - (self.offset + self.length) if self.index_offsets else 0
 
 
 @dataclass
@@ -280,9 +318,13 @@ def _chunk_data(chunk: Chunk, validate_crc: bool) -> bytes:
 
 
 def _walk_chunk(data: bytes, messages: list[Message] | None,
-                stats: dict[int, list[int]] | None) -> list[Schema | Channel]:
+                stats: dict[int, list[int]] | None,
+                positions: dict[int, list[tuple[int, int]]] | None = None,
+                times: list[int] | None = None) -> list[Schema | Channel]:
     """The schemas and channels of a chunk's records; its messages appended to `messages`
-    (or only counted into `stats`: id -> [count, first, last]). Damaged if a record is."""
+    (or only counted into `stats`: id -> [count, first, last], with each message's (log time,
+    offset) per channel into `positions` and its log time into `times`, in file order).
+    Damaged if a record is."""
     out: list[Schema | Channel] = []
     pos, size = 0, len(data)
     unpack_head, unpack_message = _HEAD.unpack_from, _MESSAGE.unpack_from
@@ -290,6 +332,7 @@ def _walk_chunk(data: bytes, messages: list[Message] | None,
         if size - pos < 9:
             raise Damaged('holds a cut-off record')
         opcode, length = unpack_head(data, pos)
+        record = pos
         start = pos + 9
         pos = start + length
         if pos > size:
@@ -312,6 +355,10 @@ def _walk_chunk(data: bytes, messages: list[Message] | None,
                         entry[1] = log_time
                     if log_time > entry[2]:
                         entry[2] = log_time
+                if positions is not None:
+                    positions.setdefault(channel_id, []).append((log_time, record))
+                if times is not None:
+                    times.append(log_time)
         elif opcode in (Opcode.SCHEMA, Opcode.CHANNEL):
             try:
                 out.append(_parse(opcode, data[start:pos]))
@@ -365,6 +412,17 @@ class _Pass:
         self.summary_channels: dict[int, Channel] = {}
         self.run: Segment | None = None
         self.last_drop: Dropped | None = None
+        # What the summary must describe: the chunks that passed (by offset), every chunk
+        # record's offset, and whether the messages are in log-time order in the file.
+        self.seen: dict[int, ChunkSeen] = {}
+        self.chunk_offsets: set[int] = set()
+        self.last_chunk: ChunkSeen | None = None       # the chunk message indexes follow
+        self.first_of: dict[tuple[int, int, int, int], int] = {}   # a chunk's bytes -> offset
+        self.in_order = True
+        self.last_time = -1
+        self.chunk_indexes: list[ChunkIndex] = []
+        self.statistics: Statistics | None = None
+        self.summary_unreadable = False
         # A file that still ends in the magic was not cut short: a record that runs past its
         # end has a damaged length.
         stream.seek(max(scan.size - len(MAGIC), 0))
@@ -444,6 +502,8 @@ class _Pass:
 
     def _data_record(self, pos: int, opcode: int, name: str, body: bytes) -> None:
         scan = self.scan
+        if opcode != Opcode.MESSAGE_INDEX:
+            self._close_chunk()
         if opcode == Opcode.MESSAGE:
             self.last_drop = None
             try:
@@ -451,6 +511,7 @@ class _Pass:
             except Damaged as exc:
                 scan.dropped.append(Dropped(pos, 'message', str(exc)))
                 return
+            self._follow(message.log_time, message.log_time, True)
             if self.run is None:
                 self.run = Segment(offset=pos, length=0, chunk=False)
             self.run.add(message)
@@ -459,16 +520,23 @@ class _Pass:
                 self._end_run()
             return
         if opcode == Opcode.MESSAGE_INDEX:
-            drop = self.last_drop
+            drop, seen = self.last_drop, self.last_chunk
+            if drop is None and seen is None:
+                return
+            try:
+                index = _parse(opcode, body)
+            except Damaged as exc:
+                if seen is not None:
+                    scan.damage.append(f'the message index record at byte {pos} {exc}')
+                    self.last_chunk = None
+                return
             if drop is not None:
-                try:
-                    index = _parse(opcode, body)
-                except Damaged:
-                    return
                 if drop.counted != 'index':
                     drop.channels, drop.counted = {}, 'index'
                 drop.channels[index.channel_id] = drop.channels.get(index.channel_id, 0) + len(
                     index.records)
+            elif seen is not None:
+                self._index_of(seen, pos, 9 + len(body), index)
             return
         self.last_drop = None
         if opcode not in (Opcode.SCHEMA, Opcode.CHANNEL):
@@ -505,15 +573,40 @@ class _Pass:
     def _chunk(self, pos: int, chunk: Chunk, length: int) -> None:
         scan = self.scan
         self.chunks += 1
+        self.chunk_offsets.add(pos)
         scan.compression.add(chunk.compression or 'none')
         segment = Segment(offset=pos, length=length, chunk=True)
+        positions: dict[int, list[tuple[int, int]]] = {}
+        times: list[int] = []
         try:
-            records = _walk_chunk(_chunk_data(chunk, scan.validated), None, segment.channels)
+            data = _chunk_data(chunk, scan.validated)
+            records = _walk_chunk(data, None, segment.channels, positions, times)
         except Damaged as exc:
             scan.dropped.append(Dropped(pos, 'chunk', str(exc), _salvage_count(chunk),
                                         counted=''))
             self.last_drop = scan.dropped[-1]
             return
+        counts = {cid: entry[0] for cid, entry in segment.channels.items()}
+        if counts:
+            crc = chunk.uncompressed_crc if scan.validated and chunk.uncompressed_crc \
+                else zlib.crc32(data)
+            key = (crc, len(data), chunk.message_start_time, chunk.message_end_time)
+            if key in self.first_of:
+                scan.dropped.append(Dropped(pos, 'chunk', 'repeats an earlier chunk (the same '
+                                            'bytes and times: its messages twice)', counts,
+                                            counted='parse'))
+                self.last_drop = scan.dropped[-1]
+                return
+            self.first_of[key] = pos
+            if segment.start < chunk.message_start_time or segment.end > chunk.message_end_time:
+                scan.damage.append(f'the chunk at byte {pos} holds messages logged outside the '
+                                   f'times it states ({chunk.message_start_time} to '
+                                   f'{chunk.message_end_time} ns), which rosbags does not read')
+            self._follow(times[0], times[-1], all(a <= b for a, b in pairwise(times)))
+        self.last_chunk = self.seen[pos] = ChunkSeen(
+            pos, 9 + length, chunk.message_start_time, chunk.message_end_time,
+            chunk.compression, len(chunk.data), chunk.uncompressed_size, sum(counts.values()),
+            positions)
         for record in records:
             if isinstance(record, Schema):
                 scan.schemas.setdefault(record.id, record)
@@ -522,7 +615,119 @@ class _Pass:
         if segment.channels:
             scan.segments.append(segment)
 
+    def _follow(self, first: int, last: int, ordered: bool) -> None:
+        """Messages from `first` to `last` (log times) come next in the file."""
+        if not ordered or first < self.last_time:
+            self.in_order = False
+        self.last_time = max(self.last_time, last)
+
+    def _index_of(self, seen: ChunkSeen, pos: int, length: int, index: MessageIndex) -> None:
+        """A message index record after the chunk `seen`, checked against its messages."""
+        if pos != (seen.index_end if seen.index_offsets else seen.offset + seen.length):
+            self._close_chunk()                # not right after the chunk and its indexes
+            return
+        seen.index_offsets[index.channel_id] = pos
+        seen.index_end = pos + length
+        listed = (seen.positions or {}).get(index.channel_id, [])
+        if index.records != listed and sorted(index.records) != sorted(listed):
+            seen.misindexed.append(index.channel_id)
+
+    def _close_chunk(self) -> None:
+        """The records after the last chunk are no longer its message indexes."""
+        seen, self.last_chunk = self.last_chunk, None
+        if seen is not None:
+            seen.unindexed = sorted(set(seen.positions or {}) - set(seen.index_offsets))
+            seen.positions = None
+
+    def _summary_problems(self, data_channels: dict[int, Channel],
+                          data_schemas: dict[int, Schema]) -> list[str]:
+        """Where the summary does not describe the data section as the readers that use it
+        (rosbags, mcap's indexed reader) take it."""
+        out: list[str] = []
+        indexed: dict[int, ChunkIndex] = {}
+        for entry in self.chunk_indexes:
+            at = entry.chunk_start_offset
+            if at in indexed:
+                out.append(f"the summary's chunk index lists the chunk at byte {at} twice")
+                continue
+            indexed[at] = entry
+            seen = self.seen.get(at)
+            if seen is None:
+                if at not in self.chunk_offsets:
+                    out.append(f"the summary's chunk index points at byte {at}, where no chunk "
+                               'begins')
+                continue                       # a chunk dropped for its own damage is said
+            wrong = [name for name, said, real in (
+                ('length', entry.chunk_length, seen.length),
+                ('start time', entry.message_start_time, seen.start),
+                ('end time', entry.message_end_time, seen.end),
+                ('compression', entry.compression, seen.compression),
+                ('compressed size', entry.compressed_size, seen.compressed_size),
+                ('uncompressed size', entry.uncompressed_size, seen.uncompressed_size),
+                ('message index offsets', entry.message_index_offsets, seen.index_offsets),
+                ('message index length', entry.message_index_length, seen.index_length),
+            ) if said != real]
+            if wrong:
+                out.append(f"the summary's chunk index does not match the chunk at byte {at} "
+                           f'(its {", ".join(wrong)})')
+        for at, seen in self.seen.items():
+            if seen.misindexed:
+                out.append(f'the message index of channel {seen.misindexed[0]} after the chunk '
+                           f'at byte {at} does not list its messages')
+            if not self.chunk_indexes:
+                continue
+            if at not in indexed and seen.messages:
+                out.append(f"the chunk at byte {at} is not in the summary's chunk index (its "
+                           f'{plural(seen.messages, "message")} are not read by readers that use '
+                           'the index, as rosbags and mcap do)')
+            elif seen.unindexed:
+                out.append(f'the chunk at byte {at} has no message index for channel '
+                           f'{seen.unindexed[0]} (rosbags reads none of its messages there)')
+        if not self.chunk_indexes and not self.in_order:
+            out.append('messages out of log-time order in a file without a chunk index (rosbags '
+                       'refuses it)')
+        out.extend(self._statistics_problems())
+        for what, summary, data in (('channel', self.summary_channels, data_channels),
+                                    ('schema', self.summary_schemas, data_schemas)):
+            for key, record in summary.items():
+                if key in data and data[key] != record:
+                    out.append(f'the summary\'s {what} {key} differs from the data section\'s')
+        if self.summary_channels:
+            used = {cid for s in self.scan.segments for cid in s.channels}
+            absent = sorted(used - set(self.summary_channels))
+            if absent:
+                out.append(f'channel {absent[0]} has messages but is not in the summary (mcap\'s '
+                           'indexed reader refuses them, rosbags leaves them out)')
+        return out
+
+    def _statistics_problems(self) -> list[str]:
+        """Where the summary's statistics (what rosbags takes the message counts and the
+        bag's times from) do not count the messages."""
+        stats = self.statistics
+        if stats is None or self.scan.dropped:
+            return []                          # a dropped part is said already
+        counts: dict[int, int] = {}
+        first, last = None, None
+        for segment in self.scan.segments:
+            for cid, (n, start, end) in segment.channels.items():
+                counts[cid] = counts.get(cid, 0) + n
+                first = start if first is None else min(first, start)
+                last = end if last is None else max(last, end)
+        total = sum(counts.values())
+        wrong = []
+        if stats.message_count != total:
+            wrong.append(f'{stats.message_count} messages, the file {total}')
+        if {c: n for c, n in stats.channel_message_counts.items() if n} != counts:
+            wrong.append('other counts per channel')
+        if total and (stats.message_start_time, stats.message_end_time) != (first, last):
+            wrong.append(f'the times {stats.message_start_time} to {stats.message_end_time} ns, '
+                         f'the messages {first} to {last} ns')
+        if not wrong:
+            return []
+        return [f"the summary's statistics do not count the messages ({'; '.join(wrong)})"]
+
     def _data_end(self, pos: int, body: bytes) -> None:
+        self._close_chunk()
         self._end_run()
         self.last_drop = None
         scan = self.scan
@@ -543,18 +748,27 @@ class _Pass:
     def _summary_record(self, pos: int, opcode: int, name: str, body: bytes) -> None:
         if opcode == Opcode.SUMMARY_OFFSET and self.summary_offsets is None:
             self.summary_offsets = pos
-        if opcode not in (Opcode.SCHEMA, Opcode.CHANNEL):
+        reader = _SUMMARY_READERS.get(opcode)
+        if reader is None:
             return
         try:
-            record = _parse(opcode, body)
-        except Damaged:
-            return                                  # the summary CRC says so
+            record = reader(ReadDataStream(_Exact(body)))
+        except Exception:  # noqa: BLE001 (any decoding failure: the record is damaged)
+            self.summary_unreadable = True
+            self.scan.damage.append(f'the {name} record at byte {pos} (in the summary) is '
+                                    'unreadable')
+            return
         if isinstance(record, Schema):
             self.summary_schemas.setdefault(record.id, record)
-        else:
+        elif isinstance(record, Channel):
             self.summary_channels.setdefault(record.id, record)
+        elif isinstance(record, ChunkIndex):
+            self.chunk_indexes.append(record)
+        elif self.statistics is None:
+            self.statistics = record
 
     def _footer(self, pos: int, head: bytes, body: bytes) -> None:
+        self._close_chunk()
         self._end_run()
         scan = self.scan
         if self.summary_begin is None:
@@ -583,6 +797,14 @@ class _Pass:
         else:
             crc = zlib.crc32(head + body[:16], self.summary_crc)
             scan.summary_crc = 'ok' if crc == footer.summary_crc else 'mismatch'
+        if scan.summary_crc != 'mismatch' and not scan.damage:
+            data_channels = {**self.top_channels, **scan.channels}
+            data_schemas = {**self.top_schemas, **scan.schemas}
+            found = self._summary_problems(data_channels, data_schemas)
+            scan.damage.extend(found[:SUMMARY_PROBLEMS])
+            if len(found) > SUMMARY_PROBLEMS:
+                scan.damage.append(f'and {len(found) - SUMMARY_PROBLEMS} more places where the '
+                                   'summary does not describe the data section')
         if scan.summary_crc != 'mismatch' and not scan.damage:
             for cid, channel in self.summary_channels.items():
                 scan.channels.setdefault(cid, channel)

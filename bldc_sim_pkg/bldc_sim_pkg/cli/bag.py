@@ -3,9 +3,10 @@ of `ros2 bag`.
 
   bldc_bag record (--topics T [T ...] | -a | -e RE) [-o DIR] [...]   record into a new bag
   bldc_bag play BAG [-r RATE] [-l] [...]                             publish a bag's messages
-  bldc_bag info BAG                                  topics, counts, duration, loss
+  bldc_bag info BAG                                  topics, counts, duration, loss, runs
   bldc_bag export BAG TOPIC [-o FILE.csv]            one topic to CSV
-  bldc_bag check BAG                                 validate every record
+  bldc_bag check BAG [--partial-ok]                  validate every record, the counts and
+                                                     that each run is recorded whole
   bldc_bag reindex BAG                               repair a cut-short or damaged bag
   bldc_bag replay BAG [-p NAME:=VALUE ...] [--node]  a fresh commutator answers the recorded
                                                      stops: identical to the recorded gates?
@@ -26,13 +27,14 @@ from pathlib import Path
 from typing import TextIO
 
 from bldc_commutator_pkg.interface import legacy
-from bldc_commutator_pkg.interface.wire import TELEMETRY_TYPE, WireError
+from bldc_commutator_pkg.interface.wire import TELEMETRY_TOPIC, TELEMETRY_TYPE, WireError
 
 from ..argtypes import OneLineParser
-from ..bag import BagError, check_bag, open_bag, reindex_bag
+from ..bag import BagError, open_bag, reindex_bag
+from ..bag.drive import DriveRun
 from ..bag.errors import one_line
 from ..bag.metadata import BagLoss, bag_loss
-from ..bag.reader import Bag, BagInfo
+from ..bag.reader import Bag, BagInfo, check, count_problems, drive_problems
 from .options import add_output
 
 COMMANDS = ('record', 'play', 'info', 'export', 'check', 'reindex', 'replay')
@@ -64,7 +66,19 @@ def _unknown_loss(recorded: BagLoss, limit: int = 5) -> str:
     return text + (f' and {len(items) - limit} more' if len(items) > limit else '')
 
 
-def format_info(info: BagInfo) -> str:
+def format_info(info: BagInfo, drives: list[DriveRun] | None = None,
+                drive_problems: list[str] | None = None) -> str:
+    """What `bldc_bag info` prints: the files, the verdicts (complete: the files sound and
+    each drive's run recorded from its first stop to its end; lossless), each drive's run and
+    the topics."""
+    drives = drives or []
+    partial = [p for d in drives for p in d.partial()]
+    if info.complete and partial:
+        complete = f'no (a part of its run: {"; ".join(partial)})'
+    elif info.complete:
+        complete = 'yes'
+    else:
+        complete = 'no (run bldc_bag reindex)'
     lines = [
         f'Bag:          {info.path}',
         f'Files:        {", ".join(s.path.name for s in info.files)}',
@@ -75,11 +89,16 @@ def format_info(info: BagInfo) -> str:
         f'Start:        {_stamp(info.start)}' if info.message_count else 'Start:        -',
         f'End:          {_stamp(info.end)}' if info.message_count else 'End:          -',
         f'Messages:     {info.message_count}',
-        'Complete:     ' + ('yes' if info.complete else 'no (run bldc_bag reindex)'),
+        f'Complete:     {complete}',
     ]
     recorded = info.recorded
     unknown = _unknown_loss(recorded)
-    if info.lossless is None:
+    miscounted = count_problems(info)
+    if info.lossless is not False and miscounted:
+        lines.append(f'Lossless:     unknown (the files do not hold what the recorder received: '
+                     f'{miscounted[0]}' + (f'; and {len(miscounted) - 1} more topics'
+                                           if len(miscounted) > 1 else '') + ')')
+    elif info.lossless is None:
         lines.append('Lossless:     unknown (' + (
             f'no topic could be counted: loss unknown on {unknown}' if recorded.unknown
             else 'no recorder loss counts in metadata.yaml') + ')')
@@ -95,6 +114,10 @@ def format_info(info: BagInfo) -> str:
         if recorded.unknown:
             why.append(f'loss unknown on {unknown}')
         lines.append(f'Lossless:     no ({"; ".join(why) or "metadata.yaml says so"})')
+    for drive in drives:
+        lines.append(f'Run:          {drive.summary()}')
+    for problem in drive_problems or []:
+        lines.append(f'Run:          {problem}')
     lines.append('Topics:')
     width = max((len(n) for n in info.topics), default=0)
     for name, topic in info.topics.items():
@@ -117,34 +140,47 @@ def format_info(info: BagInfo) -> str:
 
 def cmd_info(argv: list[str]) -> int:
     ap = OneLineParser(prog='bldc_bag info',
-                       description='Summarise a bag. Exit 0 if it is complete and sound; a '
-                       'damaged or cut-short bag is summarised too, from what passes its checks, '
-                       'then exit 2 with the first problem (bldc_bag check lists them all).')
+                       description='Summarise a bag: its files, whether it is complete (the '
+                       'files sound, and each drive\'s run recorded from its first stop to its '
+                       'end) and lossless, each drive\'s run and the topics. Exit 0 if its files '
+                       'are sound; a damaged or cut-short bag is summarised too, from what '
+                       'passes its checks, then exit 2 with the first problem (bldc_bag check '
+                       'lists them all).')
     ap.add_argument('bag', help='bag directory or .mcap file')
     opts = ap.parse_args(argv)
     bag = open_bag(opts.bag)
-    print(format_info(bag.info()), flush=True)
+    info = bag.info()
+    drives, problems = drive_problems(bag, info)
+    print(format_info(info, drives, problems), flush=True)
     bag.require_complete()
     return 0
 
 
 def cmd_check(argv: list[str]) -> int:
     ap = OneLineParser(prog='bldc_bag check',
-                       description='Validate a bag: every record (CRCs of the chunks, the data '
-                       'section and the summary), metadata.yaml against the files, and the '
-                       "recorder's loss counts (a topic that lost messages fails; one whose "
-                       'loss could not be counted, as it had several publishers, is named). '
-                       'Exit 0 if sound, 2 with the problems (where a file is damaged, by '
-                       'byte).')
+                       description='Validate a bag as the independent readers (rosbags, mcap) '
+                       'read it: every record (CRCs of the chunks, the data section and the '
+                       'summary; the summary\'s index against the chunks), metadata.yaml '
+                       "against the files, the recorder's counts against the messages (a topic "
+                       'that lost messages fails; one whose loss could not be counted, as it '
+                       'had several publishers, is named), and each drive\'s run: recorded '
+                       'from its first stop to its end, its lock-step topics (hall, gates) with '
+                       'one publisher each. Exit 0 if sound, 2 with the problems (where a file '
+                       'is damaged, by byte).')
     ap.add_argument('bag', help='bag directory or .mcap file')
+    ap.add_argument('--partial-ok', action='store_true',
+                    help='accept a recording of a part of a run (started after its first stop, '
+                         'or stopped before its end), saying so')
     opts = ap.parse_args(argv)
-    problems = check_bag(opts.bag)
-    bag = open_bag(opts.bag)              # metadata only: check_bag read the files
+    found = check(opts.bag, partial_ok=opts.partial_ok)
+    bag = open_bag(opts.bag)              # metadata only: check read the files
     recorded = bag_loss(bag.metadata['custom_data']) if bag.metadata is not None else None
     if recorded is not None and recorded.unknown:
         print(f'{opts.bag}: loss not counted on {_unknown_loss(recorded)}: {UNKNOWN_WHY}')
-    if problems:
-        raise BagError(f'{opts.bag}: ' + '; '.join(problems))
+    for note in found.notes:
+        print(f'{opts.bag}: {note}')
+    if found.problems:
+        raise BagError(f'{opts.bag}: ' + '; '.join(found.problems))
     print(f'{opts.bag}: ok')
     return 0
 
@@ -225,23 +261,33 @@ def cmd_export(argv: list[str]) -> int:
         writer = csv.writer(out)
         header = None
         msgtype = topics[opts.topic].type
-        # A Float64MultiArray is telemetry (an older recording's) if its first message is.
-        batches = msgtype in (TELEMETRY_TYPE, legacy.FLOAT64_MULTIARRAY)
-        first = True
+        # A Float64MultiArray is telemetry (an older recording's) on a telemetry topic, or if
+        # its first message is laid out as a batch; then every message must be one, of the
+        # same columns, or its rows would go under another message's header.
+        named = opts.topic.rsplit('/', 1)[-1] == TELEMETRY_TOPIC
+        batches = msgtype == TELEMETRY_TYPE or (msgtype == legacy.FLOAT64_MULTIARRAY and named)
+        maybe = msgtype == legacy.FLOAT64_MULTIARRAY and not named
+        columns: tuple[str, ...] | None = None
         for m in bag.messages(topics=[opts.topic]):
-            if batches:
+            where = f'{opts.bag}: the {opts.topic} message at log time {m.log_time}'
+            if batches or maybe:
                 try:
-                    columns, rows = legacy.read_telemetry(msgtype, m.data, opts.topic)
-                except WireError as exc:
-                    if msgtype == TELEMETRY_TYPE or not first:
-                        raise BagError(f'{opts.bag}: the {opts.topic} message at log time '
-                                       f'{m.log_time}: {exc}') from None
-                    batches = False       # not laid out as telemetry: field by field
+                    names, rows = legacy.read_telemetry(msgtype, m.data, opts.topic)
+                except (WireError, RecursionError) as exc:
+                    if batches:
+                        raise BagError(f'{where}: {exc}' if isinstance(exc, WireError)
+                                       else f'{where}: nested too deeply') from None
+                    maybe = False         # not laid out as telemetry: field by field
                 else:
-                    first = False
-                    if header is None:
+                    batches, maybe = True, False
+                    if columns is None:
+                        columns = names
                         header = ['log_time', 'publish_time', *columns]
                         writer.writerow(header)
+                    elif names != columns:
+                        raise BagError(f'{where}: its batch has the columns '
+                                       f'{",".join(names)[:80]}, the first one '
+                                       f'{",".join(columns)[:80]}: not one table')
                     for row in rows.tolist():
                         writer.writerow([m.log_time, m.publish_time, *(repr(v) for v in row)])
                     continue
