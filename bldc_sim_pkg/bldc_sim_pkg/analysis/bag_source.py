@@ -29,13 +29,12 @@ from bldc_commutator_pkg.interface.wire import (
 )
 
 from ..bag import BagError, open_bag
+from ..bag.drive import DIAGNOSTICS, DriveRun, drive_runs, last_statuses
 from .runs import Run, RunError
 
 TELEMETRY = 'telemetry'
-DIAGNOSTICS = '/diagnostics'
 TELEMETRY_TYPES = (TELEMETRY_TYPE, legacy.FLOAT64_MULTIARRAY)
 STRING = codec('std_msgs/msg/String')
-DIAGNOSTIC_ARRAY = codec('diagnostic_msgs/msg/DiagnosticArray')
 
 
 def _topic(topics: dict[str, Any], name: str, namespace: str | None, source: str) -> str | None:
@@ -73,20 +72,15 @@ def _description(bag: Any, topic: str | None, source: str) -> dict[str, Any]:
     return document if isinstance(document, dict) else {}
 
 
-def last_statuses(bag: Any, namespace: str | None, source: str) -> dict[str, dict[str, str]]:
-    """The last /diagnostics status of each of the drive's nodes, by hardware id
-    (bldc_plant, bldc_commutator): its key-value pairs and, under 'message', its message.
-    Only nodes under `namespace` if given."""
-    if DIAGNOSTICS not in bag.topics:
-        return {}
-    found: dict[str, dict[str, str]] = {}
-    prefix = None if namespace is None else namespace.rstrip('/') + '/'
-    for message in bag.messages([DIAGNOSTICS]):
-        for status in _decoded(DIAGNOSTIC_ARRAY.decode, message, source).status:
-            if prefix is not None and not status.name.startswith(prefix):
-                continue
-            found[status.hardware_id] = {**dict(status.values), 'message': status.message}
-    return found
+def drive_run(bag: Any, telemetry: str, source: str) -> DriveRun | None:
+    """The run of the drive whose telemetry is analysed, as the bag tells it; RunError if
+    its lock-step topics had more than one publisher (two drives or runs mixed)."""
+    namespace = telemetry[:-len(TELEMETRY) - 1]
+    drive = next((d for d in drive_runs(bag, bag.info().recorded, source)
+                  if d.namespace == namespace), None)
+    if drive is not None and drive.mixed():
+        raise RunError(f'{source}: {drive.mixed()[0]}; a comparison needs one run of one drive')
+    return drive
 
 
 def run_from_bag(path: str | Path, *, label: str | None = None,
@@ -103,6 +97,7 @@ def run_from_bag(path: str | Path, *, label: str | None = None,
     msgtype = topics[telemetry].type
     if msgtype not in TELEMETRY_TYPES:
         raise RunError(f'{source}: {telemetry} is {msgtype}, not {TELEMETRY_TYPE}')
+    drive = drive_run(bag, telemetry, source)
     columns, blocks = None, []
     for message in bag.messages([telemetry]):
         names, block = _decoded(lambda raw, topic: legacy.read_telemetry(msgtype, raw, topic),
@@ -135,7 +130,8 @@ def run_from_bag(path: str | Path, *, label: str | None = None,
                source=source, carrier_hz=carrier,
                speed_setpoint=commutator.get('speed_setpoint'),
                notes={'plant': plant, 'commutator': commutator,
-                      'status': last_statuses(bag, namespace, source)})
+                      'status': last_statuses(bag, namespace, source),
+                      'partial': drive.partial() if drive is not None else []})
 
 
-__all__ = ['BagError', 'run_from_bag']
+__all__ = ['DIAGNOSTICS', 'BagError', 'last_statuses', 'run_from_bag']

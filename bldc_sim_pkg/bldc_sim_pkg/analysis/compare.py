@@ -163,12 +163,18 @@ def point_differences(analyses: list[Analysis]) -> list[str]:
     return lines
 
 
+def compared(analyses: list[Analysis]) -> bool:
+    """Whether the first two runs did what was asked, so that a change between them is
+    computed (headline)."""
+    return len(analyses) >= 2 and all(a.valid for a in analyses[:2])
+
+
 def headline(analyses: list[Analysis]) -> str:
     """One line: the p-p change of the second run against the first, next to the paper's."""
-    if len(analyses) < 2 or not all(a.valid for a in analyses[:2]):
+    if not compared(analyses):
         bad = [a.run.label for a in analyses[:2] if not a.valid]
         return (f'no comparison: {" and ".join(bad)} did not do what was asked (the warnings '
-                f'above say why)')
+                f'say why)')
     old, new = (a.figures for a in analyses[:2])
     assert old is not None and new is not None
     change = percent(new.ripple_pp_median, old.ripple_pp_median)

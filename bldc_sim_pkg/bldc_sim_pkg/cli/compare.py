@@ -1,5 +1,10 @@
 """bldc_compare: two or more recorded runs in, the ripple comparison table and a report with
-plots out. The first bag is the reference the changes are given against."""
+plots out. The first bag is the reference the changes are given against.
+
+Every warning about a run (one that never settled, missed its set-point, or was recorded in
+part only) is printed on stderr. Exit 0 when the first two runs were compared, 1 when one of
+them did not do what was asked and no change could be computed, 2 for a mistake (a missing or
+damaged bag, one without telemetry, one of two drives mixed on one domain)."""
 
 from __future__ import annotations
 
@@ -8,7 +13,15 @@ import sys
 from pathlib import Path
 
 from ..analysis.bag_source import run_from_bag
-from ..analysis.compare import compare, comparison_rows, headline, point_differences, text_table
+from ..analysis.compare import (
+    Analysis,
+    compare,
+    compared,
+    comparison_rows,
+    headline,
+    point_differences,
+    text_table,
+)
 from ..analysis.report import write_report
 from ..analysis.runs import RunError, motor_differences
 from ..argtypes import OneLineParser, nonnegative_float, user_error
@@ -58,13 +71,27 @@ def main(argv: list[str] | None = None) -> int:
     # Comparing other motors or other points can be the aim: said, never silent, not refused.
     for line in motor_differences(runs) + point_differences(analyses):
         print(f'note: {line}')
+    for line in run_warnings(analyses):
+        print(f'bldc_compare: warning: {line}', file=sys.stderr)
     print(text_table(comparison_rows(analyses)))
     print(headline(analyses))
     if args.output is not None:
         report = write_report(analyses, args.output, title='Ripple comparison',
                               notes=[f'bags: {", ".join(str(b) for b in args.bags)}'])
         print(f'report: {report}')
-    return 0
+    return 0 if compared(analyses) else 1
+
+
+def run_warnings(analyses: list[Analysis]) -> list[str]:
+    """Each run's warnings, its label first: those that keep it from being compared, and a
+    recording of a part of its run (its figures are of what was recorded)."""
+    lines = [f'{a.run.label}: {w}' for a in analyses for w in a.warnings]
+    for a in analyses:
+        partial = a.run.notes.get('partial') or []
+        if partial:
+            lines.append(f'{a.run.label}: {a.run.source} is a part of its run only '
+                         f'({"; ".join(partial)}): the figures are of what was recorded')
+    return lines
 
 
 if __name__ == '__main__':

@@ -2,6 +2,9 @@
 (bldc_sim_pkg.nodes.recorder_node), under the flags of Jazzy's `ros2 bag record` where they
 apply, plus our own (chunking, QoS, discovery).
 
+It says on stderr, in one line, when it is recording: its topics subscribed and matched
+(with -a or -e: once it has subscribed what discovery shows), or, if that takes more than a
+second (discovery of the nodes already running can take up to 3 s), what it waits for.
 SIGINT and SIGTERM finish the bag (summary, metadata.yaml, loss counts); SIGUSR1 or the
 `~/resume` service starts a recording begun with `--start-paused`. ROS arguments go after
 `--ros-args`.
@@ -113,6 +116,10 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         opts.topics = opts.topics_positional
     if not (opts.topics or opts.all or opts.regex):
         ap.error('name topics with --topics, or give --all or --regex')
+    for topic in opts.topics:
+        problem = topic_name_problem(topic)
+        if problem:
+            ap.error(f'argument --topics: {topic!r} is not a topic name ({problem})')
     for flag, pattern in (('-e/--regex', opts.regex), ('-x/--exclude-regex', opts.exclude_regex)):
         try:
             if pattern:
@@ -134,6 +141,19 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         opts.storage_preset_profile = OLD_COMPRESSION[old]
     opts.storage_preset_profile = opts.storage_preset_profile or 'none'
     return opts
+
+
+def topic_name_problem(name: str) -> str:
+    """What is wrong with a topic name as ROS resolves it ('' if nothing)."""
+    from rclpy.exceptions import InvalidTopicNameException
+    from rclpy.expand_topic_name import expand_topic_name
+    from rclpy.validate_full_topic_name import validate_full_topic_name
+    try:
+        validate_full_topic_name(expand_topic_name(name, 'bldc_bag_recorder', '/'))
+    except (ValueError, InvalidTopicNameException) as exc:
+        text = str(exc).splitlines()[0]
+        return text.split(' is invalid: ', 1)[-1].split(', at /', 1)[0].rstrip(':')
+    return ''
 
 
 def main(args: list[str] | None = None) -> int:
@@ -174,7 +194,8 @@ def main(args: list[str] | None = None) -> int:
                             reliability=opts.qos_reliability, durability=opts.qos_durability,
                             depth=opts.qos_depth, start_paused=opts.start_paused,
                             flush_interval=opts.flush_interval,
-                            discovery_interval=opts.discovery_interval or 0.25)
+                            discovery_interval=opts.discovery_interval or 0.25,
+                            say=lambda line: print(line, file=sys.stderr, flush=True))
         recorder = node
         signal.signal(signal.SIGUSR1, lambda signum, frame: recorder.resume())
         # The executor only serves the services and parameters; messages are taken by
@@ -183,8 +204,6 @@ def main(args: list[str] | None = None) -> int:
         # SingleThreadedExecutor manages about 3k messages/s).
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        print(f'recording to {writer.path}' + (' (paused)' if opts.start_paused else ''),
-              file=sys.stderr, flush=True)
         node.run(executor, lambda: stop['now'])
     except KeyboardInterrupt:
         pass

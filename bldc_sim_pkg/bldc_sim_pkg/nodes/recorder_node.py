@@ -8,6 +8,13 @@ time when the message is taken (with use_sim_time: the latest /clock taken befor
 the first), publish_time = the publisher's source timestamp. Messages are taken from one
 reused rcl wait set (`RecorderNode.run`, through spin.Taker), not by an executor.
 The `~/resume` std_srvs/Trigger service starts a recording begun paused (`~/pause` pauses).
+Recording: the node says so once, in one line (`say`), when its topics are matched: each named
+topic subscribed with a publisher matched; with a regex or all, once discovery has settled
+(another node seen, every node with its endpoints and every endpoint with its node, unchanged
+for SETTLE_S) and every selected topic with a publisher is subscribed and matched, or, with no
+other node, after DISCOVERY_BOUND_S. Fast DDS finds the nodes already running within its
+announcement period (3 s) on a loaded machine, so the graph is polled every POLL until then;
+if the line is not there within SAY_WAITING_S, what it waits for is said in one line.
 Loss: the rmw publication sequence number of each message; a gap is counted as lost. The
 numbers are per publisher, so they are followed per publisher where the message info names it
 (GID_KEY; rclpy 7.1, Jazzy's, gives source and received timestamps and the two sequence
@@ -44,6 +51,7 @@ from std_srvs.srv import Trigger
 from bldc_commutator_pkg.node.spin import Taker
 
 from ..bag import BagError, BagWriter
+from ..bag.drive import LOCKSTEP_TOPICS
 from ..bag.metadata import UNKNOWN_LOSS, dump_counts
 from ..bag.qos import INFINITE, default_qos
 from ..bag.reader import LOSS_KEY, LOSSLESS_KEY
@@ -52,6 +60,12 @@ HIDDEN = ('/rosout', '/parameter_events')
 POLL = 0.05            # s: longest wait between turns of the services and stop checks
 CONTROL_TURNS = 3      # executor turns (service requests, parameters) per POLL
 GID_KEY = 'publisher_gid'    # the sender in a message info, where an rclpy gives it
+SETTLE_S = 0.3         # s: a complete graph unchanged this long counts as discovered
+SAY_WAITING_S = 1.0    # s: not recording by then: say what it waits for
+DISCOVERY_BOUND_S = 3.5    # s: Fast DDS's announcement period (3 s) and a margin: no other
+                           # node seen by then means none is running
+UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'   # an endpoint whose node discovery has not named yet
+LISTED = 8             # topics named in the recording line (then how many more)
 
 
 def message_class(msgtype: str) -> Any:
@@ -132,10 +146,17 @@ class RecorderNode(Node):
     def __init__(self, writer: BagWriter, *, topics: list[str], regex: str | None,
                  record_all: bool, exclude: str | None, reliability: str, durability: str,
                  depth: int, start_paused: bool, flush_interval: float,
-                 discovery_interval: float = 0.25) -> None:
+                 discovery_interval: float = 0.25,
+                 say: Callable[[str], None] = lambda line: None) -> None:
         super().__init__('bldc_bag_recorder')
+        self.started = time.monotonic()
         self.writer = writer
-        self.wanted = set(topics)
+        self.wanted = {self.resolve_topic_name(t) for t in topics}   # ValueError: no name
+        self.say = say
+        self.recording = False        # said: its topics are matched
+        self._waiting_said = False
+        self._view: Any = None        # the graph as last seen, and since when
+        self._view_since = self.started
         self.regex = re.compile(regex) if regex else None
         self.exclude = re.compile(exclude) if exclude else None
         self.record_all = record_all
@@ -289,6 +310,96 @@ class RecorderNode(Node):
 
         return on_message
 
+    # -- when it is recording -------------------------------------------------------------
+    def _graph_view(self) -> tuple[Any, ...]:
+        """The nodes and, per topic, its types and the nodes of its publishers and of its
+        subscriptions."""
+        def owners(infos: Any) -> tuple[tuple[str, str], ...]:
+            return tuple(sorted((i.node_namespace, i.node_name) for i in infos))
+        nodes = tuple(sorted((ns, name) for name, ns in self.get_node_names_and_namespaces()))
+        topics = tuple(
+            (name, tuple(types), owners(self.get_publishers_info_by_topic(name)),
+             owners(self.get_subscriptions_info_by_topic(name)))
+            for name, types in sorted(self.get_topic_names_and_types()))
+        return nodes, topics
+
+    def _unsettled(self, view: tuple[Any, ...], waited: float) -> str:
+        """What discovery has not shown yet ('' if the graph is complete): another node,
+        each node's endpoints and each endpoint's node, and (until DISCOVERY_BOUND_S) the
+        publisher of a drive's lock-step topic that has subscribers (a commutator's hall
+        before the plant is found, a plant's gates before the commutator is)."""
+        nodes, topics = view
+        me = (self.get_namespace(), self.get_name())
+        others = [n for n in nodes if n != me]
+        if not others:
+            return f'no other node seen yet on ROS_DOMAIN_ID {self.context.get_domain_id()}'
+        owners = {owner for _, _, pubs, subs in topics for owner in pubs + subs}
+        if any(name == UNKNOWN_NODE for _, name in owners):
+            return 'endpoints whose node discovery has not named yet'
+        bare = [n for n in others if n not in owners]
+        if bare:
+            ns, name = bare[0]
+            return f'the endpoints of {ns.rstrip("/")}/{name}'
+        readers_only = [name for name, _, pubs, subs in topics
+                        if name.rsplit('/', 1)[-1] in LOCKSTEP_TOPICS and not pubs
+                        and any(s != me for s in subs) and self._selected(name)]
+        if readers_only and waited < DISCOVERY_BOUND_S:
+            return f'a publisher of {readers_only[0]}, which has subscribers'
+        return ''
+
+    def _unmatched(self) -> list[str]:
+        """The selected topics not yet recording: named ones not on the graph, and those
+        subscribed whose publishers are not matched yet."""
+        out = [f'{name} (not on the graph yet)' for name in sorted(self.wanted)
+               if name not in self._subs]
+        for name, sub in sorted(self._subs.items()):
+            if sub is not None and sub.get_publisher_count() == 0 \
+                    and self.count_publishers(name) > 0:
+                out.append(f'{name} (its publisher not matched yet)')
+        return out
+
+    def _check_recording(self) -> None:
+        """Say, once, that it records (its topics matched), or after SAY_WAITING_S what it
+        waits for."""
+        waited = time.monotonic() - self.started
+        unmatched = self._unmatched()
+        waiting = ', '.join(unmatched[:3]) + (f' and {len(unmatched) - 3} more'
+                                              if len(unmatched) > 3 else '')
+        if self.wanted:
+            ready = not unmatched
+        else:
+            view = self._graph_view()
+            if view != self._view:
+                self._view, self._view_since = view, time.monotonic()
+            unsettled = self._unsettled(view, waited)
+            stable = time.monotonic() - self._view_since >= SETTLE_S
+            ready = not unmatched and stable and (
+                not unsettled or (unsettled.startswith('no other node')
+                                  and waited >= DISCOVERY_BOUND_S))
+            if not waiting and unsettled:
+                waiting = f'discovery ({unsettled})'
+            elif not waiting and not stable:
+                waiting = 'discovery to settle'
+        if ready:
+            self.recording = True
+            self.say(self._recording_line(waited))
+        elif waited >= SAY_WAITING_S and not self._waiting_said:
+            self._waiting_said = True
+            self.say(f'bldc_bag record: waiting for {waiting} ({waited:.1f} s after the '
+                     'start; every topic is recorded from when it is matched)')
+
+    def _recording_line(self, waited: float) -> str:
+        names = sorted(n for n, sub in self._subs.items() if sub is not None)
+        if names:
+            listed = ', '.join(names[:LISTED]) + (f' and {len(names) - LISTED} more'
+                                                  if len(names) > LISTED else '')
+            what = f'{len(names)} topic{"s" if len(names) != 1 else ""} ({listed})'
+        else:
+            what = ('no topic yet (no other node on ROS_DOMAIN_ID '
+                    f'{self.context.get_domain_id()}): every selected topic that appears')
+        paused = ' (paused: nothing is written until resumed)' if self.paused else ''
+        return f'recording to {self.writer.path}: {what}, {waited:.2f} s after the start{paused}'
+
     # -- the recording loop -----------------------------------------------------------------
     def run(self, executor: Executor, stopped: Callable[[], bool]) -> None:
         """Record until `stopped()` (checked at least every `POLL` s)."""
@@ -305,7 +416,10 @@ class RecorderNode(Node):
                 next_control = t + POLL
             if t >= next_discovery:
                 self.discover()
-                next_discovery = t + self.discovery_interval
+                if not self.recording:
+                    self._check_recording()
+                # Until it records, the graph is looked at every POLL (topics found sooner).
+                next_discovery = t + (self.discovery_interval if self.recording else POLL)
             if self.flush_interval > 0 and t >= next_flush:
                 self.writer.flush()
                 next_flush = t + self.flush_interval
