@@ -31,6 +31,26 @@ def rosbags_messages(bag: Path) -> list[tuple[str, int, object]]:
     return out
 
 
+def rosbags_raw(bag: Path) -> list[tuple[str, int, bytes]]:
+    """(topic, log_time, bytes) of every message as rosbags.rosbag2.Reader reads them (a
+    ReaderError or another exception if it refuses the bag)."""
+    with Reader(bag) as reader:
+        return [(conn.topic, log_time, bytes(raw)) for conn, log_time, raw in reader.messages()]
+
+
+def mcap_raw(bag: Path) -> list[tuple[str, int, bytes]]:
+    """(topic, log_time, bytes) of every message as mcap's indexed reader reads them, CRCs
+    validated, file by file (an exception if it refuses one)."""
+    out = []
+    files = [bag] if bag.is_file() else sorted(bag.glob('*.mcap'))
+    for path in files:
+        with open(path, 'rb') as stream:
+            for _, channel, message in make_reader(stream, validate_crcs=True).iter_messages(
+                    log_time_order=True):
+                out.append((channel.topic, message.log_time, bytes(message.data)))
+    return out
+
+
 def mcap_ros2_messages(bag: Path) -> list[tuple[str, int, object]]:
     """(topic, log_time, decoded) through mcap-ros2-support, file by file."""
     files = [bag] if bag.is_file() else sorted(

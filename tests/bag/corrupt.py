@@ -201,9 +201,10 @@ def _chunk_counts(data: bytes, chunk: Record) -> dict[int, int]:
     return counts
 
 
-def rewritten(data: bytes, change: Callable[[int, Any], Any]) -> bytes:
+def rewritten(data: bytes, change: Callable[[int, Any, str], list[Any]]) -> bytes:
     """An MCAP file written again by the mcap writer (chunked, with every index and CRC),
-    each message through `change(k, message)`, k its place in the file."""
+    each message as the messages `change(k, message, topic)` returns (none, itself, changed
+    or twice), k its place in the file."""
     from mcap.reader import make_reader
     from mcap.writer import Writer
     stream = io.BytesIO()
@@ -220,9 +221,9 @@ def rewritten(data: bytes, change: Callable[[int, Any], Any]) -> bytes:
             channels[channel.id] = writer.register_channel(
                 channel.topic, channel.message_encoding,
                 schemas[schema.id] if schema is not None else 0, dict(channel.metadata))
-        message = change(k, message)
-        writer.add_message(channels[channel.id], message.log_time, message.data,
-                           message.publish_time, message.sequence)
+        for one in change(k, message, channel.topic):
+            writer.add_message(channels[channel.id], one.log_time, one.data,
+                               one.publish_time, one.sequence)
     writer.finish()
     return stream.getvalue()
 
@@ -491,11 +492,12 @@ class Corruptor:
         for name, shift in self.SHIFTS.items():
             at = total - 1 if shift and shift > 0 else self.rng.randrange(total)
 
-            def change(k: int, message: Any, at: int = at, shift: int | None = shift) -> Any:
+            def change(k: int, message: Any, topic: str, at: int = at,
+                       shift: int | None = shift) -> list[Any]:
                 if k == at:
                     message.log_time = 0 if shift is None else 2**64 - 1 if shift < 0 else (
                         message.log_time + shift)
-                return message
+                return [message]
             yield self._with_file('log-time', f'message {at} of the file {name}', file,
                                   rewritten(data, change), hostile=True)
 
@@ -513,6 +515,52 @@ class Corruptor:
                 return                                        # compressed chunks: not here
             yield self._with_file('stale-times', f'last message of the chunk at '
                                   f'{chunk.offset} {name}', file, moved, hostile=True)
+
+    def repeated_message(self) -> Iterator[Case]:
+        """One message written twice, in another chunk, the file written again (every index,
+        CRC and statistic counting it twice)."""
+        file = sorted(self.files)[0]
+        yield self._with_file('repeated-message', 'message 3 written again after message 30',
+                              file, rewritten(self.files[file], self._repeat(3, 30)),
+                              hostile=True)
+
+    @staticmethod
+    def _repeat(first: int, after: int) -> Callable[[int, Any, str], list[Any]]:
+        held: list[Any] = []
+
+        def change(k: int, message: Any, topic: str) -> list[Any]:
+            if k == first:
+                held.append(message)
+            return [message, *held] if k == after else [message]
+        return change
+
+    def telemetry_layouts(self) -> Iterator[Case]:
+        """The older recordings' telemetry (a Float64MultiArray whose dim[1] label names the
+        columns) with a batch whose layout does not describe its data: the first one, a later
+        one, or a later one of other columns (well formed: the file written again)."""
+        from rclpy.serialization import deserialize_message, serialize_message
+        from std_msgs.msg import Float64MultiArray
+        file = sorted(self.files)[0]
+        found = [k for k, (_, channel, _) in enumerate(
+            make_reader(io.BytesIO(self.files[file])).iter_messages(log_time_order=False))
+            if channel.topic == '/telemetry']
+
+        def lie(at: int, how: str) -> Callable[[int, Any, str], list[Any]]:
+            def change(k: int, message: Any, topic: str) -> list[Any]:
+                if k == at:
+                    batch = deserialize_message(message.data, Float64MultiArray)
+                    if how == 'rows':
+                        batch.layout.dim[0].size += 1          # 3 x 3 said, 2 x 3 held
+                    else:
+                        batch.layout.dim[1].label = 't,ia,ic'   # consistent, other columns
+                    message.data = serialize_message(batch)
+                return [message]
+            return change
+        for name, at, how in (('the first batch says 3 rows, holds 2', found[0], 'rows'),
+                              ('batch 10 says 3 rows, holds 2', found[10], 'rows'),
+                              ('batch 10 names other columns', found[10], 'columns')):
+            yield self._with_file('telemetry-layout', name, file,
+                                  rewritten(self.files[file], lie(at, how)), hostile=True)
 
     def relaid(self) -> Iterator[Case]:
         """Chunks swapped or repeated, the CRCs recomputed (see `relaid`)."""
@@ -700,6 +748,8 @@ class Corruptor:
         yield from self.log_times()
         yield from self.stale_times()
         yield from self.relaid()
+        yield from self.repeated_message()
+        yield from self.telemetry_layouts()
         yield from self.metadata_wrong_types(limit=8 * scale)
         yield from self.metadata_hostile()
         yield from self.metadata_bit_flips(3 * scale)

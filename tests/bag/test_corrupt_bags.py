@@ -6,10 +6,13 @@ For every case: the exit code is 0 or 2, nothing prints a traceback, an error is
 stderr, nothing hangs (a timeout fails the test), the read commands (info, check, export, play,
 bldc_compare) leave every file of the bag as it was, and `reindex` keeps only messages whose
 bytes are the recording's (compared with the uncorrupted bag by topic, sequence and log time),
-keeps every original file under another name, and says what it dropped. The commands run
-in-process on every case (their main functions, output captured) and as real processes on one
-case of each class (play and bldc_compare only so, on an isolated ROS domain). Hypothesis
-tries the pure parsers (metadata validation, the loss keys, the bounded YAML loader)."""
+keeps every original file under another name, and says what it dropped. rosbags and mcap's
+indexed reader are the oracle of what is readable: `check` fails every case either refuses,
+and a case it calls sound both read whole, message for message as the bag layer does. The
+commands run in-process on every case (their main functions, output captured) and as real
+processes on one case of each class (play and bldc_compare only so, on an isolated ROS
+domain). Hypothesis tries the pure parsers (metadata validation, the loss keys, the bounded
+YAML loader)."""
 
 from __future__ import annotations
 
@@ -21,6 +24,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from bag_oracles import mcap_raw, rosbags_raw
 from corrupt import (
     Case,
     Corruptor,
@@ -33,7 +37,7 @@ from corrupt import (
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from bldc_sim_pkg.bag import BagError
+from bldc_sim_pkg.bag import BagError, open_bag
 from bldc_sim_pkg.bag.metadata import (
     DROPPED_KEY,
     LOSS_KEY,
@@ -96,9 +100,104 @@ def test_the_sample_is_every_class(cases):
     assert {c.cls for c in cases} >= {
         'bitflip-any', 'bitflip-summary', 'bitflip-chunk', 'bitflip-outside',
         'truncate-boundary', 'truncate-random', 'zeroed', 'appended', 'footer',
-        'record-fields', 'log-time', 'metadata-types', 'metadata-hostile', 'metadata-bitflip',
+        'record-fields', 'log-time', 'stale-times', 'relaid', 'repeated-message',
+        'telemetry-layout', 'metadata-types', 'metadata-hostile', 'metadata-bitflip',
         'missing'}
     assert len(cases) >= 100
+
+
+def read_by(reader, bag: Path) -> list[tuple[str, int, bytes]] | Exception:
+    """What an independent reader reads of the bag, sorted, or why it refused it."""
+    try:
+        return sorted(reader(bag))
+    except Exception as exc:  # noqa: BLE001 (any refusal, as the reader says it)
+        return exc
+
+
+def test_check_agrees_with_rosbags_and_mcap(cases):
+    """A case rosbags or mcap's indexed reader refuses, check fails; a case check calls
+    sound, both read whole, each message as the bag layer reads it. (rosbags is not given the
+    hostile metadata.yaml that check refuses: its loader would expand a billion laughs.)"""
+    refused = 0
+    for case in cases:
+        verdict = in_process(['check', str(case.path)])
+        assert verdict.code in (0, 2), (case.cls, case.name, verdict.stderr)
+        if verdict.code == 2 and case.cls == 'metadata-hostile':
+            continue
+        readers = {'rosbags': read_by(rosbags_raw, case.path),
+                   'mcap': read_by(mcap_raw, case.path)}
+        if any(isinstance(got, Exception) for got in readers.values()):
+            refused += 1
+            assert verdict.code == 2, (case.cls, case.name, readers, verdict.stdout)
+        if verdict.code == 0:
+            ours = sorted((m.topic, m.log_time, m.data) for m in open_bag(case.path).messages())
+            for name, got in readers.items():
+                assert got == ours, (case.cls, case.name, name, verdict.stdout,
+                                     got if isinstance(got, Exception) else len(got), len(ours))
+    assert refused >= 10                  # the oracle does refuse what it cannot read
+
+
+def test_two_chunks_swapped_with_the_data_crc_recomputed_are_refused_everywhere(cases):
+    """The summary's index then points at the wrong chunks: rosbags says its checksum does
+    not match, and every command refuses the bag in one line, naming the index."""
+    case = next(c for c in cases if c.cls == 'relaid' and 'data-section CRC' in c.name)
+    assert 'Chunk checksum mismatch' in str(read_by(rosbags_raw, case.path))
+    assert isinstance(read_by(mcap_raw, case.path), Exception)
+    for argv in (['info', str(case.path)], ['check', str(case.path)],
+                 ['export', str(case.path), '/text'], ['play', str(case.path)],
+                 ['replay', str(case.path)]):
+        outcome = in_process(argv)
+        assert outcome.code == 2, (argv, outcome)
+        assert "the summary's chunk index does not match the chunk" in outcome.stderr, outcome
+    sound = next(c for c in cases if c.cls == 'relaid' and 'every CRC' in c.name)
+    assert in_process(['check', str(sound.path)]).code == 0
+
+
+def test_reindex_keeps_each_message_once(cases, recorded, tmp_path):
+    """A chunk repeated (indexed or not) or one message written twice: check fails it (the
+    repeat, or more messages than the recorder received); reindex keeps each message once,
+    counts the repeats as dropped and calls the bag lossless no more; rosbags then reads the
+    recording, each message once."""
+    _, messages = recorded
+    chosen = [c for c in cases if c.cls == 'repeated-message'
+              or c.cls == 'relaid' and 'repeated' in c.name]
+    assert len(chosen) == 3
+    for case in chosen:
+        work = tmp_path / case.path.parent.name
+        shutil.copytree(case.path.parent, work)
+        bag = work / case.path.name
+        before = in_process(['check', str(bag)])
+        assert before.code == 2, case.name
+        assert 'repeats an earlier chunk' in before.stderr or (
+            'the files hold 41 messages, the recorder received 40' in before.stderr), before
+        outcome = in_process(['reindex', str(bag)])
+        assert outcome.code == 0, outcome
+        assert 'repeats an earlier chunk' in outcome.stdout or (
+            'dropped 1 message written twice' in outcome.stdout), outcome.stdout
+        assert 'no longer known lossless' in outcome.stdout, outcome.stdout
+        assert surviving_messages_are_recorded(bag, messages) == len(messages)
+        assert len(rosbags_raw(bag)) == len(messages)
+        after = in_process(['check', str(bag)])
+        assert after.code == 2 and 'dropped from damaged parts by bldc_bag reindex' in after.stderr
+        info = in_process(['info', str(bag)])
+        assert info.code == 0 and 'Lossless:     no (' in info.stdout, info.stdout
+
+
+def test_export_refuses_a_telemetry_batch_that_does_not_match_its_layout(cases, tmp_path):
+    """Telemetry of the older layout (Float64MultiArray, the columns in a label) whose batch
+    does not describe its data, or names other columns than the first: exit 2, naming the
+    message by its log time, no CSV left behind."""
+    chosen = [c for c in cases if c.cls == 'telemetry-layout']
+    assert len(chosen) == 3
+    for k, case in enumerate(chosen):
+        out = tmp_path / f'{k}.csv'
+        outcome = in_process(['export', str(case.path), '/telemetry', '-o', str(out)])
+        assert outcome.code == 2, (case.name, outcome)
+        line = outcome.stderr.strip()
+        assert 'the /telemetry message at log time 17' in line, line
+        assert ('does not match its 6 values' in line if 'rows' in case.name
+                else 'the columns t,ia,ic, the first one t,ia,ib' in line), line
+        assert not out.exists()
 
 
 def test_read_commands_leave_the_bag_as_it_was(cases):
@@ -253,8 +352,9 @@ def one_of_each_class(cases: list[Case]) -> list[Case]:
     return list(seen.values())
 
 
-FULL = ('bitflip-chunk', 'truncate-random', 'footer', 'appended', 'metadata-hostile',
-        'missing')     # the classes every command runs on as a process (play runs on all)
+FULL = ('bitflip-chunk', 'truncate-random', 'footer', 'appended', 'relaid',
+        'metadata-hostile', 'missing')   # the classes every command runs on as a process
+                                         # (play runs on all)
 
 
 def test_every_command_as_a_process(cases, tmp_path):

@@ -241,8 +241,9 @@ def real_loss(bag: Path, report: dict) -> dict[str, int]:
 
 def test_healthy_recordings_of_the_running_drive_pass_check(ros, procs, tmp_path):
     """RECORDINGS recordings of every topic of one running drive, in sequence: each passes
-    check, counts /hall with nothing lost and says /diagnostics' loss is unknown for its two
-    publishers.
+    check as the part of its run it is (--partial-ok; without it check says it starts after
+    the run's first stop), counts /hall with nothing lost and says /diagnostics' loss is
+    unknown for its two publishers.
 
     A recorder here really loses messages of the drive's fast keep-last topics now and then
     (at load 3 from other test suites on these 2 cores, 5 of 38 plain 3 s recordings, and 5
@@ -261,7 +262,7 @@ def test_healthy_recordings_of_the_running_drive_pass_check(ros, procs, tmp_path
         rec, output = record(procs, out, ['-a'], DRIVE_TOPICS)
         time.sleep(RECORD_S)
         text = stop(rec, output)
-        check = run_bag('check', str(out))
+        check = run_bag('check', str(out), '--partial-ok')
         report = loss_report(out)
         assert report['/diagnostics']['lost'] == 'unknown', (k, report)
         assert report['/diagnostics']['publishers'] == 2, (k, report)
@@ -276,8 +277,14 @@ def test_healthy_recordings_of_the_running_drive_pass_check(ros, procs, tmp_path
             lossy.append(lost)
             continue
         assert check.returncode == 0, (k, check.stdout, check.stderr, report, text)
+        assert 'a part of its run (accepted by --partial-ok): /hall starts at stop' in (
+            check.stdout), check.stdout
+        strict = run_bag('check', str(out))
+        assert strict.returncode == 2 and 'a part of its run only: /hall starts at stop' in (
+            strict.stderr), strict
         info = run_bag('info', str(out))
         assert info.returncode == 0 and 'Lossless:     yes (' in info.stdout, info.stdout
+        assert 'Complete:     no (a part of its run: /hall starts at stop' in info.stdout
         healthy += 1
     said = (f'{healthy} recordings passed check; {len(lossy)} really lost messages: {lossy}; '
             f'in {len(stalled)} the drive stood still')

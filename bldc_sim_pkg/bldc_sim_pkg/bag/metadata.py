@@ -28,6 +28,7 @@ from .errors import BagError, one_line
 
 MAX_YAML_BYTES = 16 << 20    # a metadata.yaml of 10,000 topics is about 10 MB
 MAX_YAML_DEPTH = 64          # metadata.yaml nests 7 deep
+MAX_VERSION = 9              # rosbag2's metadata version in Jazzy; rosbags reads none later
 LOSS_KEY = 'bldc_bag.loss'           # the recorder's counts: {topic: {received, lost, ...}}
 LOSSLESS_KEY = 'bldc_bag.lossless'   # 'true' or 'false'
 DROPPED_KEY = 'bldc_bag.dropped'     # what `bldc_bag reindex` dropped: {topic: messages}
@@ -80,6 +81,11 @@ def load_metadata_file(path: Path) -> dict[str, Any]:
     except OSError as exc:
         raise BagError(f'{path}: unreadable metadata ({exc.strerror or type(exc).__name__})') \
             from None
+    try:
+        text.decode('utf-8')
+    except UnicodeDecodeError as exc:
+        raise BagError(f'{path}: not UTF-8 text (byte {exc.start}); rosbag2 and rosbags read '
+                       'metadata.yaml as UTF-8') from None
     return validate_metadata(load_yaml(text, str(path)), str(path))
 
 
@@ -230,14 +236,24 @@ def other_field_problems(info: dict[str, Any]) -> list[str]:
 
     version = info.get('version')
     need(version, 'version', isinstance(version, int) and not isinstance(version, bool)
-         and version > 0, 'a positive integer')
+         and 0 < version <= MAX_VERSION, f'a version from 1 to {MAX_VERSION} (Jazzy\'s)')
     nanoseconds(info.get('duration'), 'duration', 'nanoseconds')
     nanoseconds(info.get('starting_time'), 'starting_time', 'nanoseconds_since_epoch')
     for name in ('compression_format', 'compression_mode', 'ros_distro'):
         if name in info:
             need(info[name], name, isinstance(info[name], str), 'a string')
+    mode = info.get('compression_mode')
+    if isinstance(mode, str) and mode.lower() not in ('', 'none'):
+        problems.append(f'metadata.yaml field compression_mode is {kind(mode)}: rosbag2\'s file '
+                        'or message compression, which these tools do not read (they read '
+                        'compressed MCAP chunks)')
+    for i, entry in enumerate(info.get('topics_with_message_count') or []):
+        meta = entry.get('topic_metadata') if isinstance(entry, dict) else None
+        if isinstance(meta, dict) and 'serialization_format' not in meta:
+            problems.append(f'metadata.yaml field topics_with_message_count[{i}].topic_metadata'
+                            '.serialization_format is missing (rosbags needs it)')
     files = info.get('files')
-    if files is not None:
+    if 'files' in info:
         need(files, 'files', isinstance(files, list), 'a list')
         for i, entry in enumerate(files if isinstance(files, list) else []):
             where = f'files[{i}]'

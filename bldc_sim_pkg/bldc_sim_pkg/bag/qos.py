@@ -71,6 +71,41 @@ def normalize_qos(profile: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+def qos_problems(profiles: object, where: str) -> list[str]:
+    """What keeps rosbags from reading a topic's offered_qos_profiles in metadata.yaml as
+    the channel's (it reads no message of a topic whose profiles differ): each profile a
+    mapping with an integer depth, a boolean avoid_ros_namespace_conventions, its durations
+    {sec, nsec} of integers, its policies names or numbers."""
+    if isinstance(profiles, str):
+        try:
+            profiles = load_yaml(profiles, where)
+        except BagError as exc:
+            return [str(exc)]
+    if not profiles:
+        return []
+    if not isinstance(profiles, list):
+        return [f'{where} is not a list of profiles']
+    out = []
+    for k, profile in enumerate(profiles):
+        at = f'{where}[{k}]'
+        if not isinstance(profile, dict):
+            out.append(f'{at} is not a mapping')
+            continue
+        wrong = [key for key in _ENUMS if key in profile
+                 and not isinstance(profile[key], str | int)]
+        wrong += [key for key in _DURATIONS if _duration(profile.get(key)) is None
+                  or not {'sec', 'nsec'} <= set(profile[key])]
+        depth = profile.get('depth')
+        if isinstance(depth, bool) or not isinstance(depth, int) or depth < 0:
+            wrong.append('depth')
+        if not isinstance(profile.get('avoid_ros_namespace_conventions'), bool):
+            wrong.append('avoid_ros_namespace_conventions')
+        if wrong:
+            out.append(f'{at}: {", ".join(wrong)} missing or of the wrong type (rosbags '
+                       'refuses it)')
+    return out
+
+
 def qos_to_yaml(profiles: list[dict[str, Any]]) -> str:
     """The channel-metadata string form of a list of profiles."""
     return yaml.safe_dump([normalize_qos(p) for p in profiles], default_flow_style=False,

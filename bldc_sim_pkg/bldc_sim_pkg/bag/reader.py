@@ -35,7 +35,7 @@ from .metadata import (
     load_metadata_file,
     other_field_problems,
 )
-from .qos import normalize_qos, qos_from_yaml
+from .qos import normalize_qos, qos_from_yaml, qos_problems
 from .scan import MAGIC, FileScan, Segment, check_magic, plural, read_segment, scan_file
 from .writer import TopicInfo
 
@@ -307,6 +307,8 @@ def metadata_problems(meta: dict[str, Any], info: BagInfo) -> list[str]:
         if count != info.counts.get(name, 0):
             problems.append(f'{name}: {count} messages in metadata.yaml, '
                             f'{info.counts.get(name, 0)} in the files')
+        problems.extend(qos_problems(tm['offered_qos_profiles'],
+                                     f'metadata.yaml {name} offered_qos_profiles'))
         if qos_from_yaml(tm['offered_qos_profiles']) != \
                 [normalize_qos(q) for q in topic.offered_qos]:
             problems.append(f'{name}: offered_qos_profiles differ between metadata.yaml and the '
