@@ -65,7 +65,7 @@ SAY_WAITING_S = 1.0    # s: not recording by then: say what it waits for
 DISCOVERY_BOUND_S = 3.5    # s: Fast DDS's announcement period (3 s) and a margin: no other
                            # node seen by then means none is running
 UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'   # an endpoint whose node discovery has not named yet
-LISTED = 8             # topics named in the recording line (then how many more)
+LISTED = 12            # topics named in the recording line (then how many more)
 
 
 def message_class(msgtype: str) -> Any:
@@ -156,6 +156,7 @@ class RecorderNode(Node):
         self.recording = False        # said: its topics are matched
         self._waiting_said = False
         self._view: Any = None        # the graph as last seen, and since when
+        self._mixed_said: dict[str, int] = {}   # lock-step topic -> publishers said
         self._view_since = self.started
         self.regex = re.compile(regex) if regex else None
         self.exclude = re.compile(exclude) if exclude else None
@@ -239,10 +240,18 @@ class RecorderNode(Node):
         return qos, offered
 
     def note_publishers(self) -> None:
-        """Add the publishers the graph shows now to each recorded topic's."""
+        """Add the publishers the graph shows now to each recorded topic's; say when a
+        drive's lock-step topic has more than one (two drives, or runs, mix their messages
+        and the bag will be no one run's record: bldc_bag check refuses it)."""
         for name, stats in self.stats.items():
             for info in self.get_publishers_info_by_topic(name):
                 stats.gids.add(bytes(info.endpoint_gid))
+            n = stats.publishers
+            if name.rsplit('/', 1)[-1] in LOCKSTEP_TOPICS and n > self._mixed_said.get(name, 1):
+                self._mixed_said[name] = n
+                self.say(f'bldc_bag record: warning: {name} has had {n} publishers while '
+                         'recorded: two drives (or runs) on this domain mix their messages, so '
+                         'the bag will be no one run\'s record (bldc_bag check refuses it)')
 
     def discover(self) -> None:
         self.note_publishers()
