@@ -101,10 +101,16 @@ def test_the_command_says_above_the_table_when_the_runs_differ_and_compares_all_
     write_bag(tmp_path / 'other_motor', other, other_params, 6)
     code = compare_cli.main([str(bags / 'rated_6hall'), str(tmp_path / 'at_150'),
                              str(tmp_path / 'other_motor')])
-    out = capsys.readouterr().out
+    captured = capsys.readouterr()
+    out = captured.out
     head, table = out.split('figure ', 1)
     notes = head.splitlines()
-    assert code == 0 and 'p-p ripple' in out and 'copper loss' in table
+    assert 'p-p ripple' in out and 'copper loss' in table
+    # The run at 150 rad/s was described with the rated set-point: it missed it, so no change
+    # is computed; the warning the last line refers to is on stderr, and the exit code is 1.
+    assert code == 1 and 'no comparison: 6-Hall (at_150) did not do what was asked' in out
+    assert captured.err.strip() == ('bldc_compare: warning: 6-Hall (at_150): speed not '
+                                    'reached: 150.0 rad/s against the set-point 167.6')
     assert any('mean speed 150' in n and 'not the same operating point' in n for n in notes)
     assert any('runs of different motors (resistance 0.2 vs 0.3)' in n for n in notes), notes
     assert all(n.startswith('note: ') for n in notes)

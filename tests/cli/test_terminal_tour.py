@@ -187,9 +187,11 @@ def check(argv: list[str], out: str, state: dict[str, str]) -> bool:
             state['gates'] = 'off' if 'false' in argv[-1] else 'on'
             assert ('gates disabled' if state['gates'] == 'off' else 'gates enabled') in out
     elif argv[:3] == ['bldc_bag', 'record', '-a']:
+        assert re.search(r'^recording to run1: \d+ topics \(', out, re.M), out
         assert re.search(r'wrote \d+ messages on \d+ topics to run1', out), out
-    elif argv[:2] == ['bldc_bag', 'info']:
-        assert re.search(r'Complete: +yes', out) and re.search(r'Lossless: +\w', out), out
+    elif argv[:2] == ['bldc_bag', 'info']:          # a recording of the running drive
+        assert re.search(r'Complete: +no \(a part of its run: /hall starts at stop \d+', out)
+        assert re.search(r'Lossless: +\w', out), out
     elif argv[:2] == ['bldc_bag', 'replay']:
         assert re.search(r'^identical: (\d+) of \1 stops', out, re.M), out
     elif argv[0] == 'bldc_compare':

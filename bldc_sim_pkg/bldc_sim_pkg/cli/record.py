@@ -209,6 +209,9 @@ def main(args: list[str] | None = None) -> int:
         pass
     finally:
         if node is not None:
+            if not node.recording:
+                print(f'bldc_bag record: stopped before its topics were matched: '
+                      f'{node.waiting_for()}', file=sys.stderr, flush=True)
             node.write_loss_report()
         writer.close()
         total = sum(t.count for t in writer.topics.values())

@@ -157,6 +157,7 @@ class RecorderNode(Node):
         self._waiting_said = False
         self._view: Any = None        # the graph as last seen, and since when
         self._mixed_said: dict[str, int] = {}   # lock-step topic -> publishers said
+        self._waiting = 'discovery'   # what keeps it from recording, as last seen
         self._view_since = self.started
         self.regex = re.compile(regex) if regex else None
         self.exclude = re.compile(exclude) if exclude else None
@@ -367,6 +368,10 @@ class RecorderNode(Node):
                 out.append(f'{name} (its publisher not matched yet)')
         return out
 
+    def waiting_for(self) -> str:
+        """What keeps it from recording ('' once it records)."""
+        return '' if self.recording else self._waiting
+
     def _check_recording(self) -> None:
         """Say, once, that it records (its topics matched), or after SAY_WAITING_S what it
         waits for."""
@@ -389,6 +394,7 @@ class RecorderNode(Node):
                 waiting = f'discovery ({unsettled})'
             elif not waiting and not stable:
                 waiting = 'discovery to settle'
+        self._waiting = waiting
         if ready:
             self.recording = True
             self.say(self._recording_line(waited))
