@@ -519,10 +519,14 @@ class Corruptor:
     def repeated_message(self) -> Iterator[Case]:
         """One message written twice, in another chunk, the file written again (every index,
         CRC and statistic counting it twice)."""
-        file = sorted(self.files)[0]
-        yield self._with_file('repeated-message', 'message 3 written again after message 30',
-                              file, rewritten(self.files[file], self._repeat(3, 30)),
-                              hostile=True)
+        file = max(sorted(self.files), key=lambda f: len(self.files[f]))
+        total = sum(1 for _ in make_reader(io.BytesIO(self.files[file])).iter_messages())
+        if total < 4:
+            return
+        after = min(30, total - 1)
+        yield self._with_file('repeated-message', f'message 3 written again after message '
+                              f'{after}', file,
+                              rewritten(self.files[file], self._repeat(3, after)), hostile=True)
 
     @staticmethod
     def _repeat(first: int, after: int) -> Callable[[int, Any, str], list[Any]]:
@@ -540,10 +544,12 @@ class Corruptor:
         one, or a later one of other columns (well formed: the file written again)."""
         from rclpy.serialization import deserialize_message, serialize_message
         from std_msgs.msg import Float64MultiArray
-        file = sorted(self.files)[0]
+        file = max(sorted(self.files), key=lambda f: len(self.files[f]))
         found = [k for k, (_, channel, _) in enumerate(
             make_reader(io.BytesIO(self.files[file])).iter_messages(log_time_order=False))
             if channel.topic == '/telemetry']
+        if len(found) < 11:
+            return
 
         def lie(at: int, how: str) -> Callable[[int, Any, str], list[Any]]:
             def change(k: int, message: Any, topic: str) -> list[Any]:
@@ -564,8 +570,10 @@ class Corruptor:
 
     def relaid(self) -> Iterator[Case]:
         """Chunks swapped or repeated, the CRCs recomputed (see `relaid`)."""
-        file = sorted(self.files)[0]
+        file = max(sorted(self.files), key=lambda f: len(self._chunks(f)))
         data = self.files[file]
+        if len(self._chunks(file)) < 2:
+            return
 
         def swapped(units: list[list[Record]]) -> list[list[Record]]:
             chunks = [k for k, u in enumerate(units) if u[0].opcode == OP_CHUNK]

@@ -233,6 +233,52 @@ def test_replay_refuses_what_it_cannot_read(tmp_path, case, words):
         assert re.search(r'/hall: \d+ messages the decoder refuses \(first: log time', check)
 
 
+# -- every command on each case -----------------------------------------------------------------
+def test_every_command_on_each_case(tmp_path):
+    """The probe's cases (a recording started late, one that ended early, two drives mixed, a
+    description 20,000 levels deep, no replies) through every command that reads a bag: each
+    answers as documented, a refusal in one line, never a traceback; their files are sound,
+    and rosbags reads each whole, as the bag layer does. (check judges the record, not a
+    description's contents or whether replies were recorded: replay refuses those.)"""
+    from bag_oracles import rosbags_raw
+    hall = [m for m in open_bag(SOURCE).messages(['/hall']) if earliest_seq(m.data) >= 500]
+    cases = {      # name: (bag, check's exit code, replay's)
+        'late': (copy_of(tmp_path / 'late', keep=lambda m: m.log_time >= hall[0].log_time
+                         or m.topic.endswith('description')), 2, 2),
+        'ended': (copy_of(tmp_path / 'ended', status=plant_status(STOPS + 300, 'finished')),
+                  2, 0),
+        'mixed': (copy_of(tmp_path / 'mixed', publishers={'/hall': 2}), 2, 2),
+        'deep': (copy_of(tmp_path / 'deep', change=described('[' * 20_000 + ']' * 20_000)),
+                 0, 2),
+        'no replies': (copy_of(tmp_path / 'no_replies', keep=lambda m: m.topic != '/gates'),
+                       0, 2),
+    }
+    for name, (bag, check_code, replay_code) in cases.items():
+        info = run(bag_main, 'info', str(bag))
+        assert info.code == 0 and 'Bag:' in info.stdout, (name, info)
+        check = run(bag_main, 'check', str(bag))
+        if check_code:
+            one_line(check, 'bldc_bag check')
+        else:
+            assert check.code == 0 and check.stdout.strip().endswith(': ok'), (name, check)
+        csv = tmp_path / f'{name}.csv'
+        export = run(bag_main, 'export', str(bag), '/telemetry', '-o', str(csv))
+        assert export.code == 0 and csv.stat().st_size > 0, (name, export)
+        replay = run(bag_main, 'replay', str(bag))
+        assert replay.code == replay_code, (name, replay)
+        if replay_code == 2:
+            one_line(replay, 'bldc_bag replay')
+        compare = run(compare_main, str(bag), str(REFERENCE / 'rated_6hall'))
+        if name in ('mixed', 'deep'):         # no one run's record; no description to read
+            one_line(compare, 'bldc_compare')
+        else:
+            assert compare.code in (0, 1) and 'figure' in compare.stdout, (name, compare)
+        reindex = run(bag_main, 'reindex', str(bag))
+        assert reindex.code == 0 and 'nothing to repair' in reindex.stdout, (name, reindex)
+        assert sorted(rosbags_raw(bag)) == sorted(
+            (m.topic, m.log_time, m.data) for m in open_bag(bag).messages()), name
+
+
 # -- over DDS ------------------------------------------------------------------------------------
 def test_two_drives_on_one_domain_recorded_together_are_refused(tmp_path):
     """Two plants and two commutators in one namespace on one domain (a leftover run, or

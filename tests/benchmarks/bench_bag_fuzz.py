@@ -43,7 +43,8 @@ PLAN: list[tuple[str, tuple, dict]] = [
     ('bit_flips', (400, 'chunk'), {}), ('bit_flips', (400, 'outside'), {}),
     ('truncations_at_boundaries', (), {}), ('truncations_at_random', (500,), {}),
     ('zeroed_ranges', (500,), {}), ('appended', (100,), {}), ('footer_fields', (), {}),
-    ('record_fields', (600,), {}), ('log_times', (), {}),
+    ('record_fields', (600,), {}), ('log_times', (), {}), ('stale_times', (), {}),
+    ('relaid', (), {}), ('repeated_message', (), {}), ('telemetry_layouts', (), {}),
     ('metadata_wrong_types', (), {'limit': 700}), ('metadata_hostile', (), {}),
     ('metadata_bit_flips', (400,), {}), ('missing', (), {}),
 ]
@@ -55,7 +56,8 @@ def outcome_kind(command: str, outcome) -> str:
     if outcome.hang:
         return 'hang'
     text = outcome.stdout + outcome.stderr
-    if outcome.crash or outcome.code not in (0, 2) or 'Traceback' in text:
+    if outcome.crash or 'Traceback' in text or outcome.code not in (
+            (0, 1, 2) if command == 'compare' else (0, 2)):    # compare: 1, nothing compared
         return 'crash'
     lines = outcome.stderr.strip().splitlines()
     prog = 'bldc_compare' if command == 'compare' else f'bldc_bag {command}'

@@ -56,6 +56,8 @@ RECORD_LIMIT = 4 << 30          # bytes: the mcap package's own limit for one re
 RUN_BYTES = 1 << 20             # bytes: messages outside chunks are read back in runs this long
 _HEAD = struct.Struct('<BQ')
 _MESSAGE = struct.Struct('<HIQQ')      # channel id, sequence, log time, publish time
+_INDEX_HEAD = struct.Struct('<HI')     # a message index: channel id, entries' length
+_INDEX_ENTRY = struct.Struct('<QQ')    # ... then (log time, offset) each
 _NAMES = {op.value: op.name.lower().replace('_', ' ') for op in Opcode}
 _READERS: dict[int, Any] = {
     Opcode.HEADER: Header.read, Opcode.SCHEMA: Schema.read, Opcode.CHANNEL: Channel.read,
@@ -277,6 +279,17 @@ def _parse(opcode: int, body: bytes) -> Any:
     except Exception as exc:  # noqa: BLE001 (any decoding failure: the record is damaged)
         raise Damaged(f'is unreadable ({type(exc).__name__})') from None
     return record
+
+
+def _message_index(body: bytes) -> MessageIndex:
+    """A message index record, read at once (the mcap package reads it field by field, which
+    costs more than the rest of the scan); Damaged if its length is not its entries'."""
+    if len(body) < 6:
+        raise Damaged('is unreadable (a field runs past its end)')
+    channel_id, length = _INDEX_HEAD.unpack_from(body)
+    if length % 16 or 6 + length != len(body):
+        raise Damaged(f'is unreadable (its entries take {length} bytes of {len(body) - 6})')
+    return MessageIndex(channel_id, list(_INDEX_ENTRY.iter_unpack(body[6:])))
 
 
 def _decompress(chunk: Chunk) -> bytes:
@@ -524,11 +537,11 @@ class _Pass:
             if drop is None and seen is None:
                 return
             try:
-                index = _parse(opcode, body)
+                index = _message_index(body)
             except Damaged as exc:
                 if seen is not None:
                     scan.damage.append(f'the message index record at byte {pos} {exc}')
-                    self.last_chunk = None
+                    self._close_chunk()
                 return
             if drop is not None:
                 if drop.counted != 'index':

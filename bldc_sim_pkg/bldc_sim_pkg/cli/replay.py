@@ -12,8 +12,10 @@ commutator_node over DDS, as a lock-step plant does.
 
 Prints each stop whose answer differs (at most --max-report, then how many more), then
 `identical: N of N stops` or the first divergence and the number of differing stops; the
-replay's speed goes to stderr. Exit 0 if identical, 1 if not (as diff), 2 for a mistake (one
-line: a missing or damaged bag, a bag without hall and gates, a bad parameter).
+replay's speed goes to stderr. Exit 0 if identical, 1 if not (as diff), 2 for a mistake or
+what it cannot replay (one line: a missing or damaged bag, a bag without hall and gates or
+without a reply, a recording that starts after stop 0 or mixes two drives, a description it
+cannot read, a bad parameter).
 """
 
 from __future__ import annotations
