@@ -1,0 +1,62 @@
+"""bldc_live's share of the CPU: below the drive's priority, and at most a share of a core.
+
+Serving a message costs the server about a microsecond per client subscribed to its channel (it
+copies the message into every client's queue, in the logging call and in its sender threads),
+so 200 clients turned 3,300 messages per second into most of a core, taken from a real-time
+drive on the same machine. Two bounds:
+
+- a niceness (`lower_priority`): the scheduler runs the drive first whenever both are ready.
+  Linux keeps a niceness per thread, and a thread starts with its creator's, so it is set
+  before any thread is started (the server's, DDS's);
+- a share of one core (`CpuShare`), counted on the CPU time of the whole process, every thread
+  of it: a token bucket that fills at the share per wall second and holds a short burst. Over
+  it, bldc_live serves nothing (the messages that arrive are dropped, as a best-effort reader
+  drops what it cannot take) until the bucket has refilled.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable
+
+BURST_S = 0.2           # wall seconds of the share that may be spent at once
+
+
+def lower_priority(niceness: int) -> int:
+    """Run at least at `niceness` (0..19); the niceness now. Call before starting threads."""
+    current = os.nice(0)
+    if niceness > current:
+        current = os.nice(niceness - current)
+    return current
+
+
+class CpuShare:
+    """At most `share` (of one core: 0.25 is a quarter) of CPU time per wall second."""
+
+    def __init__(self, share: float, burst_s: float = BURST_S,
+                 clock: Callable[[], float] = time.monotonic,
+                 cpu: Callable[[], float] = time.process_time) -> None:
+        self.share, self.clock, self.cpu = share, clock, cpu
+        self.burst = share * burst_s
+        self.credit = self.burst               # CPU seconds that may be spent now
+        self.wall, self.used = clock(), cpu()
+        self.over_s = 0.0                      # wall time spent over the share
+
+    def _update(self) -> None:
+        wall, used = self.clock(), self.cpu()
+        if self.credit < 0.0:
+            self.over_s += wall - self.wall
+        self.credit = min(self.burst,
+                          self.credit + self.share * (wall - self.wall) - (used - self.used))
+        self.wall, self.used = wall, used
+
+    def over(self) -> bool:
+        """Whether the process has spent more than its share (serve nothing now)."""
+        self._update()
+        return self.credit < 0.0
+
+    def wait_s(self) -> float:
+        """Wall seconds until it is back within its share (0: it is)."""
+        self._update()
+        return max(0.0, -self.credit / self.share)
