@@ -1,12 +1,21 @@
-"""What the live view costs the loop: the real-time factor of a lock-step two-process run
-(plant_node and commutator_node over DDS, 6 Halls, the rated set-point and load) alone, with
-bldc_live beside it and no Foxglove client, and with bldc_live serving a client subscribed to
-every channel (telemetry at the default --max-rate). Runs interleaved, best of --repeats per
-case, in one session; prints every run, the best, the ratio to the run alone and the load
-average. The budget: the live view may slow the loop by at most 10 %.
+"""What the live view costs the drive, in two parts, each as ratios within one session.
 
-    .venv/bin/python tests/benchmarks/bench_live_view.py [--seconds S] [--repeats N]
-        [--max-rate HZ]
+realtime: a viewer cannot slow the drive. A real-time composed drive (`bldc_launch --composed
+--mode realtime`, 6 Halls at the rated point) for --seconds, alone, and with bldc_live beside
+it serving 200 slow WebSocket consumers (each subscribed to every channel, reading one frame a
+second: their queues and sockets stay full), interleaved, --repeats runs each. Per run: the
+drive's pacing lag (median, p99, max, stops over 1 ms late), bldc_live's CPU (percent of one
+core) and peak memory, the consumers' CPU, the load average. The goal: the median p99 with the
+viewer within 1.2x of the median p99 alone. The consumers run in a process of their own at
+niceness 19, standing in for viewers on other machines.
+
+lockstep: the real-time factor of a lock-step two-process run (plant_node and commutator_node
+over DDS, 6 Halls, the rated point) alone, with bldc_live beside it and no client, and with
+bldc_live serving one client subscribed to every channel that decodes every frame, interleaved,
+best of --repeats per case.
+
+    .venv/bin/python tests/benchmarks/bench_live_view.py [--part realtime|lockstep|both]
+        [--seconds S] [--repeats N] [--consumers N] [--max-rate HZ]
 """
 
 from __future__ import annotations
@@ -15,24 +24,137 @@ import argparse
 import json
 import os
 import re
+import signal
+import statistics
 import struct
 import sys
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'nodes'))
-from node_harness import COMMUTATOR, PLANT, Output, Processes  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'cli'))
+from node_harness import COMMUTATOR, LAUNCH, PLANT, Output, Processes  # noqa: E402
 
 LIVE = [sys.executable, '-m', 'bldc_sim_pkg.cli.live']
 FINISH = re.compile(r'finished: ([\d.]+) s sim in ([\d.]+) s wall \(RTF ([\d.]+)\), (\d+) stops')
-CASES = ('alone', 'bldc_live, no client', 'bldc_live + a client on every channel')
+LAG = re.compile(r'lag median (\d+) us, p99 (\d+) us, max (\d+) us, (\d+) stops over 1 ms')
 TOPICS = ('/telemetry', '/joint_states', '/gates', '/diagnostics')
+LOCKSTEP_CASES = ('alone', 'bldc_live, no client', 'bldc_live + a client on every channel')
+REALTIME_CASES = ('alone', 'bldc_live + one client', 'bldc_live + slow consumers')
+GOAL = 1.2
 
 
+def cpu_s(pid: int) -> float:
+    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def peak_rss_mb(pid: int) -> float:
+    for line in Path(f'/proc/{pid}/status').read_text().splitlines():
+        if line.startswith('VmHWM:'):
+            return int(line.split()[1]) / 1024
+    return 0.0
+
+
+def load() -> str:
+    return ' '.join(f'{v:.2f}' for v in os.getloadavg())
+
+
+def start_live(procs: Processes, *args: str) -> tuple[Any, Output, int]:
+    live = procs.start(LIVE + ['--port', '0', *args])
+    out = Output(live)
+    line = out.wait_for(r'serving ws://127\.0\.0\.1:\d+', timeout=120)
+    return live, out, int(line.split('ws://127.0.0.1:')[1].split()[0])
+
+
+# -- real time: pacing beside 200 slow consumers --------------------------------------------------
+def consumers_process(port: int, count: int, read_every: float) -> int:
+    """--consumers mode: SlowConsumers until SIGINT or SIGTERM."""
+    from test_live_view import SlowConsumers
+
+    from bldc_sim_pkg.cli.live.cpu_share import lower_priority
+    lower_priority(19)                      # its session's group too: it leads its session
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda signum, frame: stop.set())
+    consumers = SlowConsumers(port, count, read_every).start()
+    print(f'subscribed {consumers.subscribed}', flush=True)
+    stop.wait()
+    consumers.close()
+    print(f'read {consumers.frames} frames; {len(consumers.errors)} closed by the server',
+          flush=True)
+    return 0
+
+
+def realtime_run(case: str, seconds: float, consumers: int, max_rate: float) -> dict[str, float]:
+    with Processes() as procs:
+        live = watchers = None
+        if case != 'alone':
+            live, live_out, port = start_live(procs, '--max-rate', str(max_rate))
+            count = consumers if case == REALTIME_CASES[2] else 1
+            watchers = procs.start([sys.executable, __file__, '--consumers', str(count),
+                                    '--port', str(port)]
+                                   + (['--read-every', '0'] if count == 1 else []))
+            Output(watchers).wait_for(r'^subscribed', timeout=300)
+            for topic in TOPICS:
+                live_out.wait_for(f'{topic}: a client subscribed', timeout=60)
+        at_start = load()
+        before = {p.pid: cpu_s(p.pid) for p in (live, watchers) if p is not None}
+        drive = procs.start(LAUNCH + ['--composed', '--mode', 'realtime',
+                                      '--duration', str(seconds)])
+        out = Output(drive)
+        started = time.monotonic()
+        if drive.wait(timeout=seconds * 10 + 120) != 0:
+            raise RuntimeError(out.text())
+        wall = time.monotonic() - started
+        used = {pid: cpu_s(pid) - cpu for pid, cpu in before.items()}
+        found = LAG.search(out.wait_for('lag median'))
+        assert found is not None
+        median, p99, worst, late = (int(v) for v in found.groups())
+        result = {'median': median, 'p99': p99, 'max': worst, 'late': late,
+                  'load_start': at_start, 'load_end': load()}
+        if live is not None and watchers is not None:
+            result.update(live_cpu=100 * used[live.pid] / wall,
+                          consumers_cpu=100 * used[watchers.pid] / wall,
+                          live_rss=peak_rss_mb(live.pid))
+    return result
+
+
+def realtime(args: argparse.Namespace) -> None:
+    runs: dict[str, list[dict[str, Any]]] = {case: [] for case in REALTIME_CASES}
+    for repeat in range(args.repeats):
+        for case in REALTIME_CASES:
+            r = realtime_run(case, args.seconds, args.consumers, args.max_rate)
+            runs[case].append(r)
+            extra = (f'; bldc_live {r["live_cpu"]:.0f} % of a core, peak {r["live_rss"]:.0f} '
+                     f'MB; consumers {r["consumers_cpu"]:.0f} %' if 'live_cpu' in r else '')
+            print(f'run {repeat + 1}, {case}: lag median {r["median"]} us, p99 {r["p99"]} us, '
+                  f'max {r["max"]} us, {r["late"]} stops over 1 ms late{extra} (load '
+                  f'{r["load_start"]} -> {r["load_end"]})', flush=True)
+    p99 = {case: statistics.median(r['p99'] for r in rs) for case, rs in runs.items()}
+    ratio = p99[REALTIME_CASES[2]] / p99['alone']
+    print(f'real time, composed, {args.seconds:g} s per run, {args.repeats} runs each, '
+          f'{args.consumers} slow consumers:')
+    for case, rs in runs.items():
+        print(f'  {case}: p99 median {p99[case]:.0f} us (runs: '
+              f'{", ".join(str(r["p99"]) for r in rs)}); stops over 1 ms late: '
+              f'{", ".join(str(r["late"]) for r in rs)}')
+    for case in REALTIME_CASES[1:]:
+        viewer = runs[case]
+        print(f'  {case}: bldc_live {statistics.median(r["live_cpu"] for r in viewer):.0f} % '
+              f'of a core, peak {max(r["live_rss"] for r in viewer):.0f} MB; the clients '
+              f'{statistics.median(r["consumers_cpu"] for r in viewer):.0f} %; p99 / alone '
+              f'{p99[case] / p99["alone"]:.2f}')
+    print(f'  p99 with {args.consumers} slow consumers / alone: {ratio:.2f} (goal: at most '
+          f'{GOAL})')
+
+
+# -- lock-step: the real-time factor ------------------------------------------------------------
 class Client(threading.Thread):
-    """A Foxglove WebSocket client subscribed to every channel, counting the message frames
-    (it reads them as the app would, JSON-decoding each)."""
+    """A Foxglove WebSocket client subscribed to every channel, decoding every frame with the
+    codec of its channel's advertised schema, as the app would."""
 
     def __init__(self, port: int) -> None:
         super().__init__(daemon=True)
@@ -44,16 +166,21 @@ class Client(threading.Thread):
 
     def run(self) -> None:
         from websockets.sync.client import connect
+
+        from bldc_commutator_pkg.interface.cdr import Codec
+        from bldc_commutator_pkg.interface.msgdef import Definitions
         try:
             with connect(f'ws://127.0.0.1:{self.port}', max_size=None,
                          subprotocols=['foxglove.websocket.v1', 'foxglove.sdk.v1']) as ws:
-                channels: dict[str, int] = {}
+                channels: dict[str, dict] = {}
                 while len(channels) < len(TOPICS):
                     op = json.loads(ws.recv(timeout=30))
-                    channels.update({c['topic']: c['id'] for c in op.get('channels', [])})
-                names = {i: topic for i, topic in enumerate(TOPICS)}
+                    channels.update({c['topic']: c for c in op.get('channels', [])})
+                names = dict(enumerate(TOPICS))
+                codecs = {i: Codec(channels[t]['schemaName'], Definitions.from_schema(
+                    channels[t]['schemaName'], channels[t]['schema'])) for i, t in names.items()}
                 ws.send(json.dumps({'op': 'subscribe', 'subscriptions': [
-                    {'id': i, 'channelId': channels[t]} for i, t in names.items()]}))
+                    {'id': i, 'channelId': channels[t]['id']} for i, t in names.items()]}))
                 self.subscribed.set()
                 while not self.stop.is_set():
                     try:
@@ -61,24 +188,22 @@ class Client(threading.Thread):
                     except TimeoutError:
                         continue
                     if isinstance(frame, bytes) and frame[0] == 0x01:
-                        topic = names[struct.unpack_from('<I', frame, 1)[0]]
-                        json.loads(frame[13:])
-                        self.frames[topic] = self.frames.get(topic, 0) + 1
+                        sub = struct.unpack_from('<I', frame, 1)[0]
+                        codecs[sub].decode(frame[13:])
+                        self.frames[names[sub]] = self.frames.get(names[sub], 0) + 1
         except Exception as exc:                   # reported by the run
             self.error = exc
             self.subscribed.set()
 
 
-def run(case: str, seconds: float, max_rate: float) -> dict[str, float]:
+def lockstep_run(case: str, seconds: float, max_rate: float) -> dict[str, float]:
     plant_args = ['--ros-args', '-p', f'duration:={seconds}', '-p', 'hall_count:=6']
     client = None
     with Processes() as procs:
         if case != 'alone':
-            live = procs.start(LIVE + ['--port', '0', '--max-rate', str(max_rate)])
-            live_out = Output(live)
-            line = live_out.wait_for(r'serving ws://127\.0\.0\.1:\d+', timeout=120)
-            if case == CASES[2]:
-                client = Client(int(line.split('ws://127.0.0.1:')[1].split()[0]))
+            live, live_out, port = start_live(procs, '--max-rate', str(max_rate))
+            if case == LOCKSTEP_CASES[2]:
+                client = Client(port)
                 client.start()
                 client.subscribed.wait(60)
                 if client.error is not None:
@@ -105,24 +230,11 @@ def run(case: str, seconds: float, max_rate: float) -> dict[str, float]:
             'frames_per_sim_s': frames / sim if sim else 0.0}
 
 
-def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument('--seconds', type=float, default=3.0, help='sim time per run (default 3)')
-    ap.add_argument('--repeats', type=int, default=5, help='runs per case, best kept')
-    ap.add_argument('--max-rate', type=float, default=1000.0,
-                    help="bldc_live's --max-rate (default 1000, its default)")
-    args = ap.parse_args()
-    os.environ.setdefault('PYTHONUNBUFFERED', '1')
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from ros_isolation import use_isolated_ros_domain
-    use_isolated_ros_domain()
-    print(f'{os.cpu_count()} CPUs; load average at the start: '
-          f'{" ".join(f"{v:.2f}" for v in os.getloadavg())}', flush=True)
-    runs: dict[str, list[dict[str, float]]] = {case: [] for case in CASES}
+def lockstep(args: argparse.Namespace) -> None:
+    runs: dict[str, list[dict[str, float]]] = {case: [] for case in LOCKSTEP_CASES}
     for repeat in range(args.repeats):
-        for case in CASES:
-            result = run(case, args.seconds, args.max_rate)
+        for case in LOCKSTEP_CASES:
+            result = lockstep_run(case, args.seconds, args.max_rate)
             runs[case].append(result)
             extra = (f', {result["frames_per_sim_s"]:.0f} frames to the client per sim second'
                      if result['frames_per_sim_s'] else '')
@@ -130,11 +242,39 @@ def main() -> int:
     best = {case: max(r['rtf'] for r in results) for case, results in runs.items()}
     print(f'lock-step, two processes, 6 Halls, {args.seconds:g} s sim per run, best of '
           f'{args.repeats}:')
-    for case in CASES:
+    for case in LOCKSTEP_CASES:
         each = ', '.join(f'{r["rtf"]:.2f}' for r in runs[case])
         print(f'  {case}: RTF {best[case]:.3f} (runs: {each}); '
               f'{best[case] / best["alone"]:.3f} of the run alone')
-    print(f'load average at the end: {" ".join(f"{v:.2f}" for v in os.getloadavg())}')
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument('--part', choices=('realtime', 'lockstep', 'both'), default='both')
+    ap.add_argument('--seconds', type=float, default=None,
+                    help='sim time per run (default: realtime 10, lockstep 3)')
+    ap.add_argument('--repeats', type=int, default=None,
+                    help='runs per case (default 5)')
+    ap.add_argument('--consumers', type=int, default=200, help='slow consumers (realtime)')
+    ap.add_argument('--max-rate', type=float, default=1000.0,
+                    help="bldc_live's --max-rate (default 1000, its default)")
+    ap.add_argument('--port', type=int, help=argparse.SUPPRESS)   # the consumers' process
+    ap.add_argument('--read-every', type=float, default=1.0, help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.port is not None:
+        return consumers_process(args.port, args.consumers, args.read_every)
+    os.environ.setdefault('PYTHONUNBUFFERED', '1')
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from ros_isolation import use_isolated_ros_domain
+    use_isolated_ros_domain()
+    print(f'{os.cpu_count()} CPUs; load average at the start: {load()}', flush=True)
+    for part, seconds, repeats in (('realtime', 10.0, 5), ('lockstep', 3.0, 5)):
+        if args.part in (part, 'both'):
+            run_args = argparse.Namespace(**{**vars(args), 'seconds': args.seconds or seconds,
+                                             'repeats': args.repeats or repeats})
+            (realtime if part == 'realtime' else lockstep)(run_args)
+    print(f'load average at the end: {load()}')
     return 0
 
 

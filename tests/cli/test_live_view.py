@@ -186,8 +186,8 @@ class FoxgloveClient:
 
 class SlowConsumers:
     """`count` WebSocket clients in one asyncio thread, each subscribing every channel and then
-    reading one frame every `read_every` seconds, or never (None): a reader that stops reading
-    lets its socket fill, and the server's queue for it."""
+    reading one frame every `read_every` seconds (0: as fast as they come), or never (None): a
+    reader that stops reading lets its socket fill, and the server's queue for it."""
 
     def __init__(self, port: int, count: int, read_every: float | None = None) -> None:
         self.port, self.count, self.read_every = port, count, read_every
@@ -233,8 +233,9 @@ class SlowConsumers:
                         break
                     await ws.recv()
                     self.frames += 1
-                    with contextlib.suppress(TimeoutError):
-                        await asyncio.wait_for(self._stop.wait(), self.read_every)
+                    if self.read_every:
+                        with contextlib.suppress(TimeoutError):
+                            await asyncio.wait_for(self._stop.wait(), self.read_every)
         except Exception as exc:                        # the server closed it, or never let in
             self.errors.append(f'{type(exc).__name__}: {exc}')
             self.ready.set()
@@ -416,11 +417,14 @@ def test_every_thread_runs_at_the_niceness_asked_for(ros):
             tasks = list(Path(f'/proc/{live.pid}/task').iterdir())
             nice = {int(Path(task, 'stat').read_text().rsplit(')', 1)[1].split()[16])
                     for task in tasks}
+            group = Path(f'/proc/{live.pid}/autogroup')     # where the kernel groups sessions
+            group_nice = int(group.read_text().split()[-1]) if group.exists() else 13
         finally:
             client.close()
         assert Processes.stop(live) == 0, out.text()
     none_left(procs)
     assert len(tasks) > 3 and nice == {13}, (len(tasks), nice)
+    assert group_nice == 13                  # it leads its session (Processes gives it one)
 
 
 def test_a_flood_of_bad_client_messages_is_a_few_lines_that_count_them(ros):

@@ -7,7 +7,12 @@ drive on the same machine. Two bounds:
 
 - a niceness (`lower_priority`): the scheduler runs the drive first whenever both are ready.
   Linux keeps a niceness per thread, and a thread starts with its creator's, so it is set
-  before any thread is started (the server's, DDS's);
+  before any thread is started (the server's, DDS's). Where the kernel groups processes by
+  session (autogroup, the default of many distributions), a niceness orders threads within
+  their session's group only, and the groups share the CPU equally: so a bldc_live that leads
+  a session of its own (`setsid bldc_live`, or started by a launcher that gives it one) sets
+  its group's niceness too; one started in a terminal's session leaves that group alone,
+  since the group is every command of the terminal;
 - a share of one core (`CpuShare`), counted on the CPU time of the whole process, every thread
   of it: a token bucket that fills at the share per wall second and holds a short burst. Over
   it, bldc_live serves nothing (the messages that arrive are dropped, as a best-effort reader
@@ -16,18 +21,26 @@ drive on the same machine. Two bounds:
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 BURST_S = 0.2           # wall seconds of the share that may be spent at once
+AUTOGROUP = Path('/proc/self/autogroup')      # "/autogroup-42 nice 0", where the kernel has it
 
 
 def lower_priority(niceness: int) -> int:
-    """Run at least at `niceness` (0..19); the niceness now. Call before starting threads."""
+    """Run at least at `niceness` (0..19), and the session's scheduling group too where this
+    process leads the session; the niceness now. Call before starting threads."""
     current = os.nice(0)
     if niceness > current:
         current = os.nice(niceness - current)
+    if os.getsid(0) == os.getpid():
+        with contextlib.suppress(OSError, ValueError, IndexError):
+            if int(AUTOGROUP.read_text().split()[-1]) < niceness:
+                AUTOGROUP.write_text(str(niceness))
     return current
 
 
