@@ -195,9 +195,8 @@ class SlowConsumers:
         self.errors: list[str] = []
         self.ready = threading.Event()
         self._loop = asyncio.new_event_loop()
-        self._stop: asyncio.Event | None = None
-        self._thread = threading.Thread(target=self._loop.run_until_complete,
-                                        args=(self._main(),), daemon=True)
+        self._task: asyncio.Future | None = None
+        self._thread = threading.Thread(target=self._run, daemon=True)
 
     def start(self, timeout: float = 120.0) -> SlowConsumers:
         self._thread.start()
@@ -205,13 +204,16 @@ class SlowConsumers:
         assert not self.errors, self.errors[:3]
         return self
 
+    def _run(self) -> None:
+        with contextlib.suppress(asyncio.CancelledError):
+            self._loop.run_until_complete(self._main())
+
     async def _main(self) -> None:
-        self._stop = asyncio.Event()
+        self._task = asyncio.current_task()
         await asyncio.gather(*(self._one() for _ in range(self.count)))
 
     async def _one(self) -> None:
         from websockets.asyncio.client import connect
-        assert self._stop is not None
         try:
             async with connect(f'ws://127.0.0.1:{self.port}', subprotocols=SUBPROTOCOLS,
                                max_size=None, max_queue=4, ping_interval=None,
@@ -227,15 +229,13 @@ class SlowConsumers:
                 self.subscribed += 1
                 if self.subscribed == self.count:
                     self.ready.set()
-                while not self._stop.is_set():
-                    if self.read_every is None:
-                        await self._stop.wait()
-                        break
+                if self.read_every is None:
+                    await asyncio.Event().wait()           # until cancelled
+                while True:
                     await ws.recv()
                     self.frames += 1
                     if self.read_every:
-                        with contextlib.suppress(TimeoutError):
-                            await asyncio.wait_for(self._stop.wait(), self.read_every)
+                        await asyncio.sleep(self.read_every)
         except Exception as exc:                        # the server closed it, or never let in
             self.errors.append(f'{type(exc).__name__}: {exc}')
             self.ready.set()
@@ -243,8 +243,9 @@ class SlowConsumers:
             self.closed += 1
 
     def close(self) -> None:
-        if self._stop is not None:
-            self._loop.call_soon_threadsafe(self._stop.set)
+        """Every client closed (cancelled, each then closing its connection)."""
+        if self._task is not None:
+            self._loop.call_soon_threadsafe(self._task.cancel)
         self._thread.join(60)
 
 
