@@ -265,6 +265,8 @@ def main() -> int:
     if args.port is not None:
         return consumers_process(args.port, args.consumers, args.read_every)
     os.environ.setdefault('PYTHONUNBUFFERED', '1')
+    # SIGTERM unwinds as Ctrl-C does, so every child is stopped by its PID on the way out
+    signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(128 + signum))
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
     from ros_isolation import use_isolated_ros_domain
     use_isolated_ros_domain()
