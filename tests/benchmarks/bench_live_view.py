@@ -1,12 +1,13 @@
 """What the live view costs the drive, in two parts, each as ratios within one session.
 
-realtime: a viewer cannot slow the drive. A real-time composed drive (`bldc_launch --composed
---mode realtime`, 6 Halls at the rated point) for --seconds, alone, and with bldc_live beside
-it serving 200 slow WebSocket consumers (each subscribed to every channel, reading one frame a
-second: their queues and sockets stay full), interleaved, --repeats runs each. Per run: the
-drive's pacing lag (median, p99, max, stops over 1 ms late), bldc_live's CPU (percent of one
-core) and peak memory, the consumers' CPU, the load average. The goal: the median p99 with the
-viewer within 1.2x of the median p99 alone. The consumers run in a process of their own at
+realtime: a viewer cannot slow the drive. A real-time composed drive (the node `bldc_launch
+--composed --mode realtime` starts, 6 Halls at the rated point) for --seconds, alone, with
+bldc_live beside it serving one client that reads everything, and with bldc_live serving 200
+slow WebSocket consumers (each subscribed to every channel, reading one frame a second: their
+queues and sockets stay full), interleaved, --repeats runs each. Per run: the drive's pacing
+lag (median, p99, max, stops over 1 ms late) and CPU, bldc_live's CPU (percent of one core)
+and peak memory, the clients' CPU, the load average. The goal: the median p99 with the slow
+consumers within 1.2x of the median p99 alone. The clients run in a process of their own at
 niceness 19, standing in for viewers on other machines.
 
 lockstep: the real-time factor of a lock-step two-process run (plant_node and commutator_node
@@ -21,6 +22,7 @@ best of --repeats per case.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import re
@@ -35,7 +37,7 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'nodes'))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'cli'))
-from node_harness import COMMUTATOR, LAUNCH, PLANT, Output, Processes  # noqa: E402
+from node_harness import COMMUTATOR, COMPOSED, PLANT, Output, Processes  # noqa: E402
 
 LIVE = [sys.executable, '-m', 'bldc_sim_pkg.cli.live']
 FINISH = re.compile(r'finished: ([\d.]+) s sim in ([\d.]+) s wall \(RTF ([\d.]+)\), (\d+) stops')
@@ -102,11 +104,17 @@ def realtime_run(case: str, seconds: float, consumers: int, max_rate: float) -> 
                 live_out.wait_for(f'{topic}: a client subscribed', timeout=60)
         at_start = load()
         before = {p.pid: cpu_s(p.pid) for p in (live, watchers) if p is not None}
-        drive = procs.start(LAUNCH + ['--composed', '--mode', 'realtime',
-                                      '--duration', str(seconds)])
+        drive = procs.start(COMPOSED + ['--ros-args', '-p', 'mode:=realtime',
+                                        '-p', f'duration:={seconds}',
+                                        '-p', 'speed_setpoint:=167.55'])
         out = Output(drive)
         started = time.monotonic()
-        if drive.wait(timeout=seconds * 10 + 120) != 0:
+        drive_cpu = 0.0
+        while drive.poll() is None:                  # its CPU time until it exits
+            with contextlib.suppress(OSError):
+                drive_cpu = cpu_s(drive.pid)
+            time.sleep(0.2)
+        if drive.returncode != 0:
             raise RuntimeError(out.text())
         wall = time.monotonic() - started
         used = {pid: cpu_s(pid) - cpu for pid, cpu in before.items()}
@@ -114,7 +122,8 @@ def realtime_run(case: str, seconds: float, consumers: int, max_rate: float) -> 
         assert found is not None
         median, p99, worst, late = (int(v) for v in found.groups())
         result = {'median': median, 'p99': p99, 'max': worst, 'late': late,
-                  'load_start': at_start, 'load_end': load()}
+                  'drive_cpu': 100 * drive_cpu / wall, 'load_start': at_start,
+                  'load_end': load()}
         if live is not None and watchers is not None:
             result.update(live_cpu=100 * used[live.pid] / wall,
                           consumers_cpu=100 * used[watchers.pid] / wall,
@@ -131,7 +140,8 @@ def realtime(args: argparse.Namespace) -> None:
             extra = (f'; bldc_live {r["live_cpu"]:.0f} % of a core, peak {r["live_rss"]:.0f} '
                      f'MB; consumers {r["consumers_cpu"]:.0f} %' if 'live_cpu' in r else '')
             print(f'run {repeat + 1}, {case}: lag median {r["median"]} us, p99 {r["p99"]} us, '
-                  f'max {r["max"]} us, {r["late"]} stops over 1 ms late{extra} (load '
+                  f'max {r["max"]} us, {r["late"]} stops over 1 ms late; the drive '
+                  f'{r["drive_cpu"]:.0f} % of a core{extra} (load '
                   f'{r["load_start"]} -> {r["load_end"]})', flush=True)
     p99 = {case: statistics.median(r['p99'] for r in rs) for case, rs in runs.items()}
     ratio = p99[REALTIME_CASES[2]] / p99['alone']
