@@ -52,6 +52,8 @@ from ...argtypes import (
     split_ros_args,
     user_error,
 )
+from . import server_log
+from .cpu_share import CpuShare, lower_priority
 
 PROG = 'bldc_live'
 DEFAULT_HOST = '127.0.0.1'
@@ -130,11 +132,10 @@ def is_loopback(host: str) -> bool:
 def main(argv: Sequence[str] | None = None) -> int:
     ours, ros_args = split_ros_args(sys.argv[1:] if argv is None else list(argv))
     args = parse_args(ours)                           # exits 2 on a bad flag
-    from .cpu_share import CpuShare, lower_priority
     lower_priority(args.nice)                         # first: every thread inherits it
-    from . import server_log
+    log = server_log.install(PROG)                    # before the server can say anything
+    # the SDK (a 50 MB extension) and rclpy load once the arguments are known to be good
     from .server import Demand, start_server
-    log = server_log.install(PROG)
     if not is_loopback(args.host):
         print(f'{PROG}: warning: serving on {args.host}, not this machine only: anyone who '
               f'reaches port {args.port} there reads the drive (no authentication)',

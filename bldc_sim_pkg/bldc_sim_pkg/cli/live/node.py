@@ -64,6 +64,10 @@ SERVED = (
     Served('gates', wire.GATES_TOPIC, wire.GATES_TYPE, wire.GATES_TYPE),
     Served('diagnostics', '/diagnostics', DIAGNOSTIC_ARRAY, DIAGNOSTIC_ARRAY),
 )
+# The order the topics are taken in, so what the CPU share leaves goes to the rare and then to
+# the main channels first: a status or a joint state costs little, telemetry is what is
+# plotted, and the replies come last.
+TAKE_ORDER = ('diagnostics', 'joint_states', 'telemetry', 'gates')
 
 
 def ros_class(msgtype: str) -> Any:
@@ -85,7 +89,7 @@ class Feed:
         self.msg_type = ros_class(served.ros_type)
         self.subscription: Any = None
         self.received = self.sent = 0
-        self.shed = 0                  # kept by the decimation, not served: over the CPU share
+        self.shed = 0                  # dropped unread: over the CPU share
         self.samples = 0               # telemetry: the samples in the batches received
         self.subscribed_at = 0.0
         self.said_quiet = False
@@ -150,13 +154,23 @@ class LiveView:
 
     def taken(self) -> list[tuple[Any, Callable[[bytes], None]]]:
         pairs = [(self.description, self.on_description)]
-        return pairs + [(f.subscription, self.counted(f)) for f in self.feeds.values()
+        feeds = [self.feeds[key] for key in TAKE_ORDER]
+        return pairs + [(f.subscription, self.counted(f)) for f in feeds
                         if f.subscription is not None]
 
-    @staticmethod
-    def counted(feed: Feed) -> Callable[[bytes], None]:
+    def counted(self, feed: Feed) -> Callable[[bytes], None]:
+        """The feed's handler, counting what arrives; over the CPU share a message is dropped
+        unread (its decoding would cost as much as serving a few)."""
+        share, shedding = self.share, self.shedding
+        notice = (f'over its CPU share ({100 * share.share:g} % of a core, --max-cpu): '
+                  'messages are dropped, not served')
+
         def handle(raw: bytes) -> None:
             feed.received += 1
+            if share.over():
+                feed.shed += 1
+                shedding.report('shed', notice)
+                return
             feed.handle(raw)
         return handle
 
@@ -180,18 +194,6 @@ class LiveView:
                 feed.said_quiet = True
                 say(f'nothing on {feed.topic} yet (ROS_DOMAIN_ID '
                     f'{os.environ.get("ROS_DOMAIN_ID", "0")}): is a drive running?')
-
-    def serving(self, feed: Feed, messages: int) -> bool:
-        """Whether to log `messages` kept messages of `feed` now: a client is there and
-        bldc_live is within its CPU share (else they are counted as shed)."""
-        if not feed.channel.has_sinks():
-            return False
-        if self.share.over():
-            feed.shed += messages
-            self.shedding.report('shed', f'over its CPU share ({100 * self.share.share:g} % '
-                                 'of a core, --max-cpu): messages are dropped, not served')
-            return False
-        return True
 
     # sim time ----------------------------------------------------------------------------------
     def seen(self, key: str, first_ns: int, last_ns: int) -> None:
@@ -247,7 +249,7 @@ class LiveView:
             self.said_rate = True
             self.say_rate(stamps)
         kept = int(np.count_nonzero(keep))
-        if not kept or not self.serving(feed, kept):
+        if not kept or not feed.channel.has_sinks():
             return
         log = feed.channel.log
         for ns, message in self.samples.encode(table[keep], stamps[keep]):
@@ -267,7 +269,7 @@ class LiveView:
     def relay(self, key: str, raw: bytes, ns: int) -> None:
         """A message served as it came, if the decimation keeps it."""
         feed = self.feeds[key]
-        if self.decimators[key].keep_one(ns) and self.serving(feed, 1):
+        if self.decimators[key].keep_one(ns) and feed.channel.has_sinks():
             feed.channel.log(raw, log_time=ns)
             feed.sent += 1
 
@@ -294,7 +296,7 @@ class LiveView:
         feed = self.feeds['diagnostics']
         stamp = self.codecs['diagnostics'].decode(raw, feed.topic).header.stamp
         ns = wire.checked_stamp(stamp.sec * NS + stamp.nanosec, feed.topic)
-        if self.serving(feed, 1):
+        if feed.channel.has_sinks():
             feed.channel.log(raw, log_time=ns)
             feed.sent += 1
 
@@ -302,9 +304,9 @@ class LiveView:
         """What was served: per channel, messages sent of those received."""
         parts = []
         for key, feed in self.feeds.items():
-            shed = f', {feed.shed} over the CPU share' if feed.shed else ''
+            shed = f', {feed.shed} dropped unread over the CPU share' if feed.shed else ''
             if key == 'telemetry':
-                parts.append(f'{feed.topic} {feed.sent} samples of {feed.samples} (in '
+                parts.append(f'{feed.topic} {feed.sent} samples of {feed.samples} read (in '
                              f'{feed.received} batches{shed})')
             else:
                 parts.append(f'{feed.topic} {feed.sent} of {feed.received}{shed}')
