@@ -24,6 +24,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
+import os
 import re
 import socket
 import struct
@@ -409,15 +410,16 @@ def test_namespace_renames_the_channels_and_no_drive_is_said(ros):
 
 
 # -- a viewer cannot slow the drive ------------------------------------------------------------
-def test_every_thread_runs_at_the_niceness_asked_for(ros):
+def test_every_thread_runs_idle_at_the_niceness_asked_for(ros):
     with Processes() as procs:
         live, out, port = start_live(procs, '--nice', '13')
         client = FoxgloveClient(port)                    # the server's threads are running
         try:
             client.wait_for_channels(set(TOPICS))
             tasks = list(Path(f'/proc/{live.pid}/task').iterdir())
-            nice = {int(Path(task, 'stat').read_text().rsplit(')', 1)[1].split()[16])
-                    for task in tasks}
+            stats = [Path(task, 'stat').read_text().rsplit(')', 1)[1].split() for task in tasks]
+            nice = {int(fields[16]) for fields in stats}
+            policies = {int(fields[38]) for fields in stats}
             group = Path(f'/proc/{live.pid}/autogroup')     # where the kernel groups sessions
             group_nice = int(group.read_text().split()[-1]) if group.exists() else 13
         finally:
@@ -425,6 +427,7 @@ def test_every_thread_runs_at_the_niceness_asked_for(ros):
         assert Processes.stop(live) == 0, out.text()
     none_left(procs)
     assert len(tasks) > 3 and nice == {13}, (len(tasks), nice)
+    assert policies == {os.SCHED_IDLE}, policies
     assert group_nice == 13                  # it leads its session (Processes gives it one)
 
 

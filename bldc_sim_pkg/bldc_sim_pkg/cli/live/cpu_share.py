@@ -1,18 +1,22 @@
-"""bldc_live's share of the CPU: below the drive's priority, and at most a share of a core.
+"""bldc_live's share of the CPU: only what the drive leaves, and at most a share of a core.
 
 Serving a message costs the server about a microsecond per client subscribed to its channel (it
 copies the message into every client's queue, in the logging call and in its sender threads),
 so 200 clients turned 3,300 messages per second into most of a core, taken from a real-time
 drive on the same machine. Two bounds:
 
-- a niceness (`lower_priority`): the scheduler runs the drive first whenever both are ready.
-  Linux keeps a niceness per thread, and a thread starts with its creator's, so it is set
-  before any thread is started (the server's, DDS's). Where the kernel groups processes by
-  session (autogroup, the default of many distributions), a niceness orders threads within
-  their session's group only, and the groups share the CPU equally: so a bldc_live that leads
-  a session of its own (`setsid bldc_live`, or started by a launcher that gives it one) sets
-  its group's niceness too; one started in a terminal's session leaves that group alone,
-  since the group is every command of the terminal;
+- the scheduling policy and niceness (`lower_priority`). Every thread runs under SCHED_IDLE:
+  a thread of any ordinary process that wakes up on a core where one of bldc_live's runs
+  takes that core at once, and a core running only those counts as idle for the wakeup.
+  A niceness alone does not give that: the scheduler lets the running thread finish its slice
+  (up to a few ms) before a woken one of a higher priority runs, and a real-time drive that
+  wakes for its next stop is then late. Where the kernel groups processes by session
+  (autogroup, the default of many distributions), the groups share the CPU between them by
+  their own niceness: a bldc_live that leads a session of its own (`setsid bldc_live`, or
+  started by a launcher that gives it one) sets its group's niceness to `--nice`; one started
+  in a terminal's session leaves that group alone, since it holds every command of the
+  terminal. Linux keeps the policy and the niceness per thread, and a thread starts with its
+  creator's, so both are set before any thread is started (the server's, DDS's);
 - a share of one core (`CpuShare`), counted on the CPU time of the whole process, every thread
   of it: a token bucket that fills at the share per wall second and holds a short burst. Over
   it, bldc_live serves nothing (the messages that arrive are dropped, as a best-effort reader
@@ -32,8 +36,12 @@ AUTOGROUP = Path('/proc/self/autogroup')      # "/autogroup-42 nice 0", where th
 
 
 def lower_priority(niceness: int) -> int:
-    """Run at least at `niceness` (0..19), and the session's scheduling group too where this
-    process leads the session; the niceness now. Call before starting threads."""
+    """Run under SCHED_IDLE where the system has it, at least at `niceness` (0..19), and the
+    session's scheduling group at it too where this process leads the session; the niceness
+    now. Call before starting threads."""
+    if hasattr(os, 'sched_setscheduler') and hasattr(os, 'SCHED_IDLE'):
+        with contextlib.suppress(OSError):
+            os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
     current = os.nice(0)
     if niceness > current:
         current = os.nice(niceness - current)
