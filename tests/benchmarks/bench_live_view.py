@@ -16,7 +16,7 @@ bldc_live serving one client subscribed to every channel that decodes every fram
 best of --repeats per case.
 
     .venv/bin/python tests/benchmarks/bench_live_view.py [--part realtime|lockstep|both]
-        [--seconds S] [--repeats N] [--consumers N] [--max-rate HZ]
+        [--seconds S] [--repeats N] [--consumers N] [--max-rate HZ] [--live-args ARGS]
 """
 
 from __future__ import annotations
@@ -90,11 +90,12 @@ def consumers_process(port: int, count: int, read_every: float) -> int:
     return 0
 
 
-def realtime_run(case: str, seconds: float, consumers: int, max_rate: float) -> dict[str, float]:
+def realtime_run(case: str, seconds: float, consumers: int, live_args: list[str]
+                 ) -> dict[str, Any]:
     with Processes() as procs:
         live = watchers = None
         if case != 'alone':
-            live, live_out, port = start_live(procs, '--max-rate', str(max_rate))
+            live, live_out, port = start_live(procs, *live_args)
             count = consumers if case == REALTIME_CASES[2] else 1
             watchers = procs.start([sys.executable, __file__, '--consumers', str(count),
                                     '--port', str(port)]
@@ -135,7 +136,7 @@ def realtime(args: argparse.Namespace) -> None:
     runs: dict[str, list[dict[str, Any]]] = {case: [] for case in REALTIME_CASES}
     for repeat in range(args.repeats):
         for case in REALTIME_CASES:
-            r = realtime_run(case, args.seconds, args.consumers, args.max_rate)
+            r = realtime_run(case, args.seconds, args.consumers, live_args(args))
             runs[case].append(r)
             extra = (f'; bldc_live {r["live_cpu"]:.0f} % of a core, peak {r["live_rss"]:.0f} '
                      f'MB; consumers {r["consumers_cpu"]:.0f} %' if 'live_cpu' in r else '')
@@ -146,7 +147,7 @@ def realtime(args: argparse.Namespace) -> None:
     p99 = {case: statistics.median(r['p99'] for r in rs) for case, rs in runs.items()}
     ratio = p99[REALTIME_CASES[2]] / p99['alone']
     print(f'real time, composed, {args.seconds:g} s per run, {args.repeats} runs each, '
-          f'{args.consumers} slow consumers:')
+          f'{args.consumers} slow consumers, bldc_live {" ".join(live_args(args))}:')
     for case, rs in runs.items():
         print(f'  {case}: p99 median {p99[case]:.0f} us (runs: '
               f'{", ".join(str(r["p99"]) for r in rs)}); stops over 1 ms late: '
@@ -206,12 +207,12 @@ class Client(threading.Thread):
             self.subscribed.set()
 
 
-def lockstep_run(case: str, seconds: float, max_rate: float) -> dict[str, float]:
+def lockstep_run(case: str, seconds: float, live_args: list[str]) -> dict[str, float]:
     plant_args = ['--ros-args', '-p', f'duration:={seconds}', '-p', 'hall_count:=6']
     client = None
     with Processes() as procs:
         if case != 'alone':
-            live, live_out, port = start_live(procs, '--max-rate', str(max_rate))
+            live, live_out, port = start_live(procs, *live_args)
             if case == LOCKSTEP_CASES[2]:
                 client = Client(port)
                 client.start()
@@ -244,7 +245,7 @@ def lockstep(args: argparse.Namespace) -> None:
     runs: dict[str, list[dict[str, float]]] = {case: [] for case in LOCKSTEP_CASES}
     for repeat in range(args.repeats):
         for case in LOCKSTEP_CASES:
-            result = lockstep_run(case, args.seconds, args.max_rate)
+            result = lockstep_run(case, args.seconds, live_args(args))
             runs[case].append(result)
             extra = (f', {result["frames_per_sim_s"]:.0f} frames to the client per sim second'
                      if result['frames_per_sim_s'] else '')
@@ -258,6 +259,10 @@ def lockstep(args: argparse.Namespace) -> None:
               f'{best[case] / best["alone"]:.3f} of the run alone')
 
 
+def live_args(args: argparse.Namespace) -> list[str]:
+    return ['--max-rate', str(args.max_rate), *args.live_args.split()]
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -269,6 +274,8 @@ def main() -> int:
     ap.add_argument('--consumers', type=int, default=200, help='slow consumers (realtime)')
     ap.add_argument('--max-rate', type=float, default=1000.0,
                     help="bldc_live's --max-rate (default 1000, its default)")
+    ap.add_argument('--live-args', default='', metavar='ARGS',
+                    help="bldc_live's other arguments, e.g. '--max-cpu 10'")
     ap.add_argument('--port', type=int, help=argparse.SUPPRESS)   # the consumers' process
     ap.add_argument('--read-every', type=float, default=1.0, help=argparse.SUPPRESS)
     args = ap.parse_args()
