@@ -2,13 +2,16 @@
 
 realtime: a viewer cannot slow the drive. A real-time composed drive (the node `bldc_launch
 --composed --mode realtime` starts, 6 Halls at the rated point) for --seconds, alone, with
-bldc_live beside it serving one client that reads everything, and with bldc_live serving 200
-slow WebSocket consumers (each subscribed to every channel, reading one frame a second: their
-queues and sockets stay full), interleaved, --repeats runs each. Per run: the drive's pacing
-lag (median, p99, max, stops over 1 ms late) and CPU, bldc_live's CPU (percent of one core)
-and peak memory, the clients' CPU, the load average. The goal: the median p99 with the slow
-consumers within 1.2x of the median p99 alone. The clients run in a process of their own at
-niceness 19, standing in for viewers on other machines.
+bldc_live beside it serving one client that reads every channel as fast as it comes, and
+serving 200 slow WebSocket consumers (reading one frame a second each: their queues and
+sockets stay full) subscribed to every channel but /gates (what the shipped layout shows, and
+more) or to every channel (a reader of /gates makes a composed drive publish its every reply,
+which it does only while something reads them), interleaved, --repeats runs each. Per run: the
+drive's pacing lag (median, p99, max, stops over 1 ms late) and CPU, bldc_live's CPU (percent
+of one core) and peak memory, the clients' CPU, the load average. The goal: the median p99
+with the slow consumers within 1.2x of the median p99 alone. The clients run in a process of
+their own at the lowest priority bldc_live's own threads have (SCHED_IDLE, niceness 19),
+standing in for viewers on other machines.
 
 lockstep: the real-time factor of a lock-step two-process run (plant_node and commutator_node
 over DDS, 6 Halls, the rated point) alone, with bldc_live beside it and no client, and with
@@ -32,6 +35,7 @@ import struct
 import sys
 import threading
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -44,8 +48,26 @@ FINISH = re.compile(r'finished: ([\d.]+) s sim in ([\d.]+) s wall \(RTF ([\d.]+)
 LAG = re.compile(r'lag median (\d+) us, p99 (\d+) us, max (\d+) us, (\d+) stops over 1 ms')
 TOPICS = ('/telemetry', '/joint_states', '/gates', '/diagnostics')
 LOCKSTEP_CASES = ('alone', 'bldc_live, no client', 'bldc_live + a client on every channel')
-REALTIME_CASES = ('alone', 'bldc_live + one client', 'bldc_live + slow consumers')
 GOAL = 1.2
+# The shipped layout shows /telemetry and /joint_states; a client that also reads /gates makes
+# a composed drive publish every reply (it does only while something reads them).
+NO_GATES = ('/telemetry', '/joint_states', '/diagnostics')
+
+
+@dataclass(frozen=True)
+class Case:
+    name: str
+    clients: int = 0                   # -1: --consumers of them
+    read_every: float = 1.0            # s between two frames a client reads; 0: all
+    topics: tuple[str, ...] = TOPICS
+
+
+REALTIME_CASES = (
+    Case('alone'),
+    Case('bldc_live + one client', 1, 0.0),
+    Case('bldc_live + slow consumers, all but /gates', -1, topics=NO_GATES),
+    Case('bldc_live + slow consumers, every channel', -1),
+)
 
 
 def cpu_s(pid: int) -> float:
@@ -72,8 +94,8 @@ def start_live(procs: Processes, *args: str) -> tuple[Any, Output, int]:
 
 
 # -- real time: pacing beside 200 slow consumers --------------------------------------------------
-def consumers_process(port: int, count: int, read_every: float) -> int:
-    """--consumers mode: SlowConsumers until SIGINT or SIGTERM."""
+def consumers_process(port: int, count: int, read_every: float, topics: list[str]) -> int:
+    """The clients' process (--port): SlowConsumers until SIGINT or SIGTERM."""
     from test_live_view import SlowConsumers
 
     from bldc_sim_pkg.cli.live.cpu_share import lower_priority
@@ -81,7 +103,7 @@ def consumers_process(port: int, count: int, read_every: float) -> int:
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda signum, frame: stop.set())
-    consumers = SlowConsumers(port, count, read_every).start()
+    consumers = SlowConsumers(port, count, read_every, topics).start()
     print(f'subscribed {consumers.subscribed}', flush=True)
     stop.wait()
     consumers.close()
@@ -90,18 +112,18 @@ def consumers_process(port: int, count: int, read_every: float) -> int:
     return 0
 
 
-def realtime_run(case: str, seconds: float, consumers: int, live_args: list[str]
+def realtime_run(case: Case, seconds: float, consumers: int, live_args: list[str]
                  ) -> dict[str, Any]:
     with Processes() as procs:
         live = watchers = None
-        if case != 'alone':
+        if case.clients:
             live, live_out, port = start_live(procs, *live_args)
-            count = consumers if case == REALTIME_CASES[2] else 1
+            count = consumers if case.clients < 0 else case.clients
             watchers = procs.start([sys.executable, __file__, '--consumers', str(count),
-                                    '--port', str(port)]
-                                   + (['--read-every', '0'] if count == 1 else []))
+                                    '--port', str(port), '--read-every', str(case.read_every),
+                                    '--topics', ','.join(case.topics)])
             Output(watchers).wait_for(r'^subscribed', timeout=300)
-            for topic in TOPICS:
+            for topic in case.topics:
                 live_out.wait_for(f'{topic}: a client subscribed', timeout=60)
         at_start = load()
         before = {p.pid: cpu_s(p.pid) for p in (live, watchers) if p is not None}
@@ -133,33 +155,30 @@ def realtime_run(case: str, seconds: float, consumers: int, live_args: list[str]
 
 
 def realtime(args: argparse.Namespace) -> None:
-    runs: dict[str, list[dict[str, Any]]] = {case: [] for case in REALTIME_CASES}
+    runs: dict[str, list[dict[str, Any]]] = {case.name: [] for case in REALTIME_CASES}
     for repeat in range(args.repeats):
         for case in REALTIME_CASES:
             r = realtime_run(case, args.seconds, args.consumers, live_args(args))
-            runs[case].append(r)
+            runs[case.name].append(r)
             extra = (f'; bldc_live {r["live_cpu"]:.0f} % of a core, peak {r["live_rss"]:.0f} '
-                     f'MB; consumers {r["consumers_cpu"]:.0f} %' if 'live_cpu' in r else '')
-            print(f'run {repeat + 1}, {case}: lag median {r["median"]} us, p99 {r["p99"]} us, '
-                  f'max {r["max"]} us, {r["late"]} stops over 1 ms late; the drive '
-                  f'{r["drive_cpu"]:.0f} % of a core{extra} (load '
-                  f'{r["load_start"]} -> {r["load_end"]})', flush=True)
-    p99 = {case: statistics.median(r['p99'] for r in rs) for case, rs in runs.items()}
-    ratio = p99[REALTIME_CASES[2]] / p99['alone']
+                     f'MB; clients {r["consumers_cpu"]:.0f} %' if 'live_cpu' in r else '')
+            print(f'run {repeat + 1}, {case.name}: lag median {r["median"]} us, p99 '
+                  f'{r["p99"]} us, max {r["max"]} us, {r["late"]} stops over 1 ms late; the '
+                  f'drive {r["drive_cpu"]:.0f} % of a core{extra} (load {r["load_start"]} -> '
+                  f'{r["load_end"]})', flush=True)
     print(f'real time, composed, {args.seconds:g} s per run, {args.repeats} runs each, '
-          f'{args.consumers} slow consumers, bldc_live {" ".join(live_args(args))}:')
-    for case, rs in runs.items():
-        print(f'  {case}: p99 median {p99[case]:.0f} us (runs: '
-              f'{", ".join(str(r["p99"]) for r in rs)}); stops over 1 ms late: '
-              f'{", ".join(str(r["late"]) for r in rs)}')
-    for case in REALTIME_CASES[1:]:
-        viewer = runs[case]
-        print(f'  {case}: bldc_live {statistics.median(r["live_cpu"] for r in viewer):.0f} % '
-              f'of a core, peak {max(r["live_rss"] for r in viewer):.0f} MB; the clients '
-              f'{statistics.median(r["consumers_cpu"] for r in viewer):.0f} %; p99 / alone '
-              f'{p99[case] / p99["alone"]:.2f}')
-    print(f'  p99 with {args.consumers} slow consumers / alone: {ratio:.2f} (goal: at most '
-          f'{GOAL})')
+          f'{args.consumers} slow consumers, bldc_live {" ".join(live_args(args))}; medians:')
+    alone = statistics.median(r['p99'] for r in runs['alone'])
+    for name, rs in runs.items():
+        p99 = statistics.median(r['p99'] for r in rs)
+        viewer = (f'; bldc_live {statistics.median(r["live_cpu"] for r in rs):.0f} % of a '
+                  f'core, peak {max(r["live_rss"] for r in rs):.0f} MB; the clients '
+                  f'{statistics.median(r["consumers_cpu"] for r in rs):.0f} %'
+                  if name != 'alone' else '')
+        print(f'  {name}: p99 {p99:.0f} us ({p99 / alone:.2f} of alone; goal at most {GOAL}), '
+              f'stops over 1 ms late {statistics.median(r["late"] for r in rs):.0f}, the drive '
+              f'{statistics.median(r["drive_cpu"] for r in rs):.0f} % of a core{viewer}; p99 '
+              f'of the runs: {", ".join(str(r["p99"]) for r in rs)}')
 
 
 # -- lock-step: the real-time factor ------------------------------------------------------------
@@ -278,9 +297,11 @@ def main() -> int:
                     help="bldc_live's other arguments, e.g. '--max-cpu 10'")
     ap.add_argument('--port', type=int, help=argparse.SUPPRESS)   # the consumers' process
     ap.add_argument('--read-every', type=float, default=1.0, help=argparse.SUPPRESS)
+    ap.add_argument('--topics', default=','.join(TOPICS), help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.port is not None:
-        return consumers_process(args.port, args.consumers, args.read_every)
+        return consumers_process(args.port, args.consumers, args.read_every,
+                                 args.topics.split(','))
     os.environ.setdefault('PYTHONUNBUFFERED', '1')
     # SIGTERM unwinds as Ctrl-C does, so every child is stopped by its PID on the way out
     signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(128 + signum))

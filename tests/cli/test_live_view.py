@@ -32,6 +32,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -186,12 +187,15 @@ class FoxgloveClient:
 
 
 class SlowConsumers:
-    """`count` WebSocket clients in one asyncio thread, each subscribing every channel and then
-    reading one frame every `read_every` seconds (0: as fast as they come), or never (None): a
-    reader that stops reading lets its socket fill, and the server's queue for it."""
+    """`count` WebSocket clients in one asyncio thread, each subscribing `topics` (every
+    channel by default) and then reading one frame every `read_every` seconds (0: as fast as
+    they come), or never (None): a reader that stops reading lets its socket fill, and the
+    server's queue for it."""
 
-    def __init__(self, port: int, count: int, read_every: float | None = None) -> None:
+    def __init__(self, port: int, count: int, read_every: float | None = None,
+                 topics: Sequence[str] = TOPICS) -> None:
         self.port, self.count, self.read_every = port, count, read_every
+        self.topics = list(topics)
         self.subscribed = self.closed = self.frames = 0
         self.errors: list[str] = []
         self.ready = threading.Event()
@@ -226,7 +230,8 @@ class SlowConsumers:
                         for channel in json.loads(frame).get('channels', []):
                             channels[channel['topic']] = channel['id']
                 await ws.send(json.dumps({'op': 'subscribe', 'subscriptions': [
-                    {'id': k, 'channelId': i} for k, i in enumerate(channels.values())]}))
+                    {'id': k, 'channelId': channels[topic]}
+                    for k, topic in enumerate(self.topics)]}))
                 self.subscribed += 1
                 if self.subscribed == self.count:
                     self.ready.set()
