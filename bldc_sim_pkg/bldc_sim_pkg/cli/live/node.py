@@ -41,6 +41,9 @@ QUIET_NOTICE_S = 5.0         # wall time after a client subscribes before "nothi
 DEPTH = 100                  # best-effort reader history per topic (telemetry: 1 s of sim time)
 RESET_PERIOD_S = 2.0         # wall time between two resets of the clients' session
 SHED_NOTICE_S = 10.0         # wall time between two notices of messages not served
+TURN_S = 0.1                 # wall time a turn may spend serving what one wait brought; a
+                             # bldc_live left little CPU time takes longer per message, and
+                             # the rest of a turn is dropped unread (so a stop is prompt too)
 DEFAULT_SAMPLE_RATE = 20000.0
 JOINT_STATE = 'sensor_msgs/msg/JointState'
 DIAGNOSTIC_ARRAY = 'diagnostic_msgs/msg/DiagnosticArray'
@@ -89,7 +92,7 @@ class Feed:
         self.msg_type = ros_class(served.ros_type)
         self.subscription: Any = None
         self.received = self.sent = 0
-        self.shed = 0                  # dropped unread: over the CPU share
+        self.shed = 0                  # dropped unread: over the CPU share, or behind
         self.samples = 0               # telemetry: the samples in the batches received
         self.subscribed_at = 0.0
         self.said_quiet = False
@@ -99,8 +102,10 @@ class LiveView:
     """The node and its feeds."""
 
     def __init__(self, node: Any, context: Any, server: Any, demand: Demand,
-                 max_rate: float, share: CpuShare, server_log: Throttle) -> None:
-        self.node, self.server, self.demand = node, server, demand
+                 max_rate: float, share: CpuShare, server_log: Throttle,
+                 stopped: threading.Event) -> None:
+        self.node, self.server, self.demand, self.stopped = node, server, demand, stopped
+        self.new_turn()
         self.max_rate, self.share = max_rate, share
         self.samples = SampleEncoder()
         self.clock = SimClock()
@@ -158,18 +163,28 @@ class LiveView:
         return pairs + [(f.subscription, self.counted(f)) for f in feeds
                         if f.subscription is not None]
 
+    def new_turn(self) -> None:
+        """Before a wait: the messages it brings start a turn of TURN_S."""
+        self.turn_started: float | None = None
+
+    def behind(self) -> bool:
+        """Whether to drop a message unread: over the CPU share, past the turn's time, or
+        stopping (decoding it would cost as much as serving a few)."""
+        now = time.monotonic()
+        if self.turn_started is None:
+            self.turn_started = now
+        return self.share.over() or now - self.turn_started > TURN_S or self.stopped.is_set()
+
     def counted(self, feed: Feed) -> Callable[[bytes], None]:
-        """The feed's handler, counting what arrives; over the CPU share a message is dropped
-        unread (its decoding would cost as much as serving a few)."""
-        share, shedding = self.share, self.shedding
-        notice = (f'over its CPU share ({100 * share.share:g} % of a core, --max-cpu): '
-                  'messages are dropped, not served')
+        """The feed's handler, counting what arrives and dropping it unread when behind."""
+        notice = (f'over its CPU share ({100 * self.share.share:g} % of a core, --max-cpu) or '
+                  'left too little CPU time: messages are dropped, not served')
 
         def handle(raw: bytes) -> None:
             feed.received += 1
-            if share.over():
+            if self.behind():
                 feed.shed += 1
-                shedding.report('shed', notice)
+                self.shedding.report('shed', notice)
                 return
             feed.handle(raw)
         return handle
@@ -304,7 +319,7 @@ class LiveView:
         """What was served: per channel, messages sent of those received."""
         parts = []
         for key, feed in self.feeds.items():
-            shed = f', {feed.shed} dropped unread over the CPU share' if feed.shed else ''
+            shed = f', {feed.shed} dropped unread' if feed.shed else ''
             if key == 'telemetry':
                 parts.append(f'{feed.topic} {feed.sent} samples of {feed.samples} read (in '
                              f'{feed.received} batches{shed})')
@@ -326,7 +341,7 @@ def serve(prog: str, ros_args: list[str], server: Any, context: Any, demand: Dem
     node = None
     try:
         node = rclpy.create_node(prog, start_parameter_services=False)
-        live = LiveView(node, context, server, demand, max_rate, share, server_log)
+        live = LiveView(node, context, server, demand, max_rate, share, server_log, stopped)
         started(live)
         taker = Taker([], node.context)
         while not stopped.is_set() and rclpy.ok():
@@ -336,6 +351,7 @@ def serve(prog: str, ros_args: list[str], server: Any, context: Any, demand: Dem
             if wait > 0.0:                 # over its CPU share: let the messages wait
                 time.sleep(min(wait, POLL_S))
             else:
+                live.new_turn()
                 taker.take(POLL_S)
             live.tick()
         for throttle in live.throttles:

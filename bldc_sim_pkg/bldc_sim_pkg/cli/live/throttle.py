@@ -67,7 +67,7 @@ class Throttle:
                 del self._kinds[kind]
                 continue
             more = 'other reports' if kind == OTHER else 'more like it'
-            self.say(clip(f'{found.repeats} {more} in the last {now - found.since:.1f} s; '
+            self.say(clip(f'{found.repeats} {more} in the last {now - found.since:.2g} s; '
                           f'the last: {found.last}'))
             if everything:
                 del self._kinds[kind]
