@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 1826062207
+    nanoseconds: 4468518414
   starting_time:
-    nanoseconds_since_epoch: 1798117168749034451
-  message_count: 812
+    nanoseconds_since_epoch: 1798126904561492561
+  message_count: 808
   topics_with_message_count:
   - topic_metadata:
       name: /commutator_description
@@ -49,8 +49,8 @@ rosbag2_bagfile_information:
           sec: 2147483647
           nsec: 4294967295
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_55a2dc5075c3bed9f9a4cec509a536028a2be9903cd194c3f5969a1b8f0428fe
-    message_count: 375
+      type_description_hash: RIHS01_4017895433a5e7e2489515564a4a899f23da0519aadaf288531281b62ff14ae3
+    message_count: 373
   - topic_metadata:
       name: /hall
       type: bldc_interfaces/msg/HallStop
@@ -72,7 +72,7 @@ rosbag2_bagfile_information:
           nsec: 4294967295
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_8f257a72fa7417058fe2721961c58ea28393fb458876f2de79167187e156506c
-    message_count: 375
+    message_count: 373
   - topic_metadata:
       name: /plant_description
       type: std_msgs/msg/String
@@ -124,14 +124,14 @@ rosbag2_bagfile_information:
   files:
   - path: rated_3hall_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1798117168749034451
+      nanoseconds_since_epoch: 1798126904561492561
     duration:
-      nanoseconds: 1826062207
-    message_count: 812
+      nanoseconds: 4468518414
+    message_count: 808
   custom_data:
     bldc_bag.loss: '{/commutator_description: {lost: 0, published: 1, publishers:
-      1, received: 1}, /gates: {lost: 0, published: 375, publishers: 1, received:
-      375}, /hall: {lost: 0, published: 375, publishers: 1, received: 375}, /plant_description:
+      1, received: 1}, /gates: {lost: 0, published: 373, publishers: 1, received:
+      373}, /hall: {lost: 0, published: 373, publishers: 1, received: 373}, /plant_description:
       {lost: 0, published: 1, publishers: 1, received: 1}, /telemetry: {lost: 0, published:
       60, publishers: 1, received: 60}}'
     bldc_bag.lossless: 'true'

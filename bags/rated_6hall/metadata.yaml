@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 4741751290
+    nanoseconds: 1407920341
   starting_time:
-    nanoseconds_since_epoch: 1798117176499772979
-  message_count: 1486
+    nanoseconds_since_epoch: 1798126915091175819
+  message_count: 1466
   topics_with_message_count:
   - topic_metadata:
       name: /commutator_description
@@ -49,8 +49,8 @@ rosbag2_bagfile_information:
           sec: 2147483647
           nsec: 4294967295
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_55a2dc5075c3bed9f9a4cec509a536028a2be9903cd194c3f5969a1b8f0428fe
-    message_count: 712
+      type_description_hash: RIHS01_4017895433a5e7e2489515564a4a899f23da0519aadaf288531281b62ff14ae3
+    message_count: 702
   - topic_metadata:
       name: /hall
       type: bldc_interfaces/msg/HallStop
@@ -72,7 +72,7 @@ rosbag2_bagfile_information:
           nsec: 4294967295
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_8f257a72fa7417058fe2721961c58ea28393fb458876f2de79167187e156506c
-    message_count: 712
+    message_count: 702
   - topic_metadata:
       name: /plant_description
       type: std_msgs/msg/String
@@ -124,14 +124,14 @@ rosbag2_bagfile_information:
   files:
   - path: rated_6hall_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1798117176499772979
+      nanoseconds_since_epoch: 1798126915091175819
     duration:
-      nanoseconds: 4741751290
-    message_count: 1486
+      nanoseconds: 1407920341
+    message_count: 1466
   custom_data:
     bldc_bag.loss: '{/commutator_description: {lost: 0, published: 1, publishers:
-      1, received: 1}, /gates: {lost: 0, published: 712, publishers: 1, received:
-      712}, /hall: {lost: 0, published: 712, publishers: 1, received: 712}, /plant_description:
+      1, received: 1}, /gates: {lost: 0, published: 702, publishers: 1, received:
+      702}, /hall: {lost: 0, published: 702, publishers: 1, received: 702}, /plant_description:
       {lost: 0, published: 1, publishers: 1, received: 1}, /telemetry: {lost: 0, published:
       60, publishers: 1, received: 60}}'
     bldc_bag.lossless: 'true'

@@ -1,6 +1,7 @@
 """The reference bags in bags/: rosbag2 bags an independent reader opens, whose analysis gives
-the figures bags/README.md states; the same runs recorded before bldc_interfaces
-(tests/fixtures/legacy_bags/) read through the legacy reader give the same samples."""
+the figures bags/README.md states; the runs recorded before bldc_interfaces (and before the
+speed loop's integral took the Hall angle, tests/fixtures/legacy_bags/) read through the legacy
+reader give the figures their README states."""
 
 from pathlib import Path
 
@@ -19,7 +20,7 @@ def test_the_reference_bags_give_the_figures_their_readme_states():
     assert all(a.valid for a in analyses)
     assert markdown_table(comparison_rows(analyses)) in (BAGS / 'README.md').read_text(), (
         'bags/README.md does not state what the bags give: run bags/make_reference_bags.py')
-    assert 'p-p ripple 6-Hall vs 3-Hall: -14.3 %' in headline(analyses)
+    assert 'p-p ripple 6-Hall vs 3-Hall: -15.3 %' in headline(analyses)
 
 
 def test_an_independent_reader_opens_them():
@@ -31,16 +32,18 @@ def test_an_independent_reader_opens_them():
             assert sum(1 for _ in reader.messages()) > 60
 
 
-def test_the_typed_recordings_hold_the_legacy_ones_samples_bit_for_bit():
+def test_a_legacy_recording_reads_as_the_typed_ones_do():
     for name in ('rated_3hall', 'rated_6hall'):
         typed, legacy = run_from_bag(BAGS / name), run_from_bag(LEGACY / name)
         assert typed.columns.keys() == legacy.columns.keys()
         for column, values in typed.columns.items():
             assert values.dtype == legacy.columns[column].dtype, column
-            assert np.array_equal(values, legacy.columns[column]), (name, column)
+            assert legacy.columns[column].shape == legacy.columns['t'].shape, column
+        assert np.all(np.diff(legacy.columns['t']) > 0)
         assert typed.params == legacy.params and typed.hall_count == legacy.hall_count
 
 
 def test_a_legacy_recording_compares_as_it_did():
     analyses = [analyse(run_from_bag(LEGACY / name)) for name in ('rated_3hall', 'rated_6hall')]
-    assert markdown_table(comparison_rows(analyses)) in (BAGS / 'README.md').read_text()
+    assert markdown_table(comparison_rows(analyses)) in (LEGACY / 'README.md').read_text()
+    assert 'p-p ripple 6-Hall vs 3-Hall: -14.3 %' in headline(analyses)

@@ -212,16 +212,27 @@ def test_a_restarted_plant_is_a_new_run_replayed_from_power_on(recorded, tmp_pat
     assert [c.seq for c in comparisons] == 2 * list(range(sent['c6']))
 
 
-@pytest.mark.parametrize('where', [REFERENCE, LEGACY])
-def test_the_reference_bags_replay_identical_and_so_do_those_made_before(where, capsys):
+def test_the_reference_bags_replay_identical(capsys):
     counts = {}
     for name in ('rated_3hall', 'rated_6hall'):
-        code, out, err = run([str(where / name)], capsys)
+        code, out, err = run([str(REFERENCE / name)], capsys)
         assert code == 0, out + err
         found = re.search(r'^identical: (\d+) of \1 stops$', out, re.M)
         assert found, out
         counts[name] = int(found.group(1))
-    assert counts == {'rated_3hall': 1549, 'rated_6hall': 1897}
+    assert counts == {'rated_3hall': 1543, 'rated_6hall': 1884}
+
+
+def test_bags_made_before_the_speed_loop_changed_replay_every_stop_and_say_they_differ(capsys):
+    """Recorded with the legacy layouts and the older speed loop: read whole, and the change
+    in the commutator found at the first stop that carries a duty."""
+    for name, stops in (('rated_3hall', 1549), ('rated_6hall', 1897)):
+        code, out, err = run([str(LEGACY / name)], capsys)
+        assert code == 1, out + err
+        found = re.search(r'^differing: (\d+) of (\d+) stops$', out, re.M)
+        assert found and int(found.group(2)) == stops, out
+        assert int(found.group(1)) > stops // 2
+        assert re.search(r'^first divergence at stop [12], t = 0\.000500000 s', out, re.M), out
 
 
 def test_stops_recorded_out_of_order_or_twice_are_replayed_in_seq_order(recorded, tmp_path,
