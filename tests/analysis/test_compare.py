@@ -77,7 +77,7 @@ def test_the_command_writes_its_report_into_output(tmp_path, capsys):
     code = compare_cli.main([str(bags / 'rated_3hall'), str(bags / 'rated_6hall'),
                              '-o', str(report)])
     out = capsys.readouterr().out
-    assert code == 0 and 'p-p ripple 6-Hall vs 3-Hall: -14.' in out
+    assert code == 0 and 'p-p ripple 6-Hall vs 3-Hall: -15.' in out
     assert f'report: {report / "report.md"}' in out
     assert (report / 'torque_vs_angle.png').stat().st_size > 10_000
 

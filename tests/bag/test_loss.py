@@ -241,8 +241,8 @@ def real_loss(bag: Path, report: dict) -> dict[str, int]:
 
 def test_healthy_recordings_of_the_running_drive_pass_check(ros, procs, tmp_path):
     """RECORDINGS recordings of every topic of one running drive, in sequence: each passes
-    check as the part of its run it is (--partial-ok; without it check says it starts after
-    the run's first stop), counts /hall with nothing lost and says /diagnostics' loss is
+    check as the part of its run it is (--partial-ok; without it check says where it starts
+    or ends inside the run), counts /hall with nothing lost and says /diagnostics' loss is
     unknown for its two publishers.
 
     A recorder here really loses messages of the drive's fast keep-last topics now and then
@@ -277,14 +277,18 @@ def test_healthy_recordings_of_the_running_drive_pass_check(ros, procs, tmp_path
             lossy.append(lost)
             continue
         assert check.returncode == 0, (k, check.stdout, check.stderr, report, text)
-        assert 'a part of its run (accepted by --partial-ok): /hall starts at stop' in (
-            check.stdout), check.stdout
+        # Each ends inside the run; the first may start at its first stop, when the recorder
+        # subscribed before the plant had found the commutator.
+        where = ('/hall starts at stop', '/hall ends while the plant was still running')
+        assert any(f'a part of its run (accepted by --partial-ok): {w}' in check.stdout
+                   for w in where), check.stdout
         strict = run_bag('check', str(out))
-        assert strict.returncode == 2 and 'a part of its run only: /hall starts at stop' in (
-            strict.stderr), strict
+        assert strict.returncode == 2 and any(f'a part of its run only: {w}' in strict.stderr
+                                              for w in where), strict
         info = run_bag('info', str(out))
         assert info.returncode == 0 and 'Lossless:     yes (' in info.stdout, info.stdout
-        assert 'Complete:     no (a part of its run: /hall starts at stop' in info.stdout
+        assert any(f'Complete:     no (a part of its run: {w}' in info.stdout for w in where), (
+            info.stdout)
         healthy += 1
     said = (f'{healthy} recordings passed check; {len(lossy)} really lost messages: {lossy}; '
             f'in {len(stalled)} the drive stood still')

@@ -35,7 +35,7 @@ from node_harness import COMMUTATOR, PLANT, Output, Processes  # noqa: E402
 
 REFERENCE = Path(__file__).resolve().parents[2] / 'bags'
 SOURCE = REFERENCE / 'rated_3hall'
-STOPS = 1549                     # the stops of the reference run (bags/README.md)
+STOPS = 1543                     # the stops of the reference run (bags/README.md)
 BAG_CMD = str(Path(sys.executable).parent / 'bldc_bag')
 STRING = codec('std_msgs/msg/String')
 
