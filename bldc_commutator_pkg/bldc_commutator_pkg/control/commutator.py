@@ -63,6 +63,7 @@ from .feedback import (
     peak_current,
     peak_phase_current,
 )
+from .follow import CURRENT_LIMIT, CURRENT_LOOP, DUTY, FollowWatch
 from .hall_geometry import HallLayout
 from .hall_tracker import TIME_TOLERANCE, HallTracker
 from .interlock import ALL_OFF, Duties, Interlock
@@ -120,6 +121,8 @@ class CommutatorStatus(NamedTuple):
     commutations: int = 0               # commutations seen (see the module docstring)
     saturated_commutations: int = 0     # of them, those with a saturated tick
     torque_clipped: bool = False        # the torque command exceeds 2 ke current_limit
+    unreachable: str | None = None      # the limit that has held the set-point out of reach
+    #                                     for a few electrical periods (follow.py), or None
 
 
 class Commutator:
@@ -151,6 +154,7 @@ class Commutator:
                                         pole_pairs=p.pole_pairs)
         self.loop = SpeedLoop(self.loop_params)
         self.interlock = Interlock(p.dead_time)
+        self.follow = FollowWatch(p.pole_pairs)
         self._sector_width_rad = math.radians(tables.sector_width_deg(p.hall_count))
         self._period = 1.0 / self.loop_params.control_rate_hz
         self._sector_rad = math.radians(tables.sector_width_deg(p.hall_count))
@@ -170,6 +174,7 @@ class Commutator:
         self.estimator.reset()
         self.loop.reset()
         self.interlock.reset()
+        self.follow.reset()
         self.loop.target = target
         self.loop.open_loop_duty = open_loop
         self._t = -math.inf
@@ -329,6 +334,7 @@ class Commutator:
             self._reference = self.loop.step(t, self.estimator.omega_m(t))
         self._tick_count += 1
         if sector is None:
+            self.follow.tick(t, None)
             return
         reference = self._reference
         feedback = self.feedback
@@ -349,6 +355,11 @@ class Commutator:
         self._current_ticks += 1
         if loop.saturated:
             self._saturated_ticks += 1
+            self.follow.tick(t, CURRENT_LOOP)
+        elif self._cascade and reference != 0.0 and abs(reference) >= self.loop.limit:
+            self.follow.tick(t, CURRENT_LIMIT)
+        else:
+            self.follow.tick(t, None)
         if self._window_open:
             if loop.saturated and not self._window_saturated:
                 self._window_saturated = True
@@ -439,7 +450,10 @@ class Commutator:
             if regulated:
                 self._current_tick(t, sector, currents)
             else:
-                self.loop.step(t, self.estimator.omega_m(t), self._rotor_angle(t))
+                loop = self.loop
+                duty = loop.step(t, self.estimator.omega_m(t), self._rotor_angle(t))
+                self.follow.tick(t, DUTY if duty != 0.0 and abs(duty) >= loop.limit
+                                 and loop.open_loop_duty is None else None)
             self._tick_index += 1
             if self._tick_origin + self._tick_index * self._period - TIME_TOLERANCE <= t:
                 # The first update, or a late one that missed a tick: start the grid here.
@@ -542,7 +556,8 @@ class Commutator:
 
     def _layout(self) -> list[tuple[object, tuple[str, ...]]]:
         """The parts a snapshot saves and, of each, the containers updated in place."""
-        parts: list[object] = [self.loop, self.tracker, self, self.estimator, self.interlock]
+        parts: list[object] = [self.loop, self.tracker, self, self.estimator, self.interlock,
+                               self.follow]
         if self._regulated:
             parts.append(self.current_loop)
         return [(part, tuple(name for name, value in vars(part).items()
@@ -689,12 +704,18 @@ class Commutator:
                              f'seconds')
         return float(t)
 
+    def unreachable(self) -> tuple[str | None, float]:
+        """(the limit that holds the set-point out of reach now, or None: follow.py; the speed
+        estimate [rad/s mechanical])."""
+        t = self._t if math.isfinite(self._t) else 0.0
+        omega_m = self.estimator.omega_m(t)
+        return self.follow.binding(t, omega_m), omega_m
+
     @property
     def status(self) -> CommutatorStatus:
         """The state now: sector, gates, duty, estimated speed, faults (the latest 64 and a
         count per kind since power-on or reset), recoveries and interlock refusals."""
         tr = self.tracker
-        t = self._t if math.isfinite(self._t) else 0.0
         regulated: dict[str, object] = {}
         duty = self.loop.duty
         if self._regulated:
@@ -708,9 +729,11 @@ class Commutator:
                 saturated_commutations=self._saturated_commutations,
                 torque_clipped=(cp.control_mode == 'torque'
                                 and abs(self._torque_command) > 2.0 * cp.ke * cp.current_limit))
+        unreachable, omega_m = self.unreachable()
         return CommutatorStatus(
             sector=tr.sector, gates_enabled=tr.gates_enabled, duty=duty,
-            omega_m=self.estimator.omega_m(t), direction=self.estimator.direction(),
+            omega_m=omega_m, unreachable=unreachable,
+            direction=self.estimator.direction(),
             active_fault=tr.fault, faults=tuple(tr.faults), recoveries=tr.recoveries,
             failed_sensor=tr.failed_sensor, interlock_conflicts=self.interlock.conflicts,
             fault_counts=MappingProxyType(dict(tr.fault_counts)), **regulated)  # type: ignore[arg-type]

@@ -28,6 +28,7 @@ from ..interface.wire import (
     ns_to_s,
 )
 from .commutator import Commutator
+from .follow import CURRENT_LIMIT
 from .params import (
     CURRENT_LOOP_SPECS,
     SPECS,
@@ -94,6 +95,7 @@ class CommutatorDrive:
         self._mispredicted_seen = 0
         self._missed_seen = 0
         self._restarts_seen = 0
+        self._unreachable_said: str | None = None
 
     @property
     def commutator(self) -> Commutator:
@@ -162,6 +164,14 @@ class CommutatorDrive:
             self._faults_seen = total
         if total < self._faults_seen:                 # a reset or a restart cleared them
             self._faults_seen = total
+        commutator = self.commutator
+        if commutator.follow.limit is not None or self._unreachable_said is not None:
+            limit, omega_m = commutator.unreachable()
+            reason = self.unreachable(limit, omega_m)
+            if reason != self._unreachable_said:
+                said.append((WARN, reason) if reason else
+                            (OK, f'follows its set-point again at {omega_m:.1f} rad/s'))
+                self._unreachable_said = reason
         return said
 
     # -- commands: checked at once, applied when no prediction or delegation is outstanding --
@@ -301,6 +311,8 @@ class CommutatorDrive:
             level, message = WARN, f'no plant: no stop for {self.plant_silent_for():.0f} s'
         elif s.failed_sensor is not None:
             level, message = WARN, f'sensor {HALL_NAMES[s.failed_sensor]} failed: degraded mode'
+        elif s.unreachable is not None:
+            level, message = WARN, self.unreachable(s.unreachable, s.omega_m) or ''
         else:
             level, message = OK, 'running'
         per_update = side.update_s / side.updates if side.updates else math.nan
@@ -326,6 +338,7 @@ class CommutatorDrive:
             'update_time [us]': f'{1e6 * per_update:.3g}',
             'sim_time [s]': f'{ns_to_s(max(side.last_stamp, 0)):.9f}',
             'control_mode': self.mode,
+            'unreachable': s.unreachable or 'none',
         }
         if self.current_params.regulated:
             pairs.update({
@@ -342,6 +355,19 @@ class CommutatorDrive:
                 pairs['set-point [rad/s]'] = 'none'
                 pairs['torque_setpoint [N*m]'] = f'{self.torque_setpoint:.6g}'
         return level, message, pairs
+
+    def unreachable(self, limit: str | None, omega_m: float) -> str | None:
+        """Why the set-point is out of reach with `limit` binding at omega_m [rad/s] (None:
+        the drive follows it)."""
+        if limit is None:
+            return None
+        if self.mode == 'torque':
+            asked = f'torque set-point {self.torque_setpoint:g} N*m'
+        else:
+            asked = f'set-point {self.commutator.loop.target:g} rad/s'
+        if limit == CURRENT_LIMIT:
+            limit = f'current at current_limit ({self.current_params.current_limit:g} A)'
+        return f'{asked} unreachable: {limit} at {omega_m:.1f} rad/s'
 
     def plant_silent_for(self) -> float | None:
         """Wall seconds since the last stop, once that is over PLANT_GONE_S (else None)."""

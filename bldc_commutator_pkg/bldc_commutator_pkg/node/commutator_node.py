@@ -117,6 +117,8 @@ class CommutatorNode(DriveNode):
         for level, text in news:
             if level == ERROR:
                 log.error(text, throttle_duration_sec=5)
+            elif level == OK:
+                log.info(text)
             else:
                 log.warning(text, throttle_duration_sec=5)
         if news:
