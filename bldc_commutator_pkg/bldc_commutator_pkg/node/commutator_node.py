@@ -77,6 +77,7 @@ class CommutatorNode(DriveNode):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.gates_watched = False      # local: someone reads the replies (a recorder)
+        self.recorded = False           # local: recorded in process, every reply published
         if local:
             self.create_timer(0.1, self.watch_gates, clock=self._steady)
             self.watch_gates()
@@ -87,7 +88,7 @@ class CommutatorNode(DriveNode):
         """Local: how many subscribe to the replies, kept as whether anything does (counting
         at every stop would cost more than the stop)."""
         readers = self.gates_pub.get_subscription_count()
-        self.gates_watched = bool(readers)
+        self.gates_watched = self.recorded or bool(readers)
         return readers
 
     # -- stops ------------------------------------------------------------------------------
@@ -178,11 +179,11 @@ class CommutatorNode(DriveNode):
         return SetParametersResult(successful=True)
 
     # -- what it says ------------------------------------------------------------------------
-    def publish_description(self) -> None:
-        """The description, when it changed."""
+    def publish_description(self, again: bool = False) -> None:
+        """The description, when it changed (`again`: also when it did not)."""
         self._described_version = self.drive.side.version
         text = self.drive.description()
-        if text != self._described:
+        if again or text != self._described:
             self._described = text
             self.description_pub.publish(String(data=text))
 

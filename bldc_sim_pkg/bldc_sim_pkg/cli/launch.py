@@ -8,7 +8,8 @@ say): SIGINT, then SIGTERM and SIGKILL after a grace period each. The launcher s
 child ended the run, with its exit code and its last error line, and exits non-zero if one
 failed; 0 when the run finished or was stopped. A child dies with the launcher, even with a
 SIGKILL of it (the kernel's parent-death signal). --composed runs both nodes in one process;
---record (or -o/--output DIR) also records the run with bldc_bag record.
+--record (or -o/--output DIR) also records the run: with bldc_bag record, or with --composed
+from inside the drive's process (every message as it is published, no DDS in between).
 """
 
 from __future__ import annotations
@@ -86,12 +87,16 @@ def params_file(config: dict, directory: str) -> str:
     return path
 
 
-def recorder_command(directory: Path, namespace: str) -> list[str]:
-    """`bldc_bag record` of the drive's topics (all of them without a namespace) into the new
-    bag directory `directory`; the launcher starts it first and stops it last."""
+def check_new_bag(directory: Path) -> None:
     if directory.exists():
         raise UsageError(f'-o/--output {directory}: it exists already (a bag is never '
                          'overwritten)')
+
+
+def recorder_command(directory: Path, namespace: str) -> list[str]:
+    """`bldc_bag record` of the drive's topics (all of them without a namespace) into the new
+    bag directory `directory`; the launcher starts it first and stops it last."""
+    check_new_bag(directory)
     argv = [sys.executable, '-m', 'bldc_sim_pkg.cli.bag', 'record', '-o', str(directory)]
     if not namespace:
         return argv + ['-a']
@@ -294,7 +299,8 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     # nargs='?': `--record DIR`, the form before -o/--output, works for one more release.
     ap.add_argument('--record', nargs='?', const=True, default=False,
                     help='also record the run with bldc_bag record (the drive\'s topics, or '
-                         'every topic when there is no namespace)')
+                         'every topic when there is no namespace); with --composed from '
+                         'inside its process (the drive\'s topics, every message)')
     add_output(ap, 'the bag directory of --record, which it implies (default: '
                'rosbag2_YYYY_MM_DD-HH_MM_SS, as ros2 bag\'s); an existing one is refused')
     ap.add_argument('--grace', type=spec_value(GRACE), default=GRACE.default,
@@ -323,7 +329,11 @@ def prepare(config: dict, *, composed: bool, record: Path | None, directory: str
     it starts once the recorder reads its telemetry and its stops."""
     config['plant'].setdefault('exit_on_fault', True)
     plan = []
-    if record is not None:
+    if record is not None and composed:
+        # In process: every message written as it is published, no recorder to wait for.
+        check_new_bag(record)
+        config['plant']['storage'] = {'uri': str(record)}
+    elif record is not None:
         plan.append((RECORDER, recorder_command(record, config['namespace'])))
         # Hall readers: the commutator and the recorder; so no sample is lost and the bag
         # replays from stop 0.

@@ -104,7 +104,7 @@ class PlantNode(DriveNode):
             RECORDED_TELEMETRY_QOS if opts['telemetry_readers'] else TELEMETRY_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.description_pub = self.create_publisher(String, PLANT_DESCRIPTION, DESCRIPTION_QOS)
-        self.description_pub.publish(String(data=description(self.run.description())))
+        self.publish_description()
         # Composed, both modes run the lock-step loop (real time paces it to the wall clock).
         self.lockstep = opts['mode'] == 'lockstep' or local is not None
         self.gates_sub = None
@@ -122,14 +122,18 @@ class PlantNode(DriveNode):
         self.create_timer(0.05, self._check_watchdog, clock=self._steady)
         self.create_timer(1.0, self.status, clock=self._steady)
         self._watched = False       # composed: someone besides the commutator reads the stops
+        self.recorded = False       # composed: recorded in process, every stop published
         if local is not None:
             self.create_timer(WATCH_PERIOD, self._watch, clock=self._steady)
             self._watch()
 
+    def publish_description(self) -> None:
+        self.description_pub.publish(String(data=description(self.run.description())))
+
     def _watch(self) -> None:
         """Composed: whether a recorder or a tool subscribes to the stops (counting at every
         stop would cost more than the stop)."""
-        self._watched = bool(self.hall_pub.get_subscription_count())
+        self._watched = self.recorded or bool(self.hall_pub.get_subscription_count())
 
     # -- start and the run ---------------------------------------------------------------------
     def _try_start(self) -> None:
