@@ -137,8 +137,9 @@ def test_user_mistakes_are_one_line_and_exit_2(argv):
 
 @pytest.mark.parametrize('composed', [True, False])
 def test_launcher_output_records_the_run_whole(tmp_path, composed, capsys):
-    """The plant waits for the recorder on its telemetry, its stops and (composed) the replies:
-    the bag holds the run from stop 0, every stop and every reply, and replays identical."""
+    """Two processes: the plant waits for the recorder (over DDS) on its telemetry and its
+    stops; composed: the run is recorded from inside its process. Either way the bag holds
+    the run from stop 0, every stop and every reply, and replays identical."""
     from bldc_sim_pkg.bag import open_bag
     from bldc_sim_pkg.cli.bag import main as bag_main
     bag = tmp_path / 'run'
@@ -147,7 +148,10 @@ def test_launcher_output_records_the_run_whole(tmp_path, composed, capsys):
                                + ['--duration', '0.05', '-o', str(bag)])
         out = Output(launcher)
         assert launcher.wait(timeout=120) == 0, out.text()
-    assert re.search(r'\[record\] .*wrote \d+ messages', out.text()), out.text()
+    recorder = r'\[composed\] wrote \d+ messages .*\(recorded in process\)' if composed \
+        else r'\[record\] .*wrote \d+ messages'
+    assert re.search(recorder, out.text()), out.text()
+    assert ('started record' in out.text()) != composed, out.text()
     sent = int(re.search(r'finished: .* (\d+) stops', out.text()).group(1))
     info = open_bag(bag).info()
     assert info.complete and info.lossless, out.text()

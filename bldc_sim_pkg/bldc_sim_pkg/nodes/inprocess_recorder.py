@@ -5,9 +5,13 @@ moves on); this one has no DDS between the drive and the file, as rosbag2's comp
 recorder in a component container: every publisher of the nodes it is given (but /rosout and
 /parameter_events) writes each message into the bag in the same call that publishes it, as
 the CDR bytes it publishes (a message object is serialised once, and those bytes go out on
-the wire too). So the bag holds every message the drive published, by construction, in
-lock-step or real time, loaded or not, and its loss report counts each publisher apart:
-nothing lost, with the number of the drive's publishers on each topic.
+the wire too). A volatile publisher with no reader over DDS (the composed lock-step topics, as
+a rule) writes into the bag only: DDS would deliver to no one, and its publish call cost
+about 30 us a message, more than the stop itself (whether it has readers is looked at every
+WATCH_PERIOD, as the composed nodes look at theirs). So the bag holds every message the drive
+published, by construction, in lock-step or real time, loaded or not, and its loss report
+counts each publisher apart: nothing lost, with the number of the drive's publishers on each
+topic.
 
 The bag is the one `bldc_bag record` writes (bldc_sim_pkg.bag.BagWriter): the same topics as
 the drive publishes them, types, definitions, offered QoS (each publisher's), loss counts in
@@ -27,6 +31,7 @@ from typing import Any
 
 from rclpy.clock import Clock, ClockType
 from rclpy.publisher import Publisher
+from rclpy.qos import DurabilityPolicy
 from rclpy.serialization import serialize_message
 
 from bldc_commutator_pkg.interface.specs import ParameterError, Spec
@@ -38,6 +43,7 @@ from ..bag.reader import LOSS_KEY, LOSSLESS_KEY
 from .recorder_node import HIDDEN, qos_dict
 
 FLUSH_PERIOD = 1.0      # s of wall time between chunk flushes, as bldc_bag record's default
+WATCH_PERIOD = 0.1      # s of wall time between looks for DDS readers of each publisher
 # rosbag2's composable recorder takes the bag directory as `storage.uri`.
 STORAGE_URI = Spec('storage.uri', '-', 'record the run into this new bag directory from '
                    'inside the process, every message the drive publishes (no DDS between '
@@ -63,6 +69,8 @@ class InProcessRecorder(DriveNode):
         super().__init__('bldc_bag_recorder', **kwargs)
         self._lock = threading.Lock()     # publishers may be called from other threads
         self._counts: dict[str, list[int]] = {}      # topic -> messages per publisher
+        # Per volatile publisher, whether DDS has a reader for it: [publisher, readers?].
+        self._watched: list[list[Any]] = []
         by_topic: dict[str, list[Publisher]] = {}
         for node in nodes:
             for pub in node.publishers:
@@ -74,7 +82,10 @@ class InProcessRecorder(DriveNode):
             self._counts[topic] = [0] * len(pubs)
             for index, pub in enumerate(pubs):
                 self._tap(pub, index)
-        self.create_timer(FLUSH_PERIOD, self._flush, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(FLUSH_PERIOD, self._flush, clock=steady)
+        self.create_timer(WATCH_PERIOD, self._watch, clock=steady)
+        self._watch()
         self._closed = False
 
     @property
@@ -87,10 +98,14 @@ class InProcessRecorder(DriveNode):
         topic = pub.topic_name
         counts = self._counts[topic]
         write, lock, now_ns = self.writer.write, self._lock, time.time_ns
+        live = [pub, True]
+        if pub.qos_profile.durability != DurabilityPolicy.TRANSIENT_LOCAL:
+            self._watched.append(live)     # transient local: kept for late joiners, always
 
         def recorded(msg: Any) -> None:
             data = msg if isinstance(msg, bytes) else serialize_message(msg)
-            publish(data)
+            if live[1]:
+                publish(data)
             with lock:
                 if self._closed:
                     return
@@ -98,6 +113,10 @@ class InProcessRecorder(DriveNode):
                 t = now_ns()
                 write(topic, data, t, t, counts[index])
         pub.publish = recorded          # type: ignore[method-assign]
+
+    def _watch(self) -> None:
+        for live in self._watched:
+            live[1] = live[0].get_subscription_count() > 0
 
     def _flush(self) -> None:
         with self._lock:
