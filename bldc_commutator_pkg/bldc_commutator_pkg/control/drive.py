@@ -62,6 +62,10 @@ NODE_SPECS = by_name((
          'it would reply at its wake times if no Hall edge comes first), so the plant waits '
          'only at Hall edges; 0: none (one round trip per stop). Ignored when composed',
          kind=int, default=4, low=0, high=MAX_PREDICTIONS, read_only=True),
+    Spec('gates_readers', '-', 'readers of gates that must see every reply: the plant, plus a '
+         'recorder counted as the plant counts it in hall_readers. Above 1, gates keeps the '
+         'last 1000 replies for the recorder (else 100)', kind=int, default=1, low=1,
+         high=1000, read_only=True),
 ))
 ALL_SPECS = {**SPECS, **CURRENT_LOOP_SPECS, **NODE_SPECS}
 COMMUTATOR_FIELDS = tuple(f.name for f in fields(CommutatorParams))

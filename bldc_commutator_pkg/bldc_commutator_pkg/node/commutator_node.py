@@ -41,7 +41,7 @@ from ..interface.wire import (
     encode_reply,
 )
 from . import ros_params
-from .messages import DESCRIPTION_QOS, LOCKSTEP_QOS, diagnostic_array
+from .messages import DESCRIPTION_QOS, LOCKSTEP_QOS, RECORDED_LOCKSTEP_QOS, diagnostic_array
 from .spin import DriveNode, wait_until_acked
 from .spin import main as run_main
 
@@ -53,7 +53,8 @@ class CommutatorNode(DriveNode):
         values = ros_params.declare(self, ALL_SPECS.values())
         self.drive = CommutatorDrive(values, local=local)
         self.bad_messages = 0
-        self.gates_pub = self.own(self.create_publisher(GateCommand, GATES_TOPIC, LOCKSTEP_QOS),
+        replies_qos = RECORDED_LOCKSTEP_QOS if values['gates_readers'] > 1 else LOCKSTEP_QOS
+        self.gates_pub = self.own(self.create_publisher(GateCommand, GATES_TOPIC, replies_qos),
                                   'another commutator')
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.description_pub = self.create_publisher(String, COMMUTATOR_DESCRIPTION,

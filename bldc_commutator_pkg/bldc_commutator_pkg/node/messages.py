@@ -25,7 +25,8 @@ DESCRIPTION_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 TELEMETRY_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                            history=HistoryPolicy.KEEP_LAST,
                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
-# A plant that counts a recorder (hall_readers above 1, telemetry_readers) keeps more for it:
+# A plant that counts a recorder (hall_readers above 1, telemetry_readers), and a commutator
+# that does (gates_readers above 1), keep more for it:
 # a reliable writer drops the oldest unacknowledged message once its history is full, and a
 # recorder held off the CPU on a loaded machine (for up to about 0.4 s) lost telemetry batches
 # and stops with the histories above, in lock-step too. 1000 messages are 10 s of telemetry

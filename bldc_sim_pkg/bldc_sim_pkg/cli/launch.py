@@ -339,6 +339,8 @@ def prepare(config: dict, *, composed: bool, record: Path | None, directory: str
         # replays from stop 0.
         config['plant'].setdefault('telemetry_readers', 1)
         config['plant'].setdefault('hall_readers', 2)
+        # The commutator keeps its replies for the same recorder.
+        config['commutator'].setdefault('gates_readers', 2)
     ros_args = ['--ros-args', '--params-file', params_file(config, directory)]
     if config['namespace']:
         ros_args += ['-r', f'__ns:={config["namespace"]}']
