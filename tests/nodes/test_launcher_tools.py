@@ -8,7 +8,7 @@ import signal
 import time
 
 import pytest
-from node_harness import LAUNCH, TOPIC, Output, Processes
+from node_harness import COMPOSED, LAUNCH, TOPIC, Output, Processes
 
 
 def _pids(out: Output, count: int) -> dict[str, int]:
@@ -117,6 +117,9 @@ def test_launcher_real_time_composed_is_paced_and_says_its_lag():
     LAUNCH + ['--grace', 'inf'],
     LAUNCH + ['--grace', 'later'],
     LAUNCH + ['-o', '/tmp'],                          # exists: a bag is never overwritten
+    LAUNCH + ['--composed', '-o', '/tmp'],
+    COMPOSED + ['--ros-args', '-p', 'storage.uri:=/tmp'],
+    COMPOSED + ['--ros-args', '-p', 'storage.uri:=/nonexistent/bag'],
     LAUNCH + ['--record', '--output'],
     LAUNCH + ['--bogus'],
     LAUNCH + ['--mode', 'fast'],
