@@ -202,3 +202,27 @@ def test_a_bad_start_is_one_line_and_exit_code_2(argv, line):
     errors = [x for x in done.stderr.splitlines() if not x.startswith('compiling')]
     assert done.returncode == 2, done.stderr
     assert len(errors) == 1 and errors[0].startswith(line), done.stderr
+
+
+def test_storage_uri_records_every_message_of_the_base_from_inside_its_process(tmp_path, ros):
+    """base_node with storage.uri: a bag of every message its three nodes publish (nothing
+    over DDS between them and the file), which info and check call complete and lossless;
+    odom and joint_states at their rates from t = 0 to the end."""
+    from bldc_sim_pkg.bag import open_bag
+    bag = tmp_path / 'base'
+    with Processes() as procs:
+        child = procs.start(BASE_NODE + ['--ros-args', '-p', 'duration:=1.0',
+                                         '-p', f'storage.uri:={bag}'])
+        out = Output(child)
+        assert child.wait(timeout=120) == 0, out.text()
+    assert re.search(rf'wrote \d+ messages on 10 topics to {bag} \(recorded in process\)',
+                     out.text()), out.text()
+    info = open_bag(bag).info()
+    assert info.complete and info.lossless, info
+    assert info.counts['/odom'] == 50 + 1                  # publish_rate 50 Hz, 1 s
+    assert info.counts['/joint_states'] == 100 + 1         # joint_states_rate 100 Hz
+    assert info.counts['/robot_description'] == 1
+    assert info.counts['/left_wheel/commutator_description'] >= 1
+    done = subprocess.run([sys.executable, '-m', 'bldc_sim_pkg.cli.bag', 'check', str(bag)],
+                          capture_output=True, text=True, timeout=300, check=False)
+    assert done.returncode == 0, done.stdout + done.stderr

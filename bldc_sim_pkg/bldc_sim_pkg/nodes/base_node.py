@@ -10,8 +10,10 @@ and angular.z; the other components are ignored, as diff_drive_controller does) 
 `odom` (nav_msgs/Odometry), `/tf` (odom -> base_link, tf2_msgs/TFMessage), `joint_states`
 (both wheels in one message), `robot_description` (the URDF, transient local), `/clock` and
 `/diagnostics`. A publisher on cmd_vel of another type than the one taken is named in the
-diagnostics (DDS does not match it, so nothing else would say so). The logic is base/'s; this
-module moves its messages.
+diagnostics (DDS does not match it, so nothing else would say so). With `storage.uri` (a new
+bag directory, as rosbag2's composable recorder names it) every message the three nodes
+publish is also written into a bag from inside the process (nodes/inprocess_recorder.py).
+The logic is base/'s; this module moves its messages.
 """
 
 from __future__ import annotations
@@ -56,6 +58,7 @@ from ..base import (
 )
 from ..base.urdf import robot_description
 from ..plant import load_params
+from .inprocess_recorder import STORAGE_URI, InProcessRecorder
 
 ALL_SPECS = {**BASE_SPECS, **RUN_SPECS, **NODE_SPECS}
 DESCRIBE_PERIOD = 0.5      # s of wall time between refreshes of the wheels' descriptions
@@ -105,9 +108,7 @@ class BaseNode(DriveNode):
         self.clock_pub = self.create_publisher(ClockMsg, '/clock', 10)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.description_pub = self.create_publisher(String, 'robot_description', LATCHED)
-        self.description_pub.publish(String(data=robot_description(
-            self.run.base, base_frame=self._frames[1], left_joint=self._joints[0],
-            right_joint=self._joints[1])))
+        self.publish_description()
         self.stamped = values['use_stamped_vel']
         self._cmd_vel_type = TWIST_TYPES[self.stamped]
         self.other_cmd_vel_types: list[str] = []    # publishers' types we do not take
@@ -125,6 +126,11 @@ class BaseNode(DriveNode):
         until = ('until stopped' if math.isinf(self.run.t_end)
                  else f'{self.run.t_end:g} s of sim time')
         self.log(OK, f'base on {WHEELS[0]} and {WHEELS[1]}, {pacing}, {until}')
+
+    def publish_description(self) -> None:
+        self.description_pub.publish(String(data=robot_description(
+            self.run.base, base_frame=self._frames[1], left_joint=self._joints[0],
+            right_joint=self._joints[1])))
 
     # -- the run ----------------------------------------------------------------------------
     def work(self) -> float | None:
@@ -267,7 +273,16 @@ def build() -> list[DriveNode]:
                                  '(both wheels would share one name); remap the topics instead')
         right = wheel_node(WHEELS[1])
         nodes.append(right)
-        nodes.append(BaseNode(left, right))
+        base = BaseNode(left, right)
+        nodes.append(base)
+        bag = ros_params.declare(base, [STORAGE_URI])[STORAGE_URI.name]
+        if bag:
+            # Last in the list: its finish() closes the bag after the nodes said their last.
+            nodes.append(InProcessRecorder(bag, nodes))
+            # What they published before it was there (kept for late joiners over DDS).
+            for wheel in (left, right):
+                wheel.publish_description(again=True)
+            base.publish_description()
     except Exception:
         for node in nodes:
             node.destroy_node()
