@@ -41,7 +41,7 @@ from ..interface.wire import (
     encode_reply,
 )
 from . import ros_params
-from .messages import DESCRIPTION_QOS, LOCKSTEP_QOS, diagnostic_array
+from .messages import DESCRIPTION_QOS, LOCKSTEP_QOS, RECORDED_LOCKSTEP_QOS, diagnostic_array
 from .spin import DriveNode, wait_until_acked
 from .spin import main as run_main
 
@@ -53,7 +53,8 @@ class CommutatorNode(DriveNode):
         values = ros_params.declare(self, ALL_SPECS.values())
         self.drive = CommutatorDrive(values, local=local)
         self.bad_messages = 0
-        self.gates_pub = self.own(self.create_publisher(GateCommand, GATES_TOPIC, LOCKSTEP_QOS),
+        replies_qos = RECORDED_LOCKSTEP_QOS if values['gates_readers'] > 1 else LOCKSTEP_QOS
+        self.gates_pub = self.own(self.create_publisher(GateCommand, GATES_TOPIC, replies_qos),
                                   'another commutator')
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.description_pub = self.create_publisher(String, COMMUTATOR_DESCRIPTION,
@@ -77,6 +78,7 @@ class CommutatorNode(DriveNode):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.gates_watched = False      # local: someone reads the replies (a recorder)
+        self.recorded = False           # local: recorded in process, every reply published
         if local:
             self.create_timer(0.1, self.watch_gates, clock=self._steady)
             self.watch_gates()
@@ -87,7 +89,7 @@ class CommutatorNode(DriveNode):
         """Local: how many subscribe to the replies, kept as whether anything does (counting
         at every stop would cost more than the stop)."""
         readers = self.gates_pub.get_subscription_count()
-        self.gates_watched = bool(readers)
+        self.gates_watched = self.recorded or bool(readers)
         return readers
 
     # -- stops ------------------------------------------------------------------------------
@@ -117,6 +119,8 @@ class CommutatorNode(DriveNode):
         for level, text in news:
             if level == ERROR:
                 log.error(text, throttle_duration_sec=5)
+            elif level == OK:
+                log.info(text)
             else:
                 log.warning(text, throttle_duration_sec=5)
         if news:
@@ -176,11 +180,11 @@ class CommutatorNode(DriveNode):
         return SetParametersResult(successful=True)
 
     # -- what it says ------------------------------------------------------------------------
-    def publish_description(self) -> None:
-        """The description, when it changed."""
+    def publish_description(self, again: bool = False) -> None:
+        """The description, when it changed (`again`: also when it did not)."""
         self._described_version = self.drive.side.version
         text = self.drive.description()
-        if text != self._described:
+        if again or text != self._described:
             self._described = text
             self.description_pub.publish(String(data=text))
 
