@@ -92,12 +92,16 @@ class DriveWatch:
         self.on_seen = False
         self.mark_ns: int | None = None
         self.after: list[tuple[int, bool]] = []
-        node.create_subscription(cls, topic, self._on, 100)
+        self.subscription = node.create_subscription(cls, topic, self._on, 100)
 
     def _on(self, msg) -> None:
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        on = (any(d > 0.0 for d in msg.duties) if self.index is None
-              else msg.effort[self.index] != 0.0)
+        if self.index is None:
+            on = any(d > 0.0 for d in msg.duties)
+        elif self.index < len(msg.effort):
+            on = msg.effort[self.index] != 0.0
+        else:
+            return                      # another node's joint_states
         with self.lock:
             self.count += 1
             self.last_ns = max(self.last_ns, stamp)
@@ -129,14 +133,15 @@ class Probe:
     enable_s: dict[str, float] = field(default_factory=dict)     # service -> wall s
     enable_ok: dict[str, bool] = field(default_factory=dict)
     off_after_ms: dict[str, float] = field(default_factory=dict)  # gates -> sim ms, mark to off
+    exit_codes: list[int] = field(default_factory=list)          # the drive's, on SIGINT
 
     @property
     def slowest_answer_s(self) -> float:
         return max([self.parameter_s, *self.enable_s.values()])
 
     @property
-    def lowest_flood_hz(self) -> float:
-        return min(self.flood_hz.values(), default=0.0)
+    def flood_total_hz(self) -> float:
+        return sum(self.flood_hz.values())
 
     def line(self) -> str:
         rates = ', '.join(f'{t} {hz:.0f} Hz' for t, hz in self.flood_hz.items())
@@ -172,8 +177,7 @@ def probe(listener, target: Target, *, rate: float = 10_000.0, lead: float = FLO
     param_node, param_name = target.parameter
     get_parameters = node.create_client(GetParameters, f'{param_node}/get_parameters')
     with Processes() as procs:
-        for argv in target.commands:
-            procs.start(argv)
+        drive = [procs.start(argv) for argv in target.commands]
         for client in (*enables.values(), get_parameters):
             assert client.wait_for_service(timeout_sec=60), f'{client.srv_name}: no service'
         listener.wait(lambda: all(w.count for w in watches), timeout=60,
@@ -212,6 +216,9 @@ def probe(listener, target: Target, *, rate: float = 10_000.0, lead: float = FLO
             parts = line.split()
             if len(parts) == 3 and parts[0] in {s.split(':')[0] for s in target.floods}:
                 result.flood_hz[parts[0]] = int(parts[1]) / max(float(parts[2]), 1e-9)
+        result.exit_codes = [procs.stop(child) for child in drive]
     for client in (*enables.values(), get_parameters):
         node.destroy_client(client)
+    for w in watches:
+        node.destroy_subscription(w.subscription)
     return result

@@ -4,18 +4,23 @@
   line on stderr and exit code 2, never a traceback;
 - SIGINT and SIGTERM end the spin; then each node's `finish()` runs (its last diagnostics,
   reliable publishers flushed), so what a node says at the end reaches a recorder;
-- the lock-step topics (`DriveNode.takes`) are taken from one reused wait set as they arrive,
-  not by an executor turn per message; timers, services and the other topics turn the
-  executor at least every POLL_S, or as often as the fastest timer asks;
-- `DriveNode.work()` lets a node run a burst of its own (the composed lock-step loop) between
-  the executor's turns;
+- no executor: one reused wait set holds every subscription, service and timer of the
+  process's nodes, and each turn serves what is ready in the order that lets a safety stop
+  win: services (`~/enable`, the parameter services) first, then timers, then the topics,
+  each subscription at most a budget of messages (the lock-step topics, `DriveNode.takes`,
+  DRAIN_LIMIT; any other, a command, TAKE_BUDGET, its queue's depth). A flood on a topic is
+  then dropped by DDS beyond the subscription's depth, never queued in front of a service:
+  rclpy's executors queue a callback per message (the EventsExecutor) or turn once per ready
+  entity, and behind a 10 kHz flood on cmd_vel a base's services went unanswered for tens of
+  seconds;
+- `DriveNode.work(budget)` lets a node run a burst of its own (the composed lock-step loop, a
+  base's wheels) between the turns, for at most WORK_BURST_S;
 - an exception in a callback (a message, a timer, a service) is logged in one line and counted
   (`callback_errors` in the node's diagnostics): one bad message never ends a node.
 """
 
 from __future__ import annotations
 
-import math
 import signal
 import sys
 import threading
@@ -26,21 +31,24 @@ from typing import Any
 import rclpy
 from rclpy._rclpy_pybind11 import WaitSet
 from rclpy.duration import Duration
-from rclpy.executors import Executor
 from rclpy.node import Node
+from rclpy.service import Service
 from rclpy.signals import SignalHandlerOptions
 from rclpy.subscription import Subscription
+from rclpy.timer import Timer
 
 from ..command_line import node_arguments
 from ..interface.specs import ParameterError
 from ..interface.wire import ERROR, WARN
 from .discovery import keep_discovery_local
 
-POLL_S = 0.01            # longest wait before the executor's timers and services get a turn
-TAKING_POLL_S = 0.02     # the same where the lock-step topics are taken (an executor turn
-                         # costs about 0.3 ms there, the time of a round trip)
-EXECUTOR_TURNS = 4       # executor events served per turn
-DRAIN_LIMIT = 1000       # messages taken from one subscription before looking at the others
+DRAIN_LIMIT = 1000       # messages taken from a lock-step subscription per turn
+TAKE_BUDGET = 10         # messages taken from any other subscription per turn: the depth of
+                         # the command topics' queues, so none is lost at ordinary rates
+SERVICE_BUDGET = 10      # requests served per service per turn
+WORK_BURST_S = 0.002     # wall s of a node's own work between turns: composed lock-step runs
+                         # at about 10x real time, so a request waits 20 ms of sim time at most
+MAX_WAIT_S = 0.05        # longest wait, so that SIGINT and SIGTERM end the spin promptly
 
 Handler = Callable[[bytes], None]
 
@@ -108,9 +116,9 @@ class DriveNode(Node):
         self.takes.append((sub, handler))
         return sub
 
-    def work(self) -> float | None:
-        """A burst of the node's own work: None if there is none, else the seconds until the
-        next burst is due (0: at once)."""
+    def work(self, budget: float) -> float | None:
+        """A burst of the node's own work, for at most `budget` wall seconds: None if there is
+        none, else the seconds until the next burst is due (0: at once)."""
         return None
 
     def finish(self) -> None:
@@ -133,19 +141,6 @@ def wait_until_acked(publishers: Sequence[Any], timeout: float = FINISH_ACK_S) -
         left = max(0.0, end - time.monotonic())
         acked = pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))) and acked
     return acked
-
-
-def make_executor(nodes: Sequence[DriveNode] = ()) -> Executor:
-    """The executor of a process: rclpy's EventsExecutor (about 10x faster than the
-    single-threaded one here), but where the lock-step topics are taken from a wait set the
-    single-threaded one, turned rarely. The EventsExecutor queues an event for every message
-    of every subscription, taken or not, and serves one per turn: behind a stream of
-    lock-step messages its timers and services would wait for ever."""
-    if any(node.takes for node in nodes):
-        from rclpy.executors import SingleThreadedExecutor
-        return SingleThreadedExecutor()
-    from rclpy.experimental import EventsExecutor
-    return EventsExecutor()
 
 
 class Taker:
@@ -176,74 +171,132 @@ class Taker:
         ready = wait_set.get_ready_entities('subscription')
         taken = 0
         for sub, handler in self.taken:
-            if sub.handle.pointer not in ready:
-                continue
-            take, cls = sub.handle.take_message, sub.msg_type
-            for _ in range(DRAIN_LIMIT):
-                got = take(cls, True)
-                if got is None:
-                    break
-                try:
-                    if self.with_info:
-                        handler(*got)
-                    else:
-                        handler(got[0])
-                except Exception as exc:
-                    if self.on_error is None:
-                        raise
-                    self.on_error(exc)
-                taken += 1
+            if sub.handle.pointer in ready:
+                taken += take_ready(sub, handler, DRAIN_LIMIT, self.with_info, self.on_error)
         return taken
 
 
-def poll_period(nodes: Sequence[DriveNode]) -> float:
-    """How often the executor must turn: POLL_S (TAKING_POLL_S where the lock-step topics
-    are taken), or the period of the fastest timer."""
-    periods = [timer.timer_period_ns / 1e9 for node in nodes for timer in node.timers
-               if not timer.is_canceled()]
-    return min([TAKING_POLL_S if any(n.takes for n in nodes) else POLL_S, *periods])
+def take_ready(sub: Subscription, handler: Callable[..., None], limit: int, with_info: bool,
+               on_error: Callable[[Exception], None] | None) -> int:
+    """Up to `limit` messages of `sub` handed to `handler` (with their info if `with_info`);
+    the number taken. A handler's exception goes to `on_error` (raised without one)."""
+    take, cls, raw = sub.handle.take_message, sub.msg_type, sub.raw
+    taken = 0
+    for _ in range(limit):
+        got = take(cls, raw)
+        if got is None:
+            break
+        try:
+            if with_info:
+                handler(*got)
+            else:
+                handler(got[0])
+        except Exception as exc:
+            if on_error is None:
+                raise
+            on_error(exc)
+        taken += 1
+    return taken
 
 
-def spin(executor: Executor, nodes: Sequence[DriveNode], stopped: threading.Event) -> None:
+class Turns:
+    """Serves the nodes of a process from one reused wait set, each turn in the order that lets
+    a safety stop win: services, timers, then topics, each with its budget."""
+
+    def __init__(self, nodes: Sequence[DriveNode]) -> None:
+        self.nodes = list(nodes)
+        self.context = nodes[0].context
+        self.wait_set: Any = None
+        self._sizes = (-1, -1, -1)
+
+    def _entities(self) -> tuple[list, list, list]:
+        subs = []
+        for node in self.nodes:
+            takes = {id(sub): handler for sub, handler in node.takes}
+            for sub in node._subscriptions:
+                lockstep = id(sub) in takes
+                handler = takes[id(sub)] if lockstep else sub.callback
+                with_info = (not lockstep and sub._callback_type
+                             is Subscription.CallbackType.WithMessageInfo)
+                subs.append((sub, handler, DRAIN_LIMIT if lockstep else TAKE_BUDGET,
+                             with_info, node))
+        services = [(srv, node) for node in self.nodes for srv in node.services]
+        timers = [(timer, node) for node in self.nodes for timer in node.timers
+                  if not timer.is_canceled()]
+        return subs, services, timers
+
+    def turn(self, timeout: float) -> None:
+        """Wait up to `timeout` s for anything to be ready, then serve what is."""
+        subs, services, timers = self._entities()
+        sizes = (len(subs), len(services), len(timers))
+        if sizes != self._sizes:
+            self.wait_set = WaitSet(sizes[0], 0, sizes[2], 0, sizes[1], 0, self.context.handle)
+            self._sizes = sizes
+        wait_set = self.wait_set
+        wait_set.clear_entities()
+        for sub, *_ in subs:
+            wait_set.add_subscription(sub.handle)
+        for srv, _ in services:
+            wait_set.add_service(srv.handle)
+        for timer, _ in timers:
+            wait_set.add_timer(timer.handle)
+        wait_set.wait(int(max(timeout, 0.0) * 1e9))
+        ready = wait_set.get_ready_entities('service')
+        for srv, node in services:
+            if srv.handle.pointer in ready:
+                _serve(srv, node)
+        ready = wait_set.get_ready_entities('timer')
+        for timer, node in timers:
+            if timer.handle.pointer in ready:
+                _call(timer, node)
+        ready = wait_set.get_ready_entities('subscription')
+        for sub, handler, limit, with_info, node in subs:
+            if sub.handle.pointer in ready:
+                take_ready(sub, handler, limit, with_info, node.failed)
+
+
+def _serve(srv: Service, node: DriveNode) -> None:
+    """Up to SERVICE_BUDGET requests answered; a callback that raised is said and counted,
+    and its request answered all the same (with the response's defaults)."""
+    srv_type: Any = srv.srv_type
+    for _ in range(SERVICE_BUDGET):
+        with srv.handle:
+            request, header = srv.handle.service_take_request(srv_type.Request)
+        if header is None:
+            return
+        try:
+            response = srv.callback(request, srv_type.Response())
+        except Exception as exc:
+            node.failed(exc)
+            response = srv_type.Response()
+        srv.send_response(response, header)
+
+
+def _call(timer: Timer, node: DriveNode) -> None:
+    try:
+        with timer.handle:
+            timer.handle.call_timer()
+        timer.callback()
+    except Exception as exc:
+        node.failed(exc)
+
+
+def spin(nodes: Sequence[DriveNode], stopped: threading.Event) -> None:
     """Spin until every node that can finish has (`done`), or until `stopped`."""
-    taker = Taker([pair for node in nodes for pair in node.takes], nodes[0].context,
-                  on_error=nodes[0].failed)
+    turns = Turns(nodes)
     finishers = [n for n in nodes if n.can_finish]
-    clock = time.monotonic
-    poll = poll_period(nodes)
-    next_turn = clock()
     while not stopped.is_set() and rclpy.ok() and not (finishers
                                                        and all(n.done for n in finishers)):
-        due = math.inf                  # seconds until a node's own work is due again
+        due = MAX_WAIT_S                # seconds until a node's own work is due again
         for node in nodes:
             try:
-                wait = node.work()
+                wait = node.work(WORK_BURST_S)
             except Exception as exc:
                 node.failed(exc)
                 wait = None
             if wait is not None:
                 due = min(due, wait)
-        busy = due <= 0.0
-        if taker.wait_set is not None:
-            taker.take(0.0 if busy else max(min(next_turn - clock(), due), 0.0))
-        elif due < next_turn - clock():
-            time.sleep(max(due, 0.0))   # paced work due before the executor's turn: on time
-            continue
-        elif not busy:
-            _turn(executor, nodes, min(poll, due))
-        if busy or clock() >= next_turn or taker.wait_set is None:
-            for _ in range(1 if taker.wait_set is not None or busy else EXECUTOR_TURNS):
-                _turn(executor, nodes, 0.0)
-            poll = poll_period(nodes)
-            next_turn = clock() + poll
-
-
-def _turn(executor: Executor, nodes: Sequence[DriveNode], timeout: float) -> None:
-    """One executor turn; a callback's exception is the first node's to report."""
-    try:
-        executor.spin_once(timeout_sec=timeout)
-    except Exception as exc:
-        nodes[0].failed(exc)
+        turns.turn(max(due, 0.0))
 
 
 def main(prog: str, build: Callable[[], Sequence[DriveNode]], args: list[str] | None = None
@@ -265,10 +318,7 @@ def main(prog: str, build: Callable[[], Sequence[DriveNode]], args: list[str] | 
     nodes: list[DriveNode] = []
     try:
         nodes = list(build())
-        executor = make_executor(nodes)
-        for node in nodes:
-            executor.add_node(node)
-        spin(executor, nodes, stopped)
+        spin(nodes, stopped)
         for node in nodes:
             node.finish()
     except ParameterError as exc:

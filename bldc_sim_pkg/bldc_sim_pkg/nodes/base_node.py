@@ -127,8 +127,8 @@ class BaseNode(DriveNode):
         self.log(OK, f'base on {WHEELS[0]} and {WHEELS[1]}, {pacing}, {until}')
 
     # -- the run ----------------------------------------------------------------------------
-    def work(self) -> float | None:
-        return self.run.work()
+    def work(self, budget: float) -> float | None:
+        return self.run.work(budget)
 
     @property
     def done(self) -> bool:                  # type: ignore[override]

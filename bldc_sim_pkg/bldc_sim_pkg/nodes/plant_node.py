@@ -157,8 +157,8 @@ class PlantNode(DriveNode):
     def _gates_topic(self) -> str:
         return self.gates_sub.topic_name if self.gates_sub is not None else GATES_TOPIC
 
-    def work(self) -> float | None:
-        return self.run.work()
+    def work(self, budget: float) -> float | None:
+        return self.run.work(budget)
 
     def _pace(self) -> None:
         self.run.pace()
