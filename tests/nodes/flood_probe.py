@@ -16,7 +16,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from node_harness import COMMUTATOR, COMPOSED, PLANT, Output, Processes
+from node_harness import COMMUTATOR, COMPOSED, PLANT, Listener, Output, Processes
 
 FLOOD = [sys.executable, str(Path(__file__).resolve().parent / 'flood.py')]
 BASE = [sys.executable, '-m', 'bldc_sim_pkg.nodes.base_node']
@@ -151,10 +151,10 @@ class Probe:
                 f'enable false {enables}; gates off after (sim) {offs}')
 
 
-def _timed_call(listener, future_of, timeout: float = ANSWER_S):
-    """(wall s until the future from future_of() was done, its result); inf, None if never."""
+def _timed_call(call_async, request, timeout: float = ANSWER_S):
+    """(wall s until call_async(request) was answered, the response); inf, None if never."""
     start = time.perf_counter()
-    future = future_of()
+    future = call_async(request)
     deadline = start + timeout
     while not future.done() and time.perf_counter() < deadline:
         time.sleep(0.001)
@@ -166,30 +166,45 @@ def _timed_call(listener, future_of, timeout: float = ANSWER_S):
 def probe(listener, target: Target, *, rate: float = 10_000.0, lead: float = FLOOD_LEAD_S
           ) -> Probe:
     """Start the target, send its commands at `rate` per topic (10 Hz: an ordinary stream,
-    10 kHz: a flood), then time a parameter get and an
-    `enable false` to each commutator (all sent at once) and watch each gates topic go off."""
+    10 kHz: a flood), then time a parameter get and an `enable false` to each commutator (all
+    sent at once) and watch what each drives go off. The calls are made from a node of their
+    own, so that the thousands of gates a second `listener` reads never delay their answers."""
+    caller = Listener('flood_caller')
+    try:
+        return _probe(listener, caller, target, rate, lead)
+    finally:
+        caller.close()
+
+
+def _probe(listener, caller, target: Target, rate: float, lead: float) -> Probe:
     from rcl_interfaces.srv import GetParameters
     from std_srvs.srv import SetBool
     node = listener.node
     result = Probe(target.name)
     watches = [DriveWatch(node, what) for what in target.outputs]
-    enables = {name: node.create_client(SetBool, name) for name in target.enables}
+    enables = {name: caller.node.create_client(SetBool, name) for name in target.enables}
     param_node, param_name = target.parameter
-    get_parameters = node.create_client(GetParameters, f'{param_node}/get_parameters')
+    get_parameters = caller.node.create_client(GetParameters, f'{param_node}/get_parameters')
     with Processes() as procs:
         drive = [procs.start(argv) for argv in target.commands]
         for client in (*enables.values(), get_parameters):
             assert client.wait_for_service(timeout_sec=60), f'{client.srv_name}: no service'
         listener.wait(lambda: all(w.count for w in watches), timeout=60,
                       what='outputs of ' + target.name)
+        # One call of each first, as a client that stays connected makes them: the first
+        # answer to a new client waits for DDS to match its reader (tens of ms here).
+        for client, request in ((get_parameters, GetParameters.Request(names=[param_name])),
+                                *((c, SetBool.Request(data=True)) for c in enables.values())):
+            took, _ = _timed_call(client.call_async, request, timeout=60)
+            assert math.isfinite(took), f'{client.srv_name}: no answer before the flood'
         flooder = procs.start([*FLOOD, '--rate', str(rate), *target.floods])
         out = Output(flooder)
         out.wait_for('^flooding$', timeout=60)
         listener.wait(lambda: all(w.on_seen for w in watches), timeout=60,
                       what='the drive on, in ' + ', '.join(w.topic for w in watches))
         time.sleep(lead)
-        result.parameter_s, got = _timed_call(listener, lambda: get_parameters.call_async(
-            GetParameters.Request(names=[param_name])))
+        result.parameter_s, got = _timed_call(get_parameters.call_async,
+                                              GetParameters.Request(names=[param_name]))
         assert got is None or len(got.values) == 1
         for w in watches:
             w.mark()
@@ -217,8 +232,6 @@ def probe(listener, target: Target, *, rate: float = 10_000.0, lead: float = FLO
             if len(parts) == 3 and parts[0] in {s.split(':')[0] for s in target.floods}:
                 result.flood_hz[parts[0]] = int(parts[1]) / max(float(parts[2]), 1e-9)
         result.exit_codes = [procs.stop(child) for child in drive]
-    for client in (*enables.values(), get_parameters):
-        node.destroy_client(client)
     for w in watches:
         node.destroy_subscription(w.subscription)
     return result
