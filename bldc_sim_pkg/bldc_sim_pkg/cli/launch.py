@@ -284,7 +284,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     ap.add_argument('config', nargs='?', type=Path, default=None,
                     help='YAML config (default: the packaged config/launch_default.yaml)')
     ap.add_argument('--composed', action='store_true',
-                    help='both nodes in one process on the EventsExecutor')
+                    help='both nodes in one process')
     ap.add_argument('--mode', choices=('lockstep', 'realtime'), default=None,
                     help='overrides plant.mode: lockstep (deterministic) or realtime (paced '
                          'to the wall clock; with --composed still exact, for a robot stack)')
