@@ -60,6 +60,7 @@ class CommutatorNode(DriveNode):
                                                      DESCRIPTION_QOS)
         self._described = ''
         self._described_version = -1
+        self._description_due = False   # a command taken since the last description
         self.publish_description()
         if not local:
             self.take_directly(HallStop, HALL_TOPIC, self._on_hall, LOCKSTEP_QOS)
@@ -142,8 +143,15 @@ class CommutatorNode(DriveNode):
             if refused:
                 self.get_logger().warning(refused, throttle_duration_sec=1)
             else:
-                self.publish_description()
+                self._description_due = True
         return on_message
+
+    def work(self, budget: float) -> float | None:
+        """The description once per turn at most, however many commands came (under a flood,
+        describing each would cost the turn tens of times what taking them does)."""
+        if self._description_due:
+            self.publish_description()
+        return None
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response):
         return self._answer(response, self.drive.reset)
@@ -178,6 +186,7 @@ class CommutatorNode(DriveNode):
     # -- what it says ------------------------------------------------------------------------
     def publish_description(self) -> None:
         """The description, when it changed."""
+        self._description_due = False
         self._described_version = self.drive.side.version
         text = self.drive.description()
         if text != self._described:
