@@ -4,12 +4,12 @@
   line on stderr and exit code 2, never a traceback;
 - SIGINT and SIGTERM end the spin; then each node's `finish()` runs (its last diagnostics,
   reliable publishers flushed), so what a node says at the end reaches a recorder;
-- no executor: one reused wait set holds every subscription, service and timer of the
-  process's nodes, and each turn serves what is ready in the order that lets a safety stop
-  win: services (`~/enable`, the parameter services) first, then timers, then the topics,
-  each subscription at most a budget of messages (the lock-step topics, `DriveNode.takes`,
-  DRAIN_LIMIT; any other, a command, TAKE_BUDGET, its queue's depth). A flood on a topic is
-  then dropped by DDS beyond the subscription's depth, never queued in front of a service:
+- no executor: the spin serves every subscription, service and timer of the process's nodes
+  itself (`Turns`), each turn in the order that lets a safety stop win: services (`~/enable`,
+  the parameter services) first, then timers, then the topics, each subscription at most a
+  budget of messages (the lock-step topics, `DriveNode.takes`, DRAIN_LIMIT, as they arrive;
+  any other, a command, TAKE_BUDGET, its queue's depth). A flood on a topic is then dropped
+  by DDS beyond the subscription's depth, never queued in front of a service:
   rclpy's executors queue a callback per message (the EventsExecutor) or turn once per ready
   entity, and behind a 10 kHz flood on cmd_vel a base's services went unanswered for tens of
   seconds;
@@ -46,6 +46,7 @@ DRAIN_LIMIT = 1000       # messages taken from a lock-step subscription per turn
 TAKE_BUDGET = 10         # messages taken from any other subscription per turn: the depth of
                          # the command topics' queues, so none is lost at ordinary rates
 SERVICE_BUDGET = 10      # requests served per service per turn
+CONTROL_PERIOD_S = 0.005  # where lock-step topics are taken: the longest anything else waits
 WORK_BURST_S = 0.002     # wall s of a node's own work between turns: composed lock-step runs
                          # at about 10x real time, so a request waits 20 ms of sim time at most
 MAX_WAIT_S = 0.05        # longest wait, so that SIGINT and SIGTERM end the spin promptly
@@ -200,35 +201,73 @@ def take_ready(sub: Subscription, handler: Callable[..., None], limit: int, with
 
 
 class Turns:
-    """Serves the nodes of a process from one reused wait set, each turn in the order that lets
-    a safety stop win: services, timers, then topics, each with its budget."""
+    """Serves the nodes of a process, each turn in the order that lets a safety stop win:
+    services, timers, the lock-step topics, then the other topics, each with its budget.
+
+    What is ready is found by trying to take it (about a microsecond each), not from the wait
+    set (about 70 us a wait here, whatever it holds); the wait set is only what a turn waits
+    on. Where there are lock-step topics it holds only them, so that a round trip pays for no
+    more, and everything else is served every CONTROL_PERIOD_S; elsewhere it holds every
+    entity, so that a request, a due timer or a message ends the wait at once."""
 
     def __init__(self, nodes: Sequence[DriveNode]) -> None:
         self.nodes = list(nodes)
         self.context = nodes[0].context
         self.wait_set: Any = None
         self._sizes = (-1, -1, -1)
+        self._next_control = 0.0
+        self._key: tuple = ()
+        self._cached: tuple[list, list, list, list] = ([], [], [], [])
 
-    def _entities(self) -> tuple[list, list, list]:
-        subs = []
+    def _entities(self) -> tuple[list, list, list, list]:
+        """(lock-step takes, the other subscriptions, services, timers), each with what
+        serves it and its node; made again when a node's entities change."""
+        key = tuple((*map(id, n._subscriptions), 0, *map(id, n._services), 0,
+                     *map(id, n._timers), len(n.takes)) for n in self.nodes)
+        if key == self._key:
+            return self._cached
+        lockstep, others, services, timers = [], [], [], []
         for node in self.nodes:
             takes = {id(sub): handler for sub, handler in node.takes}
             for sub in node._subscriptions:
-                lockstep = id(sub) in takes
-                handler = takes[id(sub)] if lockstep else sub.callback
-                with_info = (not lockstep and sub._callback_type
-                             is Subscription.CallbackType.WithMessageInfo)
-                subs.append((sub, handler, DRAIN_LIMIT if lockstep else TAKE_BUDGET,
-                             with_info, node))
-        services = [(srv, node) for node in self.nodes for srv in node.services]
-        timers = [(timer, node) for node in self.nodes for timer in node.timers
-                  if not timer.is_canceled()]
-        return subs, services, timers
+                if id(sub) in takes:
+                    lockstep.append((sub, takes[id(sub)], DRAIN_LIMIT, False, node))
+                else:
+                    with_info = sub._callback_type is Subscription.CallbackType.WithMessageInfo
+                    others.append((sub, sub.callback, TAKE_BUDGET, with_info, node))
+            services += [(srv, node) for srv in node._services]
+            timers += [(timer, node) for timer in node._timers]
+        self._key = key
+        self._cached = lockstep, others, services, timers
+        return self._cached
 
     def turn(self, timeout: float) -> None:
         """Wait up to `timeout` s for anything to be ready, then serve what is."""
-        subs, services, timers = self._entities()
+        lockstep, others, services, timers = self._entities()
+        clock = time.monotonic
+        if lockstep:
+            timeout = min(timeout, self._next_control - clock())
+            self._wait(lockstep, [], [], timeout)
+        else:
+            self._wait(others, services, timers, timeout)
+        control = not lockstep or clock() >= self._next_control
+        if control:
+            for srv, node in services:
+                _serve(srv, node)
+            for timer, node in timers:
+                _call(timer, node)
+        for sub, handler, limit, with_info, node in (*lockstep, *(others if control else ())):
+            take_ready(sub, handler, limit, with_info, node.failed)
+        if control and lockstep:
+            self._next_control = clock() + CONTROL_PERIOD_S
+
+    def _wait(self, subs: list, services: list, timers: list, timeout: float) -> None:
+        if timeout <= 0.0:
+            return
         sizes = (len(subs), len(services), len(timers))
+        if not any(sizes):
+            time.sleep(timeout)                 # rcl refuses to wait on an empty set
+            return
         if sizes != self._sizes:
             self.wait_set = WaitSet(sizes[0], 0, sizes[2], 0, sizes[1], 0, self.context.handle)
             self._sizes = sizes
@@ -239,29 +278,19 @@ class Turns:
         for srv, _ in services:
             wait_set.add_service(srv.handle)
         for timer, _ in timers:
-            wait_set.add_timer(timer.handle)
-        wait_set.wait(int(max(timeout, 0.0) * 1e9))
-        ready = wait_set.get_ready_entities('service')
-        for srv, node in services:
-            if srv.handle.pointer in ready:
-                _serve(srv, node)
-        ready = wait_set.get_ready_entities('timer')
-        for timer, node in timers:
-            if timer.handle.pointer in ready:
-                _call(timer, node)
-        ready = wait_set.get_ready_entities('subscription')
-        for sub, handler, limit, with_info, node in subs:
-            if sub.handle.pointer in ready:
-                take_ready(sub, handler, limit, with_info, node.failed)
+            if not timer.is_canceled():
+                wait_set.add_timer(timer.handle)
+        wait_set.wait(int(timeout * 1e9))
 
 
 def _serve(srv: Service, node: DriveNode) -> None:
     """Up to SERVICE_BUDGET requests answered; a callback that raised is said and counted,
-    and its request answered all the same (with the response's defaults)."""
+    and its request answered all the same (with the response's defaults). (No `with
+    srv.handle`: the spin's one thread destroys nothing while it serves.)"""
     srv_type: Any = srv.srv_type
+    take = srv.handle.service_take_request
     for _ in range(SERVICE_BUDGET):
-        with srv.handle:
-            request, header = srv.handle.service_take_request(srv_type.Request)
+        request, header = take(srv_type.Request)
         if header is None:
             return
         try:
@@ -273,9 +302,12 @@ def _serve(srv: Service, node: DriveNode) -> None:
 
 
 def _call(timer: Timer, node: DriveNode) -> None:
+    """The timer's callback, if it is due (a cancelled one never is)."""
+    handle = timer.handle
+    if not handle.is_timer_ready():
+        return
     try:
-        with timer.handle:
-            timer.handle.call_timer()
+        handle.call_timer()
         timer.callback()
     except Exception as exc:
         node.failed(exc)
