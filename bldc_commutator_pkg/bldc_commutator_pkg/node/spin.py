@@ -46,7 +46,8 @@ DRAIN_LIMIT = 1000       # messages taken from a lock-step subscription per turn
 TAKE_BUDGET = 10         # messages taken from any other subscription per turn: the depth of
                          # the command topics' queues, so none is lost at ordinary rates
 SERVICE_BUDGET = 10      # requests served per service per turn
-CONTROL_PERIOD_S = 0.005  # where lock-step topics are taken: the longest anything else waits
+CONTROL_PERIOD_S = 0.01  # where lock-step topics are taken: the longest anything else waits
+                         # (each look costs a wait, about 70 us: an idle commutator's CPU)
 WORK_BURST_S = 0.002     # wall s of a node's own work between turns: composed lock-step runs
                          # at about 10x real time, so a request waits 20 ms of sim time at most
 MAX_WAIT_S = 0.05        # longest wait, so that SIGINT and SIGTERM end the spin promptly
