@@ -77,8 +77,9 @@ TARGETS = {t.name: t for t in (
 
 
 class DriveWatch:
-    """One drive's output, gates or a wheel's torque: the latest stamp, whether it was ever
-    on, and every (stamp, on) after a mark."""
+    """One drive's output, gates or a wheel's torque: every (sim stamp, on) with the wall time
+    the drive published it (the message's source timestamp), so that the sim time at a wall
+    instant is known however far this reader falls behind the drive."""
 
     def __init__(self, node, what: tuple[str, str, int | None]):
         import importlib
@@ -88,13 +89,13 @@ class DriveWatch:
         self.topic = topic if self.index is None else f'{topic}[{self.index}]'
         self.lock = threading.Lock()
         self.count = 0
-        self.last_ns = -1
         self.on_seen = False
-        self.mark_ns: int | None = None
-        self.after: list[tuple[int, bool]] = []
+        self.samples: list[tuple[int, int, bool]] = []     # (published, wall ns; sim ns; on)
+        self.mark_ns: int | None = None                    # sim time at the mark
+        self._mark_wall_ns: int | None = None
         self.subscription = node.create_subscription(cls, topic, self._on, 100)
 
-    def _on(self, msg) -> None:
+    def _on(self, msg, info) -> None:
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         if self.index is None:
             on = any(d > 0.0 for d in msg.duties)
@@ -104,23 +105,28 @@ class DriveWatch:
             return                      # another node's joint_states
         with self.lock:
             self.count += 1
-            self.last_ns = max(self.last_ns, stamp)
             self.on_seen = self.on_seen or on
-            if self.mark_ns is not None and stamp > self.mark_ns:
-                self.after.append((stamp, on))
+            self.samples.append((info['source_timestamp'], stamp, on))
 
     def mark(self) -> None:
-        with self.lock:
-            self.mark_ns = self.last_ns
+        """Now (wall): the sim time then is that of the last message published before."""
+        self._mark_wall_ns = time.time_ns()
 
     def off_for_good_ns(self, hold_ns: int) -> int | None:
-        """The stamp from which it stayed off (for at least hold_ns of sim time up to the
-        latest), None if it did not."""
+        """The sim time from which it stayed off after the mark (for at least hold_ns of sim
+        time up to the latest), None if it did not."""
         with self.lock:
-            samples = sorted(self.after)
-        last_on = max((t for t, on in samples if on), default=None)
-        off = [t for t, on in samples if not on and (last_on is None or t > last_on)]
-        if not off or samples[-1][0] - off[0] < hold_ns:
+            samples = list(self.samples)
+        if self._mark_wall_ns is None:
+            return None
+        before = [stamp for wall, stamp, _ in samples if wall <= self._mark_wall_ns]
+        if not before:
+            return None
+        self.mark_ns = max(before)
+        after = sorted((stamp, on) for _, stamp, on in samples if stamp > self.mark_ns)
+        last_on = max((t for t, on in after if on), default=None)
+        off = [t for t, on in after if not on and (last_on is None or t > last_on)]
+        if not off or after[-1][0] - off[0] < hold_ns:
             return None
         return off[0]
 

@@ -205,7 +205,7 @@ class Turns:
     """Serves the nodes of a process, each turn in the order that lets a safety stop win:
     services, timers, the lock-step topics, then the other topics, each with its budget.
 
-    What is ready is found by trying to take it (about a microsecond each), not from the wait
+    What is ready is found by trying to take it (a microsecond or two each), not from the wait
     set (about 70 us a wait here, whatever it holds); the wait set is only what a turn waits
     on. Where there are lock-step topics it holds only them, so that a round trip pays for no
     more, and everything else is served every CONTROL_PERIOD_S; elsewhere it holds every
