@@ -1,9 +1,10 @@
 """Commands that are never starved: each drive under a flood of commands on every topic it
 subscribes (flood.py, --rate Hz per topic, as fast as it can up to that), then a parameter get
 and `enable false` to every commutator: how long each answer took (wall time) and how much sim
-time passed from the last gates seen before the call to the first with every duty off. The
-goal: every answer within 1 s, the gates off within 50 ms of sim time. --no-flood for the
-figures with the commands at 10 Hz; the load average at the start and the end is printed.
+time passed from the last gates (a base: wheel torque) the drive published before the call to
+the first after which they stayed off. The goal: every answer within 1 s, the gates off
+within 50 ms of sim time. --no-flood for the figures with the commands at 10 Hz; the load
+average at the start and the end is printed.
 
     .venv/bin/python tests/benchmarks/bench_flood.py [--targets NAME ...] [--repeats N]
         [--rate HZ] [--no-flood]
