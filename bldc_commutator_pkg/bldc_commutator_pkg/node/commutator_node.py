@@ -141,7 +141,7 @@ class CommutatorNode(DriveNode):
         def on_message(msg: Float64) -> None:
             refused = command(msg.data)
             if refused:
-                self.get_logger().warning(refused, throttle_duration_sec=1)
+                self.warn_throttled(refused)
             else:
                 self._description_due = True
         return on_message

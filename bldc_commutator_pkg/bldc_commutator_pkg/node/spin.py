@@ -21,6 +21,8 @@
 
 from __future__ import annotations
 
+import math
+import re
 import signal
 import sys
 import threading
@@ -53,6 +55,7 @@ WORK_BURST_S = 0.002     # wall s of a node's own work between turns: composed l
 MAX_WAIT_S = 0.05        # longest wait, so that SIGINT and SIGTERM end the spin promptly
 
 Handler = Callable[[bytes], None]
+_NUMBER = re.compile(r'[-+]?\d[\d.e+-]*')
 
 
 class DriveNode(Node):
@@ -70,6 +73,7 @@ class DriveNode(Node):
         self.callback_errors = 0
         self._owned: list[tuple[Any, str]] = []       # (publisher, what another one would be)
         self._others_said: dict[str, int] = {}
+        self._warned: dict[str, float] = {}      # kind of warning -> when last said
 
     def own(self, publisher: Any, other: str) -> Any:
         """A topic this node alone should publish (`other`: what a second publisher would be,
@@ -100,6 +104,16 @@ class DriveNode(Node):
         self.callback_errors += 1
         self.get_logger().error(f'{type(exc).__name__} in a callback, the node goes on: {exc}',
                                 throttle_duration_sec=1.0)
+
+    def warn_throttled(self, text: str, period: float = 1.0) -> None:
+        """`text` as a warning, at most once per `period` s for each kind of message (its text
+        without its numbers): a flood cannot flood the log, and one kind never hides another
+        (rclpy's throttle is one per call site)."""
+        kind = _NUMBER.sub('#', text)
+        now = time.monotonic()
+        if now - self._warned.get(kind, -math.inf) >= period:
+            self._warned[kind] = now
+            self.get_logger().warning(text)
 
     def log(self, level: str, text: str) -> None:
         """`text` logged at `level` (OK, WARN or ERROR)."""

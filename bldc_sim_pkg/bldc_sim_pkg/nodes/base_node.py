@@ -148,14 +148,14 @@ class BaseNode(DriveNode):
     def _on_cmd_vel(self, msg: Twist) -> None:
         refused = self.run.command(msg.linear.x, msg.angular.z)
         if refused:
-            self.get_logger().warning(refused, throttle_duration_sec=1.0)
+            self.warn_throttled(refused)
 
     def _on_cmd_vel_stamped(self, msg: TwistStamped) -> None:
         stamp = msg.header.stamp
         refused = self.run.command(msg.twist.linear.x, msg.twist.angular.z,
                                    ns_to_s(stamp.sec * 1_000_000_000 + stamp.nanosec))
         if refused:
-            self.get_logger().warning(refused, throttle_duration_sec=1.0)
+            self.warn_throttled(refused)
 
     def _check_cmd_vel_types(self) -> None:
         """The types of cmd_vel's publishers that this base does not take (they never
