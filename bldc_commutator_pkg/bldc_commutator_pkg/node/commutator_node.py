@@ -61,6 +61,7 @@ class CommutatorNode(DriveNode):
                                                      DESCRIPTION_QOS)
         self._described = ''
         self._described_version = -1
+        self._description_due = False   # a command taken since the last description
         self.publish_description()
         if not local:
             self.take_directly(HallStop, HALL_TOPIC, self._on_hall, LOCKSTEP_QOS)
@@ -144,10 +145,17 @@ class CommutatorNode(DriveNode):
         def on_message(msg: Float64) -> None:
             refused = command(msg.data)
             if refused:
-                self.get_logger().warning(refused, throttle_duration_sec=1)
+                self.warn_throttled(refused)
             else:
-                self.publish_description()
+                self._description_due = True
         return on_message
+
+    def work(self, budget: float) -> float | None:
+        """The description once per turn at most, however many commands came (under a flood,
+        describing each would cost the turn tens of times what taking them does)."""
+        if self._description_due:
+            self.publish_description()
+        return None
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response):
         return self._answer(response, self.drive.reset)
@@ -182,6 +190,7 @@ class CommutatorNode(DriveNode):
     # -- what it says ------------------------------------------------------------------------
     def publish_description(self, again: bool = False) -> None:
         """The description, when it changed (`again`: also when it did not)."""
+        self._description_due = False
         self._described_version = self.drive.side.version
         text = self.drive.description()
         if again or text != self._described:
