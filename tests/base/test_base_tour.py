@@ -24,6 +24,7 @@ from test_terminal_tour import parse_tour  # noqa: E402
 ROOT = Path(__file__).resolve().parents[2]
 BIN = Path(sys.executable).parent
 RETRIES = 10            # runs of an echo until the base shows the motion typed
+STATUS_RETRIES = 40     # /diagnostics: one status in three is the base's (two wheels report too)
 
 
 def base_block(text: str) -> list[str]:
@@ -77,17 +78,22 @@ def test_the_base_tour(tmp_path):
         typed = re.search(r'# type (\w)', (ROOT / 'README.md').read_text()).group(1)
         keys.type(typed)                     # --repeat-rate sends it on until it is matched
         for argv in looks.commands:
-            for _ in range(RETRIES):
+            statuses = argv[:3] == ['bldc_topic', 'echo', '/diagnostics']
+            base_said = []
+            for _ in range(STATUS_RETRIES if statuses else RETRIES):
                 done = procs.start(argv, env=env, cwd=tmp_path)
                 text = Output(done)
                 code = done.wait(timeout=300)
                 assert code == 0, f'{argv}: {code}\n{text.text()}'
                 if check(argv, text.text()):
                     break
-                time.sleep(1.0)
+                base_said += re.findall(r"name: '/bldc_base: base'\n  message: '([^']*)'",
+                                        text.text())
+                time.sleep(0.2 if statuses else 1.0)
             else:
-                pytest.fail(f'{argv}: {RETRIES} runs, none showed what the tour says; the '
-                            f'last:\n{text.text()}')
+                pytest.fail(f'{argv}: none of its runs showed what the tour says (the base\'s '
+                            f'statuses: {base_said}); the last:\n{text.text()}\nthe base '
+                            f'said:\n{out.text()[-3000:]}')
         keys.type('\x03')                    # Ctrl-C in shell 2: a stop, and it quits
         assert keys.child.wait(timeout=60) == 0
         assert Processes.stop(node) == 0
