@@ -24,7 +24,7 @@ from test_terminal_tour import parse_tour  # noqa: E402
 ROOT = Path(__file__).resolve().parents[2]
 BIN = Path(sys.executable).parent
 RETRIES = 10            # runs of an echo until the base shows the motion typed
-STATUS_RETRIES = 40     # /diagnostics: one status in three is the base's (two wheels report too)
+STATUS_RETRIES = 10     # /diagnostics: until the base follows cmd_vel
 
 
 def base_block(text: str) -> list[str]:
@@ -57,7 +57,8 @@ def check(argv: list[str], text: str) -> bool:
         assert "frame_id: 'odom'" in text and "child_frame_id: 'base_link'" in text, text
         return yaml_number(text, 'x') > 0.0
     if argv[:3] == ['bldc_topic', 'echo', '/diagnostics']:
-        # the wheels' commutators report too: again until the base's status comes
+        # three publishers, each once a second: three statuses hold the base's (the wheels'
+        # may all come first, their timers served in the same turn)
         return "name: '/bldc_base: base'\n  message: 'following cmd_vel'" in text
     if argv[:2] == ['bldc_base', '--urdf']:
         assert text.strip() == f'wrote {argv[2]}', text
