@@ -15,6 +15,7 @@ from multiprocessing import resource_tracker
 
 import pytest
 from hypothesis import settings
+from ros_isolation import use_isolated_ros_domain
 
 from bldc_sim_pkg.cli import processes
 
@@ -29,6 +30,17 @@ SUBREAPER = processes.become_subreaper()
 # multiprocessing's resource tracker serves this process until it exits (Dask's local cluster
 # starts it): started now, it is there before every test, not left by one.
 resource_tracker.ensure_running()
+
+
+@pytest.fixture(scope='module')
+def ros():
+    """rclpy of this test process, in a ROS domain of the module's own (discovery on this
+    host): the tests' own publishers, subscribers and service clients."""
+    use_isolated_ros_domain()
+    import rclpy
+    rclpy.init()
+    yield rclpy
+    rclpy.try_shutdown()
 
 
 def _check_left_behind(before: set[int], what: str) -> None:

@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'nodes'))
-from node_harness import Listener, Output, Processes, ros_env, use_isolated_ros_domain  # noqa: E402
+from node_harness import Listener, Output, Processes, ros_env  # noqa: E402
 
 BASE_NODE = [sys.executable, '-m', 'bldc_sim_pkg.nodes.base_node']
 # A publisher of another cmd_vel type, in a process of its own (one DDS participant cannot
@@ -33,15 +33,6 @@ while True:
     rclpy.spin_once(node, timeout_sec=0.1)
 """
 RADIUS = 0.1                       # m, the default wheel_radius
-
-
-@pytest.fixture(scope='module')
-def ros():
-    use_isolated_ros_domain()
-    import rclpy
-    rclpy.init()
-    yield rclpy
-    rclpy.try_shutdown()
 
 
 def stamp(msg) -> int:

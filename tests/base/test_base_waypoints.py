@@ -24,7 +24,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'nodes'))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'bag'))
 from bag_oracles import rosbags_messages  # noqa: E402
-from node_harness import Listener, Output, Processes, ros_env, use_isolated_ros_domain  # noqa: E402
+from node_harness import Listener, Output, Processes, ros_env  # noqa: E402
 
 BASE_NODE = [sys.executable, '-m', 'bldc_sim_pkg.nodes.base_node']
 BIN = Path(sys.executable).parent
@@ -102,15 +102,6 @@ class WaypointFollower:
         v = min(self.SPEED, math.sqrt(2 * self.DECEL * left), 2.0 * left)
         v = max(v, 0.02)
         return v, v * 2.0 * math.sin(alpha) / max(distance, 1e-3)
-
-
-@pytest.fixture(scope='module')
-def ros():
-    use_isolated_ros_domain()
-    import rclpy
-    rclpy.init()
-    yield rclpy
-    rclpy.try_shutdown()
 
 
 def test_a_waypoint_follower_drives_the_base_around_a_square(ros, tmp_path):

@@ -15,20 +15,11 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'nodes'))
-from node_harness import Listener, Processes, ros_env, use_isolated_ros_domain  # noqa: E402
+from node_harness import Listener, Processes, ros_env  # noqa: E402
 
 from bldc_sim_pkg.cli.teleop import MOVE_BINDINGS, Keyboard  # noqa: E402
 
 TELEOP = [sys.executable, '-m', 'bldc_sim_pkg.cli.teleop']
-
-
-@pytest.fixture(scope='module')
-def ros():
-    use_isolated_ros_domain()
-    import rclpy
-    rclpy.init()
-    yield rclpy
-    rclpy.try_shutdown()
 
 
 class Terminal:

@@ -45,7 +45,6 @@ from node_harness import (  # noqa: E402
     Listener,
     Output,
     Processes,
-    use_isolated_ros_domain,
 )
 
 from bldc_commutator_pkg.control.hall_geometry import HallLayout, code_to_sector  # noqa: E402
@@ -253,15 +252,6 @@ class SlowConsumers:
         if self._task is not None:
             self._loop.call_soon_threadsafe(self._task.cancel)
         self._thread.join(60)
-
-
-@pytest.fixture(scope='module')
-def ros():
-    use_isolated_ros_domain()
-    import rclpy
-    rclpy.init()
-    yield rclpy
-    rclpy.try_shutdown()
 
 
 def kept_by_rule(table: np.ndarray, max_rate: float) -> set[int]:

@@ -6,19 +6,9 @@ from __future__ import annotations
 import json
 import math
 
-import pytest
-from node_harness import COMMUTATOR, Listener, Processes, use_isolated_ros_domain
+from node_harness import COMMUTATOR, Listener, Processes
 
 from bldc_commutator_pkg.interface.wire import encode_stop, gates_of
-
-
-@pytest.fixture(scope='module')
-def ros():
-    use_isolated_ros_domain()
-    import rclpy
-    rclpy.init()
-    yield rclpy
-    rclpy.try_shutdown()
 
 
 class FakePlant:

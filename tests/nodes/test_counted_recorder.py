@@ -14,7 +14,6 @@ import time
 from pathlib import Path
 
 from node_harness import LAUNCH, Output, Processes
-from test_lockstep_nodes import ros  # noqa: F401
 
 STALL_S = 0.5             # s the recorder is held stopped: about 600 replies at rated speed
 

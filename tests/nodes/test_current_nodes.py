@@ -24,7 +24,6 @@ from node_harness import (
     Output,
     Processes,
     telemetry_table,
-    use_isolated_ros_domain,
 )
 
 from bldc_commutator_pkg import Commutator, CommutatorParams, CurrentLoopParams, SpeedLoopParams
@@ -43,15 +42,6 @@ CASCADE = (3, 'current', 'torque_estimate', {'load_torque': 0.0}, ('speed_setpoi
            0.0)
 # The rated load from standstill, preloaded (the pretorque parameter, Commutator.set_pretorque).
 PRELOADED = (6, 'current', 'dc_link', {'load_torque': 2.0}, ('speed_setpoint', 167.55), 2.0)
-
-
-@pytest.fixture(scope='module')
-def ros():
-    use_isolated_ros_domain()
-    import rclpy
-    rclpy.init()
-    yield rclpy
-    rclpy.try_shutdown()
 
 
 @pytest.fixture(scope='module')

@@ -21,7 +21,6 @@ from node_harness import (
     Output,
     Processes,
     telemetry_table,
-    use_isolated_ros_domain,
 )
 
 from bldc_commutator_pkg import Commutator, CommutatorParams, SpeedLoopParams
@@ -33,15 +32,6 @@ from bldc_sim_pkg.plant import Plant, PlantOptions, load_params
 
 DURATION = 0.12
 SPEED = 167.55
-
-
-@pytest.fixture(scope='module')
-def ros():
-    use_isolated_ros_domain()
-    import rclpy
-    rclpy.init()
-    yield rclpy
-    rclpy.try_shutdown()
 
 
 @pytest.fixture

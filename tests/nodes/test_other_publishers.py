@@ -4,17 +4,7 @@ on /diagnostics (level warn), and says nothing of the kind alone."""
 
 from __future__ import annotations
 
-import pytest
-from node_harness import COMMUTATOR, PLANT, Listener, Output, Processes, use_isolated_ros_domain
-
-
-@pytest.fixture(scope='module')
-def ros():
-    use_isolated_ros_domain()
-    import rclpy
-    rclpy.init()
-    yield rclpy
-    rclpy.try_shutdown()
+from node_harness import COMMUTATOR, PLANT, Listener, Output, Processes
 
 
 def statuses(diagnostics, name: str) -> list:

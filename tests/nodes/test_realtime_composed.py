@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 from node_harness import COMPOSED, Listener, Output, Processes, telemetry_table
-from test_lockstep_nodes import SPEED, in_process, ros  # noqa: F401
+from test_lockstep_nodes import SPEED, in_process
 
 DURATION = 0.6
 

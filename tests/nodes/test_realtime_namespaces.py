@@ -8,7 +8,6 @@ import time
 
 import pytest
 from node_harness import COMMUTATOR, LAUNCH, PLANT, Listener, Output, Processes
-from test_lockstep_nodes import ros  # noqa: F401  (the module-scoped rclpy fixture)
 
 
 @pytest.fixture

@@ -7,7 +7,6 @@ from __future__ import annotations
 import re
 
 from node_harness import COMPOSED, Listener, Output, Processes
-from test_lockstep_nodes import ros  # noqa: F401
 
 UNREACHABLE = re.compile(r'^set-point 1600 rad/s unreachable: duty saturated at '
                          r'(\d+\.\d) rad/s$')
