@@ -51,4 +51,7 @@ def test_a_stalled_counted_recorder_loses_no_reply(tmp_path, ros):  # noqa: F811
     assert info.counts['/gates'] == loss['/gates']['received'] > 0
     from bldc_commutator_pkg.interface.wire import decode_stop
     stops = [decode_stop(m.data) for m in open_bag(bag).messages(['/hall'])]
-    assert sum(1 + len(stop.predicted) for stop in stops) == sent
+    # A stop re-sent after resend_period (a loaded machine) is recorded twice: count each once.
+    seqs = {stop.seq for stop in stops} | {p[0] for stop in stops for p in stop.predicted}
+    assert len(seqs) == sent
+    assert seqs == set(range(sent))
