@@ -1,5 +1,11 @@
-"""Shared test settings: under CI, hypothesis runs derandomized so a run is repeatable; and no
-test leaves a process behind.
+"""Shared test settings: the two tiers, the `ros` fixture, derandomized hypothesis under CI,
+and no test leaves a process behind.
+
+Tiers. A test that starts a process or a DDS participant is marked `ros`: every test in
+tests/nodes and tests/cli, and elsewhere the modules that say so (`pytestmark`). One that runs
+for many seconds of CPU is marked `slow`. `pytest --fast` (`make check`) runs the others, and
+there a test that starts a process or a participant fails, naming the mark it lacks, so the
+tier cannot drift.
 
 The test process is made a subreaper (PR_SET_CHILD_SUBREAPER), so a process whose parent died
 (a launcher's node after a SIGKILL of the launcher) stays among its descendants instead of
@@ -11,7 +17,9 @@ fails the test, named with its command line, and is killed so that it does not b
 import contextlib
 import os
 import signal
+import subprocess
 from multiprocessing import resource_tracker
+from pathlib import Path
 
 import pytest
 from hypothesis import settings
@@ -30,6 +38,53 @@ SUBREAPER = processes.become_subreaper()
 # multiprocessing's resource tracker serves this process until it exits (Dask's local cluster
 # starts it): started now, it is there before every test, not left by one.
 resource_tracker.ensure_running()
+
+
+# Folders whose every test starts nodes or terminal commands as processes.
+ROS_FOLDERS = frozenset({'nodes', 'cli'})
+
+
+def pytest_addoption(parser):
+    parser.addoption('--fast', action='store_true',
+                     help='the fast tier: skip tests marked ros or slow, and fail a test that '
+                          'starts a process or a DDS participant')
+
+
+def pytest_configure(config):
+    config.addinivalue_line('markers', 'ros: starts a process or a DDS participant')
+    config.addinivalue_line('markers', 'slow: runs for many seconds of CPU')
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if Path(str(item.fspath)).parent.name in ROS_FOLDERS:
+            item.add_marker(pytest.mark.ros)
+    if not config.getoption('--fast'):
+        return
+    kept, dropped = [], []
+    for item in items:
+        slow_or_ros = item.get_closest_marker('ros') or item.get_closest_marker('slow')
+        (dropped if slow_or_ros else kept).append(item)
+    config.hook.pytest_deselected(items=dropped)
+    items[:] = kept
+
+
+def _refuse(what: str):
+    def refuse(*args, **kwargs):
+        raise RuntimeError(f'this test {what} under --fast: mark its module '
+                           f'pytestmark = pytest.mark.ros')
+    return refuse
+
+
+@pytest.fixture(autouse=True)
+def fast_tier_guard(request, monkeypatch):
+    """Under --fast, starting a process or a DDS participant fails the test."""
+    if request.config.getoption('--fast'):
+        monkeypatch.setattr(subprocess.Popen, '__init__', _refuse('starts a process'))
+        monkeypatch.setattr(os, 'fork', _refuse('forks a process'))
+        from rclpy.context import Context
+        monkeypatch.setattr(Context, 'init', _refuse('starts a DDS participant (rclpy.init)'))
+    yield
 
 
 @pytest.fixture(scope='module')

@@ -26,7 +26,7 @@ from collections.abc import Callable
 from typing import Any
 
 from bldc_commutator_pkg.control.commutator import Commutator
-from bldc_commutator_pkg.control.drive import ALL_SPECS, CommutatorDrive
+from bldc_commutator_pkg.control.drive import COMMUTATOR_PARAMETER_SPECS, CommutatorDrive
 from bldc_commutator_pkg.interface import cdr, msgdef, wire
 from bldc_commutator_pkg.interface.lockstep import PlantSide, ProtocolError
 from bldc_commutator_pkg.interface.specs import ParameterError
@@ -191,7 +191,7 @@ def shoot_through(duties: Any) -> bool:
 
 
 def make_drive(mode: str, **values: Any) -> CommutatorDrive:
-    chosen = {name: spec.default for name, spec in ALL_SPECS.items()}
+    chosen = {name: spec.default for name, spec in COMMUTATOR_PARAMETER_SPECS.items()}
     chosen.update(control_mode=mode, speed_setpoint=100.0)
     chosen.update(values)
     return CommutatorDrive(chosen)
@@ -231,16 +231,16 @@ class CommandJudge:
 
 # -- parameters ----------------------------------------------------------------------------------
 def parameter_case(rng: random.Random) -> tuple[str, str, Any]:
-    name = rng.choice(sorted(ALL_SPECS))
+    name = rng.choice(sorted(COMMUTATOR_PARAMETER_SPECS))
     value = rng.choice((number(rng), rng.randrange(-10, 100), 'text', True, None, [1.0, 2.0],
-                        ALL_SPECS[name].default))
+                        COMMUTATOR_PARAMETER_SPECS[name].default))
     return rng.choice(('start-up', 'run time')), name, value
 
 
 def parameter_judge(case: tuple[str, str, Any]) -> tuple[str, str]:
     when, name, value = case
     try:
-        checked = ALL_SPECS[name].check(value, 'ROS parameter')
+        checked = COMMUTATOR_PARAMETER_SPECS[name].check(value, 'ROS parameter')
     except ParameterError as exc:
         return 'refused', str(exc)
     try:
@@ -248,7 +248,7 @@ def parameter_judge(case: tuple[str, str, Any]) -> tuple[str, str]:
             make_drive('voltage', **{name: checked}) if name != 'control_mode' else make_drive(
                 checked)
         else:
-            if ALL_SPECS[name].read_only:
+            if COMMUTATOR_PARAMETER_SPECS[name].read_only:
                 return 'refused', f'parameter {name!r} can be set at start-up only'
             make_drive('voltage').retune({name: checked})
     except ParameterError as exc:

@@ -39,8 +39,8 @@ def live_table(specs: Iterable[Spec]) -> str:
 
 
 def _plant_node_specs() -> list[Spec]:
-    from bldc_sim_pkg.cosim.plant_run import NODE_OPTIONS, NODE_SPECS
-    return [*NODE_OPTIONS, *NODE_SPECS.values()]
+    from bldc_sim_pkg.cosim.plant_run import NODE_OPTIONS, PLANT_RUN_SPECS
+    return [*NODE_OPTIONS, *PLANT_RUN_SPECS.values()]
 
 
 def _plant_node_live() -> str:
@@ -49,13 +49,13 @@ def _plant_node_live() -> str:
 
 
 def _commutator_node_specs() -> list[Spec]:
-    from bldc_commutator_pkg.control.drive import NODE_SPECS
-    return list(NODE_SPECS.values())
+    from bldc_commutator_pkg.control.drive import COMMUTATOR_NODE_SPECS
+    return list(COMMUTATOR_NODE_SPECS.values())
 
 
 def _commutator_node_live() -> str:
-    from bldc_commutator_pkg.control.drive import ALL_SPECS
-    return live_table(ALL_SPECS.values())
+    from bldc_commutator_pkg.control.drive import COMMUTATOR_PARAMETER_SPECS
+    return live_table(COMMUTATOR_PARAMETER_SPECS.values())
 
 
 def message_table(path: Path) -> str:

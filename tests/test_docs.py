@@ -11,9 +11,8 @@ import pytest
 import sync_doc_tables
 
 from bldc_commutator_pkg import SPECS, CurrentLoopParams
-from bldc_commutator_pkg.control.drive import NODE_SPECS as COMMUTATOR_NODE_SPECS
-from bldc_sim_pkg.cosim.plant_run import NODE_OPTIONS
-from bldc_sim_pkg.cosim.plant_run import NODE_SPECS as PLANT_NODE_SPECS
+from bldc_commutator_pkg.control.drive import COMMUTATOR_NODE_SPECS
+from bldc_sim_pkg.cosim.plant_run import NODE_OPTIONS, PLANT_RUN_SPECS
 from bldc_sim_pkg.plant import PARAM_SPECS, PlantOptions
 
 ROOT = Path(__file__).parents[1]
@@ -161,7 +160,7 @@ def test_the_plant_page_names_every_parameter_and_option():
 def test_the_nodes_page_names_every_node_parameter():
     page = 'docs/nodes-and-protocol.md'
     text = text_of(page)
-    for spec in [*NODE_OPTIONS, *PLANT_NODE_SPECS.values()]:
+    for spec in [*NODE_OPTIONS, *PLANT_RUN_SPECS.values()]:
         assert f'| `{spec.name}` |' in text, f'{page}: the plant node lacks {spec.name}'
     for name in COMMUTATOR_NODE_SPECS:
         assert f'| `{name}` |' in text, f'{page}: the commutator node lacks {name}'

@@ -36,6 +36,7 @@ from corrupt import (
 )
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from ros_isolation import Processes, ros_env  # noqa: E402
 
 from bldc_sim_pkg.bag import BagError, open_bag
 from bldc_sim_pkg.bag.metadata import (
@@ -48,9 +49,6 @@ from bldc_sim_pkg.bag.metadata import (
     validate_metadata,
 )
 from bldc_sim_pkg.cli.bag import main as bag_main
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from ros_isolation import Processes, ros_env  # noqa: E402
 
 BIN = Path(sys.executable).parent
 REFERENCE = Path(__file__).resolve().parents[2] / 'bags' / 'rated_3hall'

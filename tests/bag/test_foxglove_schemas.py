@@ -17,15 +17,12 @@ from __future__ import annotations
 
 import json
 import re
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'nodes'))
 from node_harness import LAUNCH, Output, Processes  # noqa: E402
 
 from bldc_commutator_pkg.interface import cdr, wire  # noqa: E402

@@ -12,8 +12,6 @@ import sys
 from pathlib import Path
 
 import numpy as np
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'nodes'))
 from node_harness import LAUNCH, Output, Processes, use_isolated_ros_domain  # noqa: E402
 
 CPU_HOG = [sys.executable, str(Path(__file__).resolve().parents[1] / 'cpu_hog.py'), '--']

@@ -25,8 +25,6 @@ from pathlib import Path
 
 import pytest
 import yaml
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from ros_isolation import Processes, ros_env, use_isolated_ros_domain  # noqa: E402
 
 from bldc_sim_pkg.bag import BagWriter, open_bag  # noqa: E402

@@ -15,8 +15,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 from bag_oracles import mcap_ros2_messages, rosbags_messages, same
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from ros_isolation import Processes, ros_env, use_isolated_ros_domain  # noqa: E402
 
 BAG_CMD = str(Path(sys.executable).parent / 'bldc_bag')

@@ -22,6 +22,7 @@ from pathlib import Path
 import pytest
 import yaml
 from corrupt import run_in_process
+from node_harness import COMMUTATOR, PLANT, Output, Processes  # noqa: E402
 
 from bldc_commutator_pkg.interface import legacy
 from bldc_commutator_pkg.interface.cdr import codec
@@ -29,9 +30,6 @@ from bldc_sim_pkg.bag import BagWriter, open_bag
 from bldc_sim_pkg.bag.metadata import LOSS_KEY, LOSSLESS_KEY
 from bldc_sim_pkg.cli.bag import main as bag_main
 from bldc_sim_pkg.cli.compare import main as compare_main
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'nodes'))
-from node_harness import COMMUTATOR, PLANT, Output, Processes  # noqa: E402
 
 REFERENCE = Path(__file__).resolve().parents[2] / 'bags'
 SOURCE = REFERENCE / 'rated_3hall'

@@ -11,11 +11,8 @@ import re
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'nodes'))
 from node_harness import Listener, Output, Processes, ros_env  # noqa: E402
 
 BASE_NODE = [sys.executable, '-m', 'bldc_sim_pkg.nodes.base_node']

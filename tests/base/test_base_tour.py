@@ -14,9 +14,6 @@ import time
 from pathlib import Path
 
 import pytest
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'cli'))
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'nodes'))
 from node_harness import Output, Processes, ros_env  # noqa: E402
 from test_teleop import Terminal  # noqa: E402
 from test_terminal_tour import parse_tour  # noqa: E402

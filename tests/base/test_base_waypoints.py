@@ -20,9 +20,6 @@ import time
 from pathlib import Path
 
 import pytest
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'nodes'))
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'bag'))
 from bag_oracles import rosbags_messages  # noqa: E402
 from node_harness import Listener, Output, Processes, ros_env  # noqa: E402
 

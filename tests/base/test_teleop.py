@@ -10,11 +10,8 @@ import subprocess
 import sys
 import threading
 import time
-from pathlib import Path
 
 import pytest
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'nodes'))
 from node_harness import Listener, Processes, ros_env  # noqa: E402
 
 from bldc_sim_pkg.cli.teleop import MOVE_BINDINGS, Keyboard  # noqa: E402

@@ -24,7 +24,7 @@ import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import helper_paths  # noqa: F401, E402  (the tests' helper folders on sys.path)
 from ros_isolation import Processes, ros_env  # noqa: E402
 
 BAG_CMD = str(Path(sys.executable).parent / 'bldc_bag')

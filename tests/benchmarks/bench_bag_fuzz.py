@@ -28,9 +28,7 @@ from collections.abc import Iterator
 from multiprocessing import Pool
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / 'bag'))
+import helper_paths  # noqa: F401, E402  (the tests' helper folders on sys.path)
 from corrupt import Case, Corruptor, file_hashes, recorded_messages, run_in_process  # noqa: E402
 from corrupt import sample_bag as make_sample_bag  # noqa: E402
 from ros_isolation import use_isolated_ros_domain  # noqa: E402

@@ -11,12 +11,9 @@ Run: .venv/bin/python tests/benchmarks/bench_base_tracking.py [--hall-count 3|6]
 from __future__ import annotations
 
 import argparse
-import sys
 import time
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'base'))
-
+import helper_paths  # noqa: F401, E402  (the tests' helper folders on sys.path)
 from base_tracking import track  # noqa: E402
 
 STRAIGHT = (0.05, 0.1, 0.15, 0.3, 0.5, 1.0, -0.05, -0.5)

@@ -15,9 +15,8 @@ import subprocess
 import sys
 import tempfile
 import time
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import helper_paths  # noqa: F401, E402  (the tests' helper folders on sys.path)
 from ros_isolation import ros_env  # noqa: E402
 
 PLANT = [sys.executable, '-m', 'bldc_sim_pkg.nodes.plant_node', '--ros-args', '-p',

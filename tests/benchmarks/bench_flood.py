@@ -15,9 +15,8 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'nodes'))
+import helper_paths  # noqa: F401, E402  (the tests' helper folders on sys.path)
 from flood_probe import TARGETS, probe  # noqa: E402
 from node_harness import Listener, use_isolated_ros_domain  # noqa: E402
 

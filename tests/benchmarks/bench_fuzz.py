@@ -14,10 +14,8 @@ import random
 import sys
 import time
 from collections import Counter
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
+import helper_paths  # noqa: F401, E402  (the tests' helper folders on sys.path)
 from fuzz_inputs import CLASSES, judged  # noqa: E402
 
 VERDICTS = ('refused', 'handled', 'safe', 'crash')

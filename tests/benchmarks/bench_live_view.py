@@ -39,8 +39,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'nodes'))
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'cli'))
+import helper_paths  # noqa: F401, E402  (the tests' helper folders on sys.path)
 from node_harness import COMMUTATOR, COMPOSED, PLANT, Output, Processes  # noqa: E402
 
 LIVE = [sys.executable, '-m', 'bldc_sim_pkg.cli.live']
@@ -305,7 +304,6 @@ def main() -> int:
     os.environ.setdefault('PYTHONUNBUFFERED', '1')
     # SIGTERM unwinds as Ctrl-C does, so every child is stopped by its PID on the way out
     signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(128 + signum))
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
     from ros_isolation import use_isolated_ros_domain
     use_isolated_ros_domain()
     print(f'{os.cpu_count()} CPUs; load average at the start: {load()}', flush=True)

@@ -14,12 +14,9 @@ from __future__ import annotations
 
 import argparse
 import math
-import sys
 import time
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'commutator'))
-
+import helper_paths  # noqa: F401, E402  (the tests' helper folders on sys.path)
 from low_speed import (  # noqa: E402
     SETTLE,
     WINDOW,

@@ -25,14 +25,11 @@ import os
 import re
 import sys
 import time
-from pathlib import Path
 from typing import Any
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'nodes'))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import bench_codec  # noqa: E402
 import bench_pingpong  # noqa: E402
+import helper_paths  # noqa: F401, E402  (the tests' helper folders on sys.path)
 from node_harness import (  # noqa: E402
     COMMUTATOR,
     COMPOSED,

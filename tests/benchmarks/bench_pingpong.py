@@ -30,7 +30,6 @@ import subprocess
 import sys
 import tempfile
 import time
-from pathlib import Path
 
 METHODS = ('executor', 'waitset')
 SENTINEL_SEQ = 0x0123456789ABCDEF                      # a seq no other value collides with
@@ -46,9 +45,7 @@ STOP_GRACE_S = 5.0
 def _ensure_environment() -> None:
     """The caller's ROS_DOMAIN_ID if set, else one reserved on this machine; localhost only."""
     if not os.environ.get('ROS_DOMAIN_ID'):
-        tests = str(Path(__file__).resolve().parents[1])
-        if tests not in sys.path:
-            sys.path.insert(0, tests)
+        import helper_paths  # noqa: F401  (the tests' helper folders on sys.path)
         from ros_isolation import use_isolated_ros_domain
         use_isolated_ros_domain()
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'

@@ -22,11 +22,8 @@ import sys
 import time
 from pathlib import Path
 
+import helper_paths  # noqa: F401, E402  (the tests' helper folders on sys.path)
 import numpy as np
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'nodes'))
-
 from ros_isolation import Processes, ros_env  # noqa: E402
 
 from bldc_commutator_pkg import Commutator, CommutatorParams, SpeedLoopParams  # noqa: E402

@@ -32,8 +32,7 @@ import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'nodes'))
-
+import helper_paths  # noqa: F401, E402  (the tests' helper folders on sys.path)
 import soak  # noqa: E402
 from node_harness import use_isolated_ros_domain  # noqa: E402
 

@@ -18,9 +18,8 @@ import statistics
 import subprocess
 import sys
 import time
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'nodes'))
+import helper_paths  # noqa: F401, E402  (the tests' helper folders on sys.path)
 from node_harness import (  # noqa: E402
     COMMUTATOR,
     PLANT,

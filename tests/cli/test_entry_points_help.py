@@ -15,9 +15,6 @@ import sys
 from pathlib import Path
 
 import pytest
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
 from ros_isolation import ros_env  # noqa: E402
 
 PY = sys.executable

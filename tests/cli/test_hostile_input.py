@@ -35,9 +35,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
 from ros_isolation import ros_env  # noqa: E402
 
 PY = sys.executable

@@ -38,8 +38,6 @@ from typing import Any
 
 import numpy as np
 import pytest
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'nodes'))
 from node_harness import (  # noqa: E402
     COMPOSED,
     Listener,

@@ -15,12 +15,8 @@ import signal
 import sys
 import time
 from collections.abc import Callable
-from pathlib import Path
 
 import pytest
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'nodes'))
-
 from node_harness import LAUNCH, Output, Processes  # noqa: E402
 
 from bldc_sim_pkg.cli import processes  # noqa: E402

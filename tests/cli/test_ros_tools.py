@@ -15,13 +15,9 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable
-from pathlib import Path
 
 import pytest
 import yaml
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'nodes'))
-
 from node_harness import (  # noqa: E402
     COMMUTATOR,
     PLANT,

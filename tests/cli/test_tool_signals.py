@@ -22,9 +22,6 @@ from collections.abc import Callable
 from pathlib import Path
 
 import pytest
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
 from ros_isolation import Processes  # noqa: E402
 
 PY = sys.executable

@@ -9,7 +9,7 @@ import math
 import pytest
 
 from bldc_commutator_pkg import Commutator
-from bldc_commutator_pkg.control.drive import ALL_SPECS, CommutatorDrive
+from bldc_commutator_pkg.control.drive import COMMUTATOR_PARAMETER_SPECS, CommutatorDrive
 from bldc_commutator_pkg.control.follow import DUTY, HOLD_PERIODS, LONGEST_HOLD, FollowWatch
 from bldc_sim_pkg.cosim.closed_loop import ClosedLoop
 from bldc_sim_pkg.plant import load_params
@@ -52,7 +52,7 @@ def test_a_prediction_leaves_the_watch_as_it_was():
 
 
 def drive(setpoint: float) -> CommutatorDrive:
-    values = {name: spec.default for name, spec in ALL_SPECS.items()}
+    values = {name: spec.default for name, spec in COMMUTATOR_PARAMETER_SPECS.items()}
     values.update(speed_setpoint=setpoint, prediction_depth=0)
     return CommutatorDrive(values, local=True)
 

@@ -9,12 +9,8 @@ import re
 import sys
 import threading
 import time
-from pathlib import Path
 
 import numpy as np
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
 from ros_isolation import Processes, ros_env, use_isolated_ros_domain  # noqa: E402
 
 __all__ = ['COMMUTATOR', 'COMPOSED', 'LAUNCH', 'PLANT', 'TOPIC', 'Listener', 'Output', 'Processes',

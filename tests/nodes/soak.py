@@ -63,7 +63,6 @@ import math
 import os
 import re
 import subprocess
-import sys
 import time
 from array import array
 from collections.abc import Callable, Iterable
@@ -72,9 +71,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
 from node_harness import COMMUTATOR, PLANT, PY, Listener, Output, Processes  # noqa: E402
 
 RECORD = [PY, '-m', 'bldc_sim_pkg.cli.record']
@@ -717,10 +713,10 @@ def in_process(commands: Iterable[Command], seconds: float,
     """The closed loop in this process with each command applied at the first stop the plant
     waits at from LANDING_TOLERANCE before its effective sim time; the segments' reference
     means set; the number of samples and of Hall edge rows the plant kept."""
-    from bldc_commutator_pkg.control.drive import ALL_SPECS, CommutatorDrive
+    from bldc_commutator_pkg.control.drive import COMMUTATOR_PARAMETER_SPECS, CommutatorDrive
     from bldc_sim_pkg.cosim import LockstepPlant, run_in_process
     from bldc_sim_pkg.plant import SAMPLE_COLUMNS, Plant, PlantOptions, load_params
-    values = {name: spec.default for name, spec in ALL_SPECS.items()}
+    values = {name: spec.default for name, spec in COMMUTATOR_PARAMETER_SPECS.items()}
     values['speed_setpoint'] = START_SPEED
     drive = CommutatorDrive(values)
     plant = Plant(load_params(), PlantOptions(hall_count=6))

@@ -39,7 +39,7 @@ from .params import (
 
 MAX_SPEED = 1e4          # rad/s mechanical (95,000 rpm): beyond any motor this drives
 MAX_TORQUE = 1e3         # N*m
-NODE_SPECS = by_name((
+COMMUTATOR_NODE_SPECS = by_name((
     Spec('speed_setpoint', 'rad/s', 'speed set-point at start-up (mechanical; the '
          'speed_command topic changes it, within the same range); control_mode voltage or '
          'current', default=0.0, low=-MAX_SPEED, high=MAX_SPEED),
@@ -67,7 +67,7 @@ NODE_SPECS = by_name((
          'last 1000 replies for the recorder (else 100)', kind=int, default=1, low=1,
          high=1000, read_only=True),
 ))
-ALL_SPECS = {**SPECS, **CURRENT_LOOP_SPECS, **NODE_SPECS}
+COMMUTATOR_PARAMETER_SPECS = {**SPECS, **CURRENT_LOOP_SPECS, **COMMUTATOR_NODE_SPECS}
 COMMUTATOR_FIELDS = tuple(f.name for f in fields(CommutatorParams))
 SPEED_LOOP_FIELDS = tuple(f.name for f in fields(SpeedLoopParams))
 CURRENT_LOOP_FIELDS = tuple(f.name for f in fields(CurrentLoopParams))
@@ -76,8 +76,9 @@ PLANT_GONE_S = 3.0       # wall s without a stop after which the diagnostics say
 
 
 class CommutatorDrive:
-    """The commutator node's state. values: every ALL_SPECS parameter, checked; local: the
-    plant is in this process and hands over the stops it waits for only (no predictions)."""
+    """The commutator node's state. values: every COMMUTATOR_PARAMETER_SPECS parameter,
+    checked; local: the plant is in this process and hands over the stops it waits for only
+    (no predictions)."""
 
     def __init__(self, values: dict[str, Any], *, local: bool = False) -> None:
         self.values = dict(values)
@@ -192,7 +193,7 @@ class CommutatorDrive:
         if refused:
             return refused
         try:
-            NODE_SPECS['speed_setpoint'].check(omega, topic)
+            COMMUTATOR_NODE_SPECS['speed_setpoint'].check(omega, topic)
         except ParameterError as exc:
             return f'{topic} {omega!r} refused: {exc}'
 
@@ -235,7 +236,7 @@ class CommutatorDrive:
         if refused:
             return refused
         try:
-            NODE_SPECS['torque_setpoint'].check(torque, topic)
+            COMMUTATOR_NODE_SPECS['torque_setpoint'].check(torque, topic)
         except ParameterError as exc:
             return f'{topic} {torque!r} refused: {exc}'
 

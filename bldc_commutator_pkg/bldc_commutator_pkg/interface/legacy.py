@@ -45,7 +45,7 @@ from .wire import (
     WireError,
     checked_stamp,
     duty_values,
-    finite,
+    require_finite,
     whole,
 )
 
@@ -107,7 +107,7 @@ def parse_stop(stamp: int, names: Sequence[str], position: Sequence[float],
     currents = None
     if all(name in entry for name in PHASE_CURRENT_FIELDS):
         currents = (entry['ia'], entry['ib'], entry['ic'])
-        finite(currents, PHASE_CURRENT_FIELDS, topic)
+        require_finite(currents, PHASE_CURRENT_FIELDS, topic)
     version = whole(entry.get('state_version', NOT_DELEGATING), 'state_version', topic,
                     NOT_DELEGATING, MAX_SEQ)
     predicted = whole(entry.get(PREDICTED_FIELD, 0.0), PREDICTED_FIELD, topic, 0, 1)
@@ -131,7 +131,7 @@ def decode_ticks(raw: bytes, topic: str = TICKS_TOPIC) -> LegacyStop:
                         f'rows of {TICK_LENGTH}; got {len(data)} values')
     if (len(data) - head) // TICK_LENGTH > MAX_BATCHED_TICKS:
         raise WireError(f'{topic} message refused: more than {MAX_BATCHED_TICKS} ticks')
-    finite(data, [f'value {i}' for i in range(len(data))], topic)
+    require_finite(data, [f'value {i}' for i in range(len(data))], topic)
     seq = whole(data[0], 'seq', topic, 0, MAX_SEQ)
     stamp = checked_stamp(whole(data[1], 'stamp_ns', topic, 0, MAX_STAMP_NS), topic)
     code = whole(data[2], 'code', topic, 0, 63)

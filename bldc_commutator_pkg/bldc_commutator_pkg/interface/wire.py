@@ -125,7 +125,7 @@ def whole(value: float, field: str, topic: str, low: int, high: int) -> int:
     return int(value)
 
 
-def finite(values: Sequence[float], names: Sequence[str], topic: str) -> None:
+def require_finite(values: Sequence[float], names: Sequence[str], topic: str) -> None:
     for name, value in zip(names, values, strict=True):
         if not math.isfinite(value):
             raise WireError(f'{topic} message refused: {name} must be finite, got {value!r}')
@@ -277,7 +277,7 @@ def stop_of(msg: Any, topic: str = HALL_TOPIC) -> StopMessage:
         raise WireError(f'{topic} message refused: seq must be at most {MAX_SEQ}, got {msg.seq}')
     currents = (msg.ia, msg.ib, msg.ic)
     if not (msg.ia - msg.ia == 0.0 and msg.ib - msg.ib == 0.0 and msg.ic - msg.ic == 0.0):
-        finite(currents, PHASE_CURRENT_FIELDS, topic)
+        require_finite(currents, PHASE_CURRENT_FIELDS, topic)
     version = msg.state_version
     if version < NOT_DELEGATING:
         raise WireError(f'{topic} message refused: state_version must be at least '
@@ -291,7 +291,8 @@ def stop_of(msg: Any, topic: str = HALL_TOPIC) -> StopMessage:
                 raise WireError(f'{topic} message refused: {where}: hall_code must be in '
                                 f'[0, 63] and seq at most {MAX_SEQ}')
             checked_stamp(p.stamp_ns, topic, f'{where} stamp_ns')
-            finite((p.ia, p.ib, p.ic), [f'{where} {n}' for n in PHASE_CURRENT_FIELDS], topic)
+            require_finite((p.ia, p.ib, p.ic), [f'{where} {n}' for n in PHASE_CURRENT_FIELDS],
+                           topic)
             rows.append((p.seq, p.stamp_ns, p.hall_code, (p.ia, p.ib, p.ic)))
         predicted = tuple(rows)
     ticks: tuple[TickRow, ...] = ()
@@ -303,7 +304,8 @@ def stop_of(msg: Any, topic: str = HALL_TOPIC) -> StopMessage:
                 raise WireError(f'{topic} message refused: {where} hall_code must be in '
                                 f'[0, 63], got {k.hall_code}')
             checked_stamp(k.stamp_ns, topic, f'{where} stamp_ns')
-            finite((k.ia, k.ib, k.ic), [f'{where} {n}' for n in PHASE_CURRENT_FIELDS], topic)
+            require_finite((k.ia, k.ib, k.ic), [f'{where} {n}' for n in PHASE_CURRENT_FIELDS],
+                           topic)
             duty_values(k.duties, topic, [f'{where} {s}' for s in SWITCH_LABELS])
             if not NO_WAKE <= k.wake_ns <= MAX_STAMP_NS:
                 raise WireError(f'{topic} message refused: {where} wake_ns must be NO_WAKE or '

@@ -24,7 +24,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from bldc_interfaces.msg import GateCommand, HallStop
 
-from ..control.drive import ALL_SPECS, CommutatorDrive
+from ..control.drive import COMMUTATOR_PARAMETER_SPECS, CommutatorDrive
 from ..interface.lockstep import ProtocolError
 from ..interface.wire import (
     COMMUTATOR_DESCRIPTION,
@@ -50,7 +50,7 @@ class CommutatorNode(DriveNode):
     def __init__(self, *, local: bool = False, **kwargs: Any) -> None:
         """local: the plant is in this process and hands each stop to `reply_local`."""
         super().__init__('bldc_commutator', **kwargs)
-        values = ros_params.declare(self, ALL_SPECS.values())
+        values = ros_params.declare(self, COMMUTATOR_PARAMETER_SPECS.values())
         self.drive = CommutatorDrive(values, local=local)
         self.bad_messages = 0
         replies_qos = RECORDED_LOCKSTEP_QOS if values['gates_readers'] > 1 else LOCKSTEP_QOS
@@ -176,7 +176,7 @@ class CommutatorNode(DriveNode):
 
     def _on_set_parameters(self, params) -> SetParametersResult:
         try:
-            values = ros_params.check_update(ALL_SPECS, params)
+            values = ros_params.check_update(COMMUTATOR_PARAMETER_SPECS, params)
             self.drive.retune(values)
         except Exception as exc:       # every refusal is answered with its reason
             return SetParametersResult(successful=False, reason=str(exc))

@@ -42,7 +42,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Generic, Protocol, TypeVar
 
-from bldc_commutator_pkg.control.drive import ALL_SPECS, CommutatorDrive
+from bldc_commutator_pkg.control.drive import COMMUTATOR_PARAMETER_SPECS, CommutatorDrive
 from bldc_commutator_pkg.interface import legacy
 from bldc_commutator_pkg.interface.cdr import CdrError, codec
 from bldc_commutator_pkg.interface.legacy import STATE_TOPIC, TICKS_TOPIC
@@ -497,7 +497,7 @@ class Recording:
 
 # -- the starting parameters --------------------------------------------------------------------
 def close_names(name: str) -> str:
-    near = difflib.get_close_matches(name, list(ALL_SPECS), n=3)
+    near = difflib.get_close_matches(name, list(COMMUTATOR_PARAMETER_SPECS), n=3)
     return f' (did you mean {" or ".join(near)}?)' if near else ''
 
 
@@ -507,11 +507,11 @@ def check_overrides(values: Iterable[tuple[str, Any, str]]) -> dict[str, Any]:
     ParameterError naming it."""
     checked: dict[str, Any] = {}
     for name, value, source in values:
-        spec = ALL_SPECS.get(name)
+        spec = COMMUTATOR_PARAMETER_SPECS.get(name)
         if spec is None:
             raise ParameterError(f'{source}: unknown parameter {name!r}{close_names(name)}; '
                                  'the commutator node declares: '
-                                 + ', '.join(ALL_SPECS))
+                                 + ', '.join(COMMUTATOR_PARAMETER_SPECS))
         checked[name] = spec.check(value, source)
     return checked
 
@@ -526,9 +526,10 @@ def starting_values(description: Mapping[str, Any], overrides: Mapping[str, Any]
     for name in ('current_loop_in_plant', 'speed_setpoint', 'torque_setpoint'):
         if description.get(name) is not None:
             recorded[name] = description[name]
-    values = {name: spec.default for name, spec in ALL_SPECS.items()}
-    values.update(check_mapping(ALL_SPECS, recorded, source=f'{source}: the recorded '
-                                'commutator_description', require_all=False))
+    values = {name: spec.default for name, spec in COMMUTATOR_PARAMETER_SPECS.items()}
+    values.update(check_mapping(COMMUTATOR_PARAMETER_SPECS, recorded,
+                                source=f'{source}: the recorded commutator_description',
+                                require_all=False))
     values.update(overrides)
     return values
 

@@ -11,7 +11,7 @@ from .kinematics import (
     yaw_quaternion,
 )
 from .load import GRAVITY, ReflectedLoad, reflect, wheel_plant_params, wheel_torques
-from .params import BASE_SPECS, NODE_SPECS, RUN_SPECS, BaseParams, RunOptions
+from .params import BASE_NODE_SPECS, BASE_SPECS, RUN_SPECS, BaseParams, RunOptions
 from .run import (
     WHEEL_DRIVE_DEFAULTS,
     WHEELS,
@@ -19,12 +19,14 @@ from .run import (
     BaseState,
     NoOutputs,
     Outputs,
+    RunState,
     WheelState,
     default_drive,
 )
 
-__all__ = ['BASE_SPECS', 'GRAVITY', 'NODE_SPECS', 'RUN_SPECS', 'WHEELS', 'WHEEL_DRIVE_DEFAULTS',
+__all__ = ['BASE_NODE_SPECS', 'BASE_SPECS', 'GRAVITY', 'RUN_SPECS', 'WHEELS',
+           'WHEEL_DRIVE_DEFAULTS',
            'BaseParams', 'BaseRun', 'BaseState', 'CommandLimiter', 'NoOutputs', 'Odometry',
-           'Outputs', 'ReflectedLoad', 'RunOptions', 'WheelState', 'body_twist',
+           'Outputs', 'ReflectedLoad', 'RunOptions', 'RunState', 'WheelState', 'body_twist',
            'default_drive', 'hall_covariances', 'reflect', 'wheel_plant_params', 'wheel_speeds',
            'wheel_torques', 'yaw_quaternion']

@@ -6,7 +6,7 @@
   `wheel_radius`, `cmd_vel_timeout`); its dotted limits (`linear.x.max_velocity`, ...) as
   flat names (`linear_x_max_velocity`, ...).
 - RUN_SPECS: how BaseRun runs (the chunk between load updates, pacing, output rates).
-- NODE_SPECS: what only base_node needs (frames, joint names, covariances, the motor file).
+- BASE_NODE_SPECS: what only base_node needs (frames, joint names, covariances, the motor file).
 
 docs/base.md renders its tables from these (markdown_table).
 """
@@ -78,7 +78,7 @@ RUN_SPECS: dict[str, Spec] = by_name((
          'most 1 / chunk', default=100.0, low=0.0, low_open=True, high=1e5, read_only=True),
 ))
 
-NODE_SPECS: dict[str, Spec] = by_name((
+BASE_NODE_SPECS: dict[str, Spec] = by_name((
     Spec('motor_file', '-', 'motor parameter file of both wheels (a flat YAML mapping such as '
          'config/default_motor.yaml); empty: the packaged default motor. Its inertia and '
          'friction get the base\'s reflected share added; its load parameters are replaced '
@@ -150,7 +150,7 @@ class RunOptions:
 
 def markdown_tables() -> dict[str, str]:
     """docs/base.md's generated tables by marker name: the base's parameters (`base_params`)
-    and base_node's own (`base_node_params`: RUN_SPECS, then NODE_SPECS)."""
+    and base_node's own (`base_node_params`: RUN_SPECS, then BASE_NODE_SPECS)."""
     from bldc_commutator_pkg.interface.specs import markdown_table
     return {'base_params': markdown_table(BASE_SPECS.values()),
-            'base_node_params': markdown_table([*RUN_SPECS.values(), *NODE_SPECS.values()])}
+            'base_node_params': markdown_table([*RUN_SPECS.values(), *BASE_NODE_SPECS.values()])}

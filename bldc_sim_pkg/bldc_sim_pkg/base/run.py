@@ -31,11 +31,12 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from enum import StrEnum
 from typing import Any, Protocol
 
 import numpy as np
 
-from bldc_commutator_pkg.control.drive import ALL_SPECS, CommutatorDrive
+from bldc_commutator_pkg.control.drive import COMMUTATOR_PARAMETER_SPECS, CommutatorDrive
 from bldc_commutator_pkg.interface.wire import ERROR, OK, WARN
 
 from ..cosim.lockstep import LockstepPlant, run_in_process
@@ -63,12 +64,23 @@ def default_drive(**values: Any) -> CommutatorDrive:
     """A wheel's commutator drive with every parameter at its default, WHEEL_DRIVE_DEFAULTS
     and `values` applied, handing over only the stops it is asked (local: no predictions), as
     CommutatorNode(local=True)."""
-    chosen = {name: spec.default for name, spec in ALL_SPECS.items()}
+    chosen = {name: spec.default for name, spec in COMMUTATOR_PARAMETER_SPECS.items()}
     for name, value in {**WHEEL_DRIVE_DEFAULTS, **values}.items():
-        if name not in ALL_SPECS:
+        if name not in COMMUTATOR_PARAMETER_SPECS:
             raise ValueError(f'unknown commutator parameter {name!r}')
-        chosen[name] = ALL_SPECS[name].check(value, 'default_drive')
+        chosen[name] = COMMUTATOR_PARAMETER_SPECS[name].check(value, 'default_drive')
     return CommutatorDrive(chosen, local=True)
+
+
+class RunState(StrEnum):
+    """Where a base run is: its diagnostics print the value."""
+
+    IDLE = 'idle'             # waiting for cmd_vel (or holding after a timeout)
+    RUNNING = 'running'       # following cmd_vel
+    STOPPED = 'stopped'       # a wheel's gates are off: commands refused until both are on
+    FAULT = 'fault'           # a wheel's drive failed: the run ends with exit code 1
+    FINISHED = 'finished'     # the duration is over
+
 
 
 @dataclass(frozen=True)
@@ -179,7 +191,7 @@ class BaseRun:
         self.odometry = Odometry()
         self.chunks = 0
         self.t = 0.0
-        self.state = 'idle'           # idle, running, stopped, fault, finished
+        self.state = RunState.IDLE
         self.reason = 'waiting for cmd_vel'
         self.command_v = self.command_w = 0.0     # the cmd_vel in force
         self.command_at: float | None = None      # sim time it came
@@ -213,7 +225,7 @@ class BaseRun:
                 and math.isfinite(v) and math.isfinite(w)):
             self.refused_commands += 1
             return f'cmd_vel ({v!r}, {w!r}) refused: linear.x and angular.z must be finite'
-        if self.state in ('stopped', 'fault', 'finished') or self.torque_mode:
+        if self.state in (RunState.STOPPED, RunState.FAULT, RunState.FINISHED) or self.torque_mode:
             self.refused_commands += 1
             return f'cmd_vel refused: {self.reason}'
         at = self.t if not stamp else min(float(stamp), self.t)
@@ -224,8 +236,8 @@ class BaseRun:
         self.command_v, self.command_w = float(v), float(w)
         self.command_at = at
         self.commands += 1
-        if self.state != 'running':
-            self.state, self.reason = 'running', 'following cmd_vel'
+        if self.state is not RunState.RUNNING:
+            self.state, self.reason = RunState.RUNNING, 'following cmd_vel'
         return None
 
     def _supervise(self) -> tuple[float, float]:
@@ -234,28 +246,28 @@ class BaseRun:
         if off:
             reason = '; '.join(f'{name} gates off ({why})' for name, why in off) + \
                 ': base stopped'
-            if self.state != 'stopped' or reason != self.reason:
-                if self.state != 'stopped':
+            if self.state is not RunState.STOPPED or reason != self.reason:
+                if self.state is not RunState.STOPPED:
                     self.stops += 1
-                self.state, self.reason = 'stopped', reason
+                self.state, self.reason = RunState.STOPPED, reason
                 self.command_at = None
                 self.out.log(WARN, f't = {self.t:.3f} s: {reason}; cmd_vel refused until both '
                                    'wheels\' gates are on')
                 self.out.status()
             return 0.0, 0.0
-        if self.state == 'stopped':
-            self.state, self.reason = 'idle', 'both wheels\' gates on: waiting for cmd_vel'
+        if self.state is RunState.STOPPED:
+            self.state, self.reason = RunState.IDLE, 'both wheels\' gates on: waiting for cmd_vel'
             self.out.log(OK, f't = {self.t:.3f} s: {self.reason}')
             self.out.status()
-        if (self.state == 'running' and self.command_at is not None
+        if (self.state is RunState.RUNNING and self.command_at is not None
                 and self.t - self.command_at > self.base.cmd_vel_timeout + EPS_S):
             self.timeouts += 1
-            self.state = 'idle'
+            self.state = RunState.IDLE
             self.reason = (f'cmd_vel timeout: none for {self.base.cmd_vel_timeout:g} s: '
                            'stopped')
             self.out.log(WARN, f't = {self.t:.3f} s: {self.reason}')
             self.out.status()
-        if self.state == 'running':
+        if self.state is RunState.RUNNING:
             return self.command_v, self.command_w
         return 0.0, 0.0
 
@@ -276,7 +288,7 @@ class BaseRun:
     # -- the loop -----------------------------------------------------------------------------
     @property
     def running(self) -> bool:
-        return self.state not in ('fault', 'finished')
+        return self.state not in (RunState.FAULT, RunState.FINISHED)
 
     @property
     def t_end(self) -> float:
@@ -394,14 +406,14 @@ class BaseRun:
     def _fault(self, name: str, exc: Exception) -> None:
         for wheel in self.wheels:
             wheel.lockstep.bridge_off()
-        self.state = 'fault'
+        self.state = RunState.FAULT
         self.reason = f'{name}: {exc}: both bridges off'
         self.wall_end = time.perf_counter()
         self.out.log(ERROR, self.reason)
         self.out.status()
 
     def _finish(self) -> None:
-        self.state, self.reason = 'finished', f'finished at {self.t:g} s'
+        self.state, self.reason = RunState.FINISHED, f'finished at {self.t:g} s'
         self.wall_end = time.perf_counter()
         wall = self.wall_seconds()
         odo = self.odometry
@@ -419,7 +431,7 @@ class BaseRun:
     def diagnostics(self) -> tuple[str, str, dict[str, str]]:
         """(level, message, key-value pairs) of the base now. The wheels' torque p-p is over
         the samples since the last call."""
-        level = {'fault': ERROR, 'stopped': WARN}.get(self.state, OK)
+        level = {RunState.FAULT: ERROR, RunState.STOPPED: WARN}.get(self.state, OK)
         odo = self.odometry
         wall = self.wall_seconds()
         pairs = {

@@ -67,8 +67,8 @@ class FailedRunError(Exception):
 
 
 def speed_spec():
-    from bldc_commutator_pkg.control.drive import NODE_SPECS
-    return NODE_SPECS['speed_setpoint']
+    from bldc_commutator_pkg.control.drive import COMMUTATOR_NODE_SPECS
+    return COMMUTATOR_NODE_SPECS['speed_setpoint']
 
 
 def load_spec():
@@ -77,8 +77,8 @@ def load_spec():
 
 
 def torque_spec():
-    from bldc_commutator_pkg.control.drive import NODE_SPECS
-    return NODE_SPECS['torque_setpoint']
+    from bldc_commutator_pkg.control.drive import COMMUTATOR_NODE_SPECS
+    return COMMUTATOR_NODE_SPECS['torque_setpoint']
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:

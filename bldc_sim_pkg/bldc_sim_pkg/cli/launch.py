@@ -266,8 +266,8 @@ def run(plan: list[tuple[str, list[str]]], *, grace: float = GRACE.default,
 
 
 def plant_duration() -> Spec:
-    from ..cosim.plant_run import NODE_SPECS  # numpy and the plant: only for --duration
-    return NODE_SPECS['duration']
+    from ..cosim.plant_run import PLANT_RUN_SPECS  # numpy and the plant: only for --duration
+    return PLANT_RUN_SPECS['duration']
 
 
 class HelpFormatter(argparse.RawDescriptionHelpFormatter):

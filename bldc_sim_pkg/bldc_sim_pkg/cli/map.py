@@ -73,13 +73,14 @@ def check_grid(ap: argparse.ArgumentParser, args: argparse.Namespace) -> None:
     """Every speed and load in the ranges of the node parameters they stand for: the
     commutator's speed set-point, the plant's load torque (in torque mode also the torque the
     commutator is commanded)."""
-    from bldc_commutator_pkg.control.drive import NODE_SPECS
+    from bldc_commutator_pkg.control.drive import COMMUTATOR_NODE_SPECS
 
     from ..plant.params import SPECS_BY_NAME
-    checks = [('--speeds', args.speeds, NODE_SPECS['speed_setpoint'], 'commutator'),
+    checks = [('--speeds', args.speeds, COMMUTATOR_NODE_SPECS['speed_setpoint'], 'commutator'),
               ('--loads', args.loads, SPECS_BY_NAME['load_torque'], 'plant')]
     if args.control == 'torque':
-        checks.append(('--loads', args.loads, NODE_SPECS['torque_setpoint'], 'commutator'))
+        checks.append(('--loads', args.loads, COMMUTATOR_NODE_SPECS['torque_setpoint'],
+                       'commutator'))
     for flag, values, spec, owner in checks:
         for value in values or ():
             rule = spec_rule(spec, value, owner)

@@ -30,7 +30,7 @@ import time
 from pathlib import Path
 from typing import Any, TextIO
 
-from bldc_commutator_pkg.control.drive import ALL_SPECS
+from bldc_commutator_pkg.control.drive import COMMUTATOR_PARAMETER_SPECS
 from bldc_commutator_pkg.interface.specs import ParameterError, Spec
 
 from ..argtypes import (
@@ -124,7 +124,7 @@ def ros_typed(spec: Spec, value: Any, source: str) -> Any:
 
 
 def _named(name: str, value: Any, source: str) -> tuple[str, Any, str]:
-    spec = ALL_SPECS.get(name)
+    spec = COMMUTATOR_PARAMETER_SPECS.get(name)
     if spec is None:
         raise ParameterError(f'{source}: unknown parameter {name!r}{close_names(name)}')
     return name, ros_typed(spec, value, source), source

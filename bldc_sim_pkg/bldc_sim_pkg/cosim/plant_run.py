@@ -43,7 +43,7 @@ from .realtime import LatencyStats, RealtimePlant
 
 # The plant node's own parameters; the motor's are the plant's PARAM_SPECS, and hall_count,
 # pwm and sample_rate_hz the plant's options (declared read-only: chosen at start-up).
-NODE_SPECS = by_name((
+PLANT_RUN_SPECS = by_name((
     Spec('motor_file', '-', 'motor parameter file (a flat YAML mapping such as '
          'config/default_motor.yaml); empty: the packaged default motor. Single motor '
          'parameters given as ROS parameters override it', kind=str, default='',
@@ -117,7 +117,7 @@ class Outputs(Protocol):
 
 
 class PlantRun:
-    """One run of the plant node. opts: the node's parameters (NODE_SPECS and NODE_OPTIONS);
+    """One run of the plant node. opts: the node's parameters (PLANT_RUN_SPECS and NODE_OPTIONS);
     local: a commutator in this process, StopMessage -> Reply (None: no reply due)."""
 
     def __init__(self, plant: Plant, opts: dict[str, Any], outputs: Outputs, *,

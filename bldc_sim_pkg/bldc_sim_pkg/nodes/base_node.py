@@ -44,8 +44,8 @@ from bldc_commutator_pkg.node.spin import DriveNode, wait_until_acked
 from bldc_commutator_pkg.node.spin import main as run_main
 
 from ..base import (
+    BASE_NODE_SPECS,
     BASE_SPECS,
-    NODE_SPECS,
     RUN_SPECS,
     WHEEL_DRIVE_DEFAULTS,
     WHEELS,
@@ -53,6 +53,7 @@ from ..base import (
     BaseRun,
     BaseState,
     RunOptions,
+    RunState,
     hall_covariances,
     yaw_quaternion,
 )
@@ -60,7 +61,7 @@ from ..base.urdf import robot_description
 from ..plant import load_params
 from .inprocess_recorder import STORAGE_URI, InProcessRecorder
 
-ALL_SPECS = {**BASE_SPECS, **RUN_SPECS, **NODE_SPECS}
+BASE_PARAMETER_SPECS = {**BASE_SPECS, **RUN_SPECS, **BASE_NODE_SPECS}
 DESCRIBE_PERIOD = 0.5      # s of wall time between refreshes of the wheels' descriptions
 TWIST_TYPES = {True: 'geometry_msgs/msg/TwistStamped', False: 'geometry_msgs/msg/Twist'}
 # robot_description as robot_state_publisher offers it: kept for late joiners.
@@ -80,7 +81,7 @@ class BaseNode(DriveNode):
 
     def __init__(self, left: CommutatorNode, right: CommutatorNode, **kwargs: Any) -> None:
         super().__init__('bldc_base', **kwargs)
-        values = ros_params.declare(self, ALL_SPECS.values())
+        values = ros_params.declare(self, BASE_PARAMETER_SPECS.values())
         motor = load_params(values['motor_file'] or None)
         self.wheel_nodes = (left, right)
         self.run = BaseRun(left.drive, right.drive,
@@ -139,11 +140,11 @@ class BaseNode(DriveNode):
     @property
     def done(self) -> bool:                  # type: ignore[override]
         """A finished run ends the process; a faulted one idles until stopped."""
-        return self.run.state == 'finished'
+        return self.run.state is RunState.FINISHED
 
     @property
     def exit_code(self) -> int:              # type: ignore[override]
-        return 1 if self.run.state == 'fault' else 0
+        return 1 if self.run.state is RunState.FAULT else 0
 
     def _describe_wheels(self) -> None:
         """The wheels' descriptions, where the base's set-points changed them."""
@@ -182,7 +183,7 @@ class BaseNode(DriveNode):
 
     def _on_set_parameters(self, params) -> SetParametersResult:
         try:
-            values = ros_params.check_update(ALL_SPECS, params)
+            values = ros_params.check_update(BASE_PARAMETER_SPECS, params)
             if 'rate' in values:
                 self.run.set_rate(values['rate'])
             if 'duration' in values:

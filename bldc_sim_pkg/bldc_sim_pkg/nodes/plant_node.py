@@ -64,14 +64,14 @@ from bldc_commutator_pkg.node.spin import DriveNode, wait_until_acked
 from bldc_commutator_pkg.node.spin import main as run_main
 from bldc_interfaces.msg import GateCommand, HallStop, PhaseCurrents, Telemetry
 
-from ..cosim.plant_run import NODE_OPTIONS, NODE_SPECS, PlantRun
+from ..cosim.plant_run import NODE_OPTIONS, PLANT_RUN_SPECS, PlantRun
 from ..plant import PARAM_SPECS, Measurement, load_params
 from ..plant.params import SPECS_BY_NAME
 
 WATCH_PERIOD = 0.1         # s of wall time between looks for readers of the stops (composed)
 CLOCK = codec('rosgraph_msgs/msg/Clock')
 JOINT_STATE = codec('sensor_msgs/msg/JointState')
-ALL_SPECS = {**SPECS_BY_NAME, **{s.name: s for s in NODE_OPTIONS}, **NODE_SPECS}
+PLANT_PARAMETER_SPECS = {**SPECS_BY_NAME, **{s.name: s for s in NODE_OPTIONS}, **PLANT_RUN_SPECS}
 
 
 class PlantNode(DriveNode):
@@ -81,7 +81,7 @@ class PlantNode(DriveNode):
         lock-step loop then runs without DDS between the two. local_gates_readers: how many
         read that commutator's replies (its gates), counted and kept as it publishes them."""
         super().__init__('bldc_plant', **kwargs)
-        opts = ros_params.declare(self, [*NODE_OPTIONS, *NODE_SPECS.values()])
+        opts = ros_params.declare(self, [*NODE_OPTIONS, *PLANT_RUN_SPECS.values()])
         base = load_params(opts['motor_file'] or None)
         motor = ros_params.declare(self, PARAM_SPECS, defaults=base.as_dict())
         params = base.replace(source='ROS parameter', **motor)
@@ -212,7 +212,7 @@ class PlantNode(DriveNode):
 
     def _on_set_parameters(self, params) -> SetParametersResult:
         try:
-            values = ros_params.check_update(ALL_SPECS, params)
+            values = ros_params.check_update(PLANT_PARAMETER_SPECS, params)
             if 'load_torque' in values:
                 self.run.plant.set_load_torque(values.pop('load_torque'))
         except Exception as exc:       # every refusal is answered with its reason
