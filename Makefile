@@ -9,7 +9,7 @@ PKGS := bldc_sim_pkg bldc_commutator_pkg
 INTERFACES := $(wildcard bldc_interfaces/msg/*.msg bldc_interfaces/venv_only/*/msg/*.msg) \
   bldc_interfaces/build_in_venv.py bldc_interfaces/package.xml
 
-.PHONY: demo test test-loaded lint bench lock clean
+.PHONY: demo test check test-loaded lint bench lock clean
 
 $(STAMP): requirements.lock $(foreach p,$(PKGS),$(p)/setup.py) $(INTERFACES)
 	@test -n "$(PYTHON)" || { echo "error: no python3.11 found on PATH; Python 3.11 is required (the ROS 2 Jazzy wheels are cp311 only)"; exit 1; }
@@ -46,6 +46,13 @@ test: $(STAMP) $(TEST_STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/mypy
 	$(BIN)/python -m pytest
+
+# The fast tier, after each change: every test that starts no process or DDS participant
+# (tests/conftest.py's --fast; one that does fails there, naming the mark it lacks).
+check: $(STAMP) $(TEST_STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/mypy
+	$(BIN)/python -m pytest --fast -q
 
 # The suite with a CPU hog on every core: what a shared CI machine may be like.
 test-loaded: $(STAMP) $(TEST_STAMP)

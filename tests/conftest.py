@@ -15,6 +15,7 @@ fails the test, named with its command line, and is killed so that it does not b
 """
 
 import contextlib
+import multiprocessing.pool
 import os
 import signal
 import subprocess
@@ -82,6 +83,8 @@ def fast_tier_guard(request, monkeypatch):
     if request.config.getoption('--fast'):
         monkeypatch.setattr(subprocess.Popen, '__init__', _refuse('starts a process'))
         monkeypatch.setattr(os, 'fork', _refuse('forks a process'))
+        monkeypatch.setattr(multiprocessing.pool.Pool, '__init__',
+                            _refuse('starts a process pool'))
         from rclpy.context import Context
         monkeypatch.setattr(Context, 'init', _refuse('starts a DDS participant (rclpy.init)'))
     yield

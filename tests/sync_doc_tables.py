@@ -9,6 +9,7 @@ date; this script brings every page back in step:
 
 from __future__ import annotations
 
+import ast
 import re
 import sys
 from collections.abc import Callable, Iterable
@@ -28,7 +29,11 @@ PAGES: dict[str, tuple[str, ...]] = {
     'docs/base.md': ('base_params', 'base_node_params'),
     'docs/messages.md': tuple(f'msg_{p.stem}' for p in sorted(
         (ROOT / 'bldc_interfaces' / 'msg').glob('*.msg'))),
+    'docs/layout.md': ('modules',),
 }
+# The Python packages whose every module docs/layout.md lists.
+PACKAGE_ROOTS = ('bldc_commutator_pkg/bldc_commutator_pkg', 'bldc_sim_pkg/bldc_sim_pkg')
+SENTENCE = re.compile(r'(.+?\.)(?:\s|$)')
 MARKER = re.compile(r'^<!-- table: ([\w-]+) -->$', re.MULTILINE)
 
 
@@ -77,6 +82,25 @@ def message_table(path: Path) -> str:
     return '\n'.join(rows)
 
 
+def module_summary(path: Path) -> str:
+    """The first sentence of a module's docstring, on one line."""
+    doc = ast.get_docstring(ast.parse(path.read_text())) or ''
+    paragraph = ' '.join(doc.split('\n\n')[0].split())
+    found = SENTENCE.match(paragraph)
+    return (found.group(1) if found else paragraph.rstrip(':')).replace('|', '\\|')
+
+
+def modules_table() -> str:
+    """Every module of the packages (not __init__ or __main__) with its docstring's first
+    sentence: the layout page's part that cannot go stale."""
+    rows = ['| module | what |', '| --- | --- |']
+    for root in PACKAGE_ROOTS:
+        for path in sorted((ROOT / root).rglob('*.py')):
+            if path.name not in ('__init__.py', '__main__.py'):
+                rows.append(f'| `{path.relative_to(ROOT)}` | {module_summary(path)} |')
+    return '\n'.join(rows)
+
+
 def generated_tables() -> dict[str, str]:
     """Every generated table by name."""
     from bldc_sim_pkg.plant.params import parameter_table_markdown
@@ -88,6 +112,7 @@ def generated_tables() -> dict[str, str]:
         'plant_node_live': _plant_node_live,
         'commutator_node_params': lambda: markdown_table(_commutator_node_specs()),
         'commutator_node_live': _commutator_node_live,
+        'modules': modules_table,
     }
     from bldc_sim_pkg.base.params import markdown_tables
     messages = {f'msg_{p.stem}': message_table(p) for p in sorted(

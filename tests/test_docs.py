@@ -181,3 +181,22 @@ def test_the_guide_shows_its_example_as_it_is():
     code = text_of('docs/examples/six_step_commutator.py')
     assert f'```python\n{code}```\n' in page
     assert len(code.splitlines()) <= 80
+
+
+def test_the_layout_page_names_every_folder_and_every_path_it_names_exists():
+    layout = text_of('docs/layout.md')
+    named = set(re.findall(r'`([^`\s]+)`', layout))
+    folders = {f'{p.relative_to(ROOT)}/' for root in sync_doc_tables.PACKAGE_ROOTS
+               for p in [ROOT / root, *(ROOT / root).rglob('*')]
+               if p.is_dir() and p.name != '__pycache__'}
+    folders |= {f'tests/{p.name}/' for p in (ROOT / 'tests').iterdir()
+                if p.is_dir() and p.name not in ('__pycache__', '.hypothesis')}
+    folders |= {f'{p.name}/' for p in ROOT.iterdir() if p.is_dir() and p.name in
+                ('bags', 'docs', 'bldc_interfaces')}
+    missing = sorted(folders - named)
+    assert not missing, f'docs/layout.md names no {", ".join(missing)}'
+    rooted = [n for n in named if '/' in n and '*' not in n
+              and n.split('/')[0] in ('bags', 'docs', 'tests', 'bldc_interfaces',
+                                      'bldc_commutator_pkg', 'bldc_sim_pkg')]
+    gone = sorted(n for n in rooted if not (ROOT / n).exists())
+    assert not gone, f'docs/layout.md names paths that do not exist: {", ".join(gone)}'

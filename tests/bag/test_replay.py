@@ -27,9 +27,9 @@ from ros_isolation import Processes, ros_env  # noqa: E402
 
 from bldc_commutator_pkg.interface.wire import decode_gates, decode_stop
 from bldc_sim_pkg.bag import BagWriter, open_bag
-from bldc_sim_pkg.bag.replay import InProcessCommutator, Recording, Summary, compare
-from bldc_sim_pkg.bag.replay import starting_values as start_values
 from bldc_sim_pkg.cli.bag import main as bag_main
+from bldc_sim_pkg.replay import InProcessCommutator, Recording, Summary, compare
+from bldc_sim_pkg.replay import starting_values as start_values
 
 PY = sys.executable
 BAG_CMD = str(Path(PY).parent / 'bldc_bag')

@@ -1,7 +1,7 @@
 """Speed of `bldc_bag replay` in process (not a test: prints figures).
 
 The reference bags (bags/rated_3hall, bags/rated_6hall: 0.6 s of sim time each, voltage mode)
-replayed into a fresh commutator by the library the command runs (bag/replay.py):
+replayed into a fresh commutator by the library the command runs (bldc_sim_pkg/replay/):
 
 - read: the stops read back in seq order with their recorded answers (bag reading, CRCs of
   the chunks read, the codecs, the reorder buffer), no commutator;
@@ -20,7 +20,7 @@ import argparse
 import time
 from pathlib import Path
 
-from bldc_sim_pkg.bag.replay import (
+from bldc_sim_pkg.replay import (
     InProcessCommutator,
     Recording,
     Summary,

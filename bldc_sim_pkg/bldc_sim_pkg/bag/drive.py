@@ -19,9 +19,9 @@ A drive is the namespace of a `hall` topic of stops (HallStop, or a legacy Joint
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 from bldc_commutator_pkg.interface import legacy
 from bldc_commutator_pkg.interface.cdr import CdrError, codec
@@ -36,8 +36,15 @@ from bldc_commutator_pkg.interface.wire import (
 from .errors import BagError
 from .metadata import BagLoss
 
-if TYPE_CHECKING:                     # the reader imports this module
-    from .reader import Bag
+
+class Bag(Protocol):
+    """What this module reads of a bag (reader.Bag, which imports this module, is one)."""
+
+    @property
+    def topics(self) -> Mapping[str, Any]: ...
+
+    def messages(self, topics: Iterable[str] | None = None) -> Iterator[Any]: ...
+
 
 DIAGNOSTICS = '/diagnostics'
 PLANT_HARDWARE_ID = 'bldc_plant'

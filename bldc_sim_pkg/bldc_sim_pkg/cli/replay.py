@@ -42,7 +42,7 @@ from ..argtypes import (
     user_error,
 )
 from ..bag import BagError
-from ..bag.replay import (
+from ..replay import (
     InProcessCommutator,
     Recording,
     StateCheck,

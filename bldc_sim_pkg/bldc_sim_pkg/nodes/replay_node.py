@@ -37,7 +37,7 @@ from bldc_commutator_pkg.node.messages import DESCRIPTION_QOS, LOCKSTEP_QOS
 from bldc_commutator_pkg.node.spin import Taker
 from bldc_interfaces.msg import GateCommand, HallStop
 
-from ..bag.replay import Answer, DriveTopics, Outcome, RecordedStop
+from ..replay import Answer, DriveTopics, Outcome, RecordedStop
 
 NODE_NAME = 'bldc_bag_replay'
 RESEND_S = 0.25          # s of wall time before an unanswered stop is sent again (the plant's)

@@ -1,5 +1,4 @@
-"""Replaying a recorded drive into a fresh commutator, and comparing its answers with the
-recorded ones (`bldc_bag replay`), no rclpy.
+"""A bag's lock-step traffic of one drive, read back for a replay, no rclpy.
 
 A lock-step recording holds every stop the plant waited for (`hall`: each with the stops
 predictions answered before it and the current-loop ticks its shadow ran) and every reply
@@ -14,40 +13,22 @@ reads them back, recordings made before bldc_interfaces too (interface/legacy.py
   plant answered from a prediction (no reply sent), the prediction the plant applied, found
   as the plant finds it (PlantSide: the predictions of the last reply, in order, each for its
   wake time and the same Hall code).
-
-`InProcessCommutator` answers the stops with the code the commutator node runs
-(control.drive.CommutatorDrive, which wraps the protocol's CommutatorSide), started at
-power-on from the recorded description and any overrides (`starting_values`, every value
-checked by the node's specs). Each stop is handed over on its own, so the answer to a
-predicted stop is returned (the node runs the same updates, the predicted ones first, when
-they come with the stop after them). The ticks a plant ran on its shadow commutator are
-replayed by that same code and checked against what the plant applied; the first tick that
-differs is found again from a snapshot of the commutator taken before the stop.
-
-`compare` joins the two: one `StopComparison` per stop; `Summary` counts them. Another
-commutator (a running commutator_node over DDS: nodes/replay_node.py) answers through the
-same `Answerer` protocol.
 """
 
 from __future__ import annotations
 
 import bisect
-import difflib
 import heapq
 import json
-import math
 from collections import deque
-from collections.abc import Iterable, Iterator, Mapping
-from dataclasses import dataclass, field
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Generic, Protocol, TypeVar
+from typing import Any, Generic, TypeVar
 
-from bldc_commutator_pkg.control.drive import COMMUTATOR_PARAMETER_SPECS, CommutatorDrive
 from bldc_commutator_pkg.interface import legacy
 from bldc_commutator_pkg.interface.cdr import CdrError, codec
 from bldc_commutator_pkg.interface.legacy import STATE_TOPIC, TICKS_TOPIC
-from bldc_commutator_pkg.interface.lockstep import NS_CLOCK, ProtocolError, timed_update
-from bldc_commutator_pkg.interface.specs import ParameterError, check_mapping
 from bldc_commutator_pkg.interface.wire import (
     COMMUTATOR_DESCRIPTION,
     GATES_TOPIC,
@@ -57,128 +38,20 @@ from bldc_commutator_pkg.interface.wire import (
     GatesMessage,
     StopMessage,
     WireError,
-    encode_state,
 )
 
-from .drive import GATES_TYPES, HALL_TYPES, DriveRun, drive_namespaces, drive_runs
-from .errors import BagError
-from .reader import Bag, open_bag
-
-__all__ = ['REORDER_WINDOW', 'Answer', 'Answerer', 'InProcessCommutator', 'Outcome',
-           'RecordedStop', 'Recording', 'StopComparison', 'Summary', 'TickDifference',
-           'check_overrides', 'compare', 'starting_values']
+from ..bag.drive import GATES_TYPES, HALL_TYPES, DriveRun, drive_namespaces, drive_runs
+from ..bag.errors import BagError
+from ..bag.reader import Bag, open_bag
+from .answer import Answer, state_bytes
 
 K = TypeVar('K')
 V = TypeVar('V')
 REORDER_WINDOW = 4096        # stops held back to put them in seq order (they arrive nearly so)
 STRING = codec('std_msgs/msg/String')
-STATE = codec('bldc_interfaces/msg/CommutatorState')
 REGULATED_MODES = ('current', 'torque')
 
 
-# -- what is compared -------------------------------------------------------------------------
-@dataclass(frozen=True)
-class Answer:
-    """What the plant applies for a stop: the six duties Q1..Q6 and the wake time [ns]
-    (NO_WAKE: none, ask again at the next Hall edge)."""
-
-    duties: tuple[float, ...]
-    wake_ns: int
-
-    def duties_text(self, sep: str = ',') -> str:
-        return sep.join(_number(d) for d in self.duties)
-
-    def wake_text(self) -> str:
-        return 'none' if self.wake_ns == NO_WAKE else f'{seconds_text(self.wake_ns)} s'
-
-    def text(self) -> str:
-        return f'Q1..Q6 {self.duties_text()} wake {self.wake_text()}'
-
-
-def _number(value: float) -> str:
-    """A duty as the shortest text that reads back as the same float ('0', '1', '0.862...')."""
-    return '0' if value == 0.0 else '1' if value == 1.0 else repr(value)
-
-
-def seconds_text(ns: int) -> str:
-    """Integer ns as seconds with 9 decimals, exactly."""
-    sign = '-' if ns < 0 else ''
-    whole, frac = divmod(abs(ns), 1_000_000_000)
-    return f'{sign}{whole}.{frac:09d}'
-
-
-@dataclass(frozen=True)
-class TickDifference:
-    """A current-loop tick the plant ran on its shadow commutator (a row of a current_ticks
-    message) whose replayed answer differs from the one the plant applied."""
-
-    stamp_ns: int
-    code: int
-    recorded: Answer
-    replayed: Answer
-
-
-@dataclass(frozen=True)
-class StopComparison:
-    """One stop: what it was, the recorded answer and the replayed one (None: no answer;
-    `refused` says why the replayed commutator gave none)."""
-
-    seq: int
-    stamp_ns: int
-    code: int
-    sector: int | None
-    recorded: Answer | None
-    replayed: Answer | None
-    refused: str = ''
-    ticks: int = 0                       # shadow ticks replayed before this stop
-    ticks_differing: int = 0
-    first_tick: TickDifference | None = None
-    run: int = 0                         # 0, then 1, 2, ... after each plant restart
-
-    @property
-    def t(self) -> float:
-        return self.stamp_ns / 1e9
-
-    @property
-    def equal(self) -> bool:
-        return self.recorded == self.replayed and not self.ticks_differing
-
-
-@dataclass
-class Summary:
-    """The counts of a replay (`add` each comparison)."""
-
-    stops: int = 0
-    differing: int = 0
-    without_record: int = 0              # stops whose recorded answer is not in the bag
-    ticks: int = 0
-    ticks_differing: int = 0
-    first: StopComparison | None = None  # the first stop that differs
-    runs: int = 0
-    seconds: float = 0.0                 # the time the replay took (the caller's clock)
-
-    def add(self, c: StopComparison) -> None:
-        self.stops += 1
-        self.runs = max(self.runs, c.run + 1)
-        self.ticks += c.ticks
-        self.ticks_differing += c.ticks_differing
-        if c.recorded is None and c.refused == '':
-            self.without_record += 1
-        if not c.equal:
-            self.differing += 1
-            if self.first is None:
-                self.first = c
-
-    @property
-    def identical(self) -> bool:
-        return self.stops > 0 and self.differing == 0
-
-    @property
-    def stops_per_s(self) -> float:
-        return self.stops / self.seconds if self.seconds > 0 else math.inf
-
-
-# -- the recording ----------------------------------------------------------------------------
 class ByPublishTime(Generic[K, V]):
     """Recorded answers (replies, commutator states) under their stop's key, matched to a
     stop by publish time: an answer is published after its stop. A bag of several runs holds
@@ -493,168 +366,3 @@ class Recording:
             said.append(f'the recording is not the whole run ({"; ".join(ends)}): the stops '
                         'after its end are not replayed')
         return said
-
-
-# -- the starting parameters --------------------------------------------------------------------
-def close_names(name: str) -> str:
-    near = difflib.get_close_matches(name, list(COMMUTATOR_PARAMETER_SPECS), n=3)
-    return f' (did you mean {" or ".join(near)}?)' if near else ''
-
-
-def check_overrides(values: Iterable[tuple[str, Any, str]]) -> dict[str, Any]:
-    """Checked parameter values (name, value, where it came from), as the node checks them:
-    an unknown name, a value of the wrong type or out of its spec's range is a
-    ParameterError naming it."""
-    checked: dict[str, Any] = {}
-    for name, value, source in values:
-        spec = COMMUTATOR_PARAMETER_SPECS.get(name)
-        if spec is None:
-            raise ParameterError(f'{source}: unknown parameter {name!r}{close_names(name)}; '
-                                 'the commutator node declares: '
-                                 + ', '.join(COMMUTATOR_PARAMETER_SPECS))
-        checked[name] = spec.check(value, source)
-    return checked
-
-
-def starting_values(description: Mapping[str, Any], overrides: Mapping[str, Any],
-                    source: str) -> dict[str, Any]:
-    """Every parameter of the commutator node: the recorded description's (its parameters,
-    current_loop_in_plant and the set-point in force), then the overrides, the node's
-    defaults for the rest (the node's own parameters the description does not carry:
-    pretorque, prediction_depth, ...)."""
-    recorded = dict(description['parameters'])
-    for name in ('current_loop_in_plant', 'speed_setpoint', 'torque_setpoint'):
-        if description.get(name) is not None:
-            recorded[name] = description[name]
-    values = {name: spec.default for name, spec in COMMUTATOR_PARAMETER_SPECS.items()}
-    values.update(check_mapping(COMMUTATOR_PARAMETER_SPECS, recorded,
-                                source=f'{source}: the recorded commutator_description',
-                                require_all=False))
-    values.update(overrides)
-    return values
-
-
-# -- who answers ------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class Outcome:
-    """A commutator's answer to a stop."""
-
-    answer: Answer | None
-    refused: str = ''                    # why there is no answer
-    sector: int | None = None
-    ticks_differing: int = 0
-    first_tick: TickDifference | None = None
-    state: bytes | None = None           # the state sent for the plant's shadow, if any
-                                         # (state_bytes)
-
-
-class Answerer(Protocol):
-    """Something that answers stops in order, as a commutator does."""
-
-    def answer(self, recorded: RecordedStop) -> Outcome: ...
-
-
-class InProcessCommutator:
-    """The commutator node's own logic (CommutatorDrive) in this process, from `values`
-    (every parameter, checked: starting_values)."""
-
-    def __init__(self, values: dict[str, Any]) -> None:
-        self.drive = CommutatorDrive(values)
-        self.side = self.drive.side
-
-    def answer(self, recorded: RecordedStop) -> Outcome:
-        side, stop = self.side, recorded.stop
-        commutator, snapshot, before = side.commutator, None, side.replay_mismatches
-        if stop.ticks:
-            snapshot = commutator.snapshot()
-        try:
-            reply = self.drive.on_stop(stop)
-        except ProtocolError as exc:
-            return Outcome(None, refused=str(exc), sector=self._sector())
-        assert reply is not None                  # a stop on its own is answered
-        differing = side.replay_mismatches - before
-        first = None
-        if differing and snapshot is not None and side.commutator is commutator:
-            first = self._first_tick(commutator, snapshot, stop)
-        delegation = reply.delegation
-        state = None
-        if delegation is not None and delegation.state is not None:
-            state = state_bytes(delegation.state)
-        return Outcome(Answer(tuple(reply.duties), int(reply.wake)), sector=self._sector(),
-                       ticks_differing=differing, first_tick=first, state=state)
-
-    def _sector(self) -> int | None:
-        tracker = self.side.commutator.tracker
-        return tracker.sector if tracker.fault is None else None
-
-    @staticmethod
-    def _first_tick(commutator: Any, snapshot: object, stop: StopMessage
-                    ) -> TickDifference | None:
-        """The first of the stop's ticks whose answer differs, run again from the state
-        before the stop (the state after it is put back)."""
-        after = commutator.snapshot()
-        commutator.restore(snapshot)
-        try:
-            for row in stop.ticks:
-                duties, wake = timed_update(commutator, int(row[0]), int(row[1]),
-                                            (row[2], row[3], row[4]), NS_CLOCK)
-                got = Answer(tuple(duties), int(wake))
-                applied = Answer(tuple(row[5:11]), int(row[11]))
-                if got != applied:
-                    return TickDifference(int(row[0]), int(row[1]), applied, got)
-            return None
-        finally:
-            commutator.restore(after)
-
-
-def state_bytes(state: Any) -> bytes:
-    """A commutator state (Commutator.state(), or one decoded from a reply) as the bytes of
-    its message, so two states compare as the wire would carry them."""
-    return encode_state(state)
-
-
-# -- the comparison ---------------------------------------------------------------------------
-@dataclass
-class StateCheck:
-    """The commutator states recorded for the plant's shadow against the replayed ones."""
-
-    compared: int = 0
-    differing: list[int] = field(default_factory=list)     # seqs
-
-    def add(self, seq: int, recorded: bytes, replayed: bytes | None) -> None:
-        self.compared += 1
-        if replayed != recorded:
-            self.differing.append(seq)
-
-
-def compare(recording: Recording, answerer: Answerer, summary: Summary,
-            states: StateCheck | None = None) -> Iterator[StopComparison]:
-    """Each stop of the recording answered by `answerer` and compared with the recorded
-    answer, in seq order; `summary` counts them, `states` (if given) compares the commutator
-    states recorded for the plant's shadow with the replayed ones. BagError if the recording
-    does not start at stop 0 (a fresh commutator cannot take up a run in the middle)."""
-    started = False
-    for recorded in recording.stops():
-        stop, seq = recorded.stop, recorded.seq
-        if not started:
-            if seq != 0 or stop.stamp != 0:
-                raise BagError(f'{recording.source}: the recording starts at stop {seq} '
-                               f'(t = {seconds_text(stop.stamp)} s), not at stop 0 (t = 0): a '
-                               'fresh commutator replays a run from its start only (start the '
-                               'recorder before the plant, with the plant\'s hall_readers '
-                               'counting it)')
-            started = True
-        outcome = answerer.answer(recorded)
-        if states is not None:
-            state = recording.states.take(seq, recorded.published)
-            if state is not None:
-                states.add(seq, state, outcome.state)
-        comparison = StopComparison(
-            seq=seq, stamp_ns=stop.stamp, code=stop.code, sector=outcome.sector,
-            recorded=recorded.recorded, replayed=outcome.answer, refused=outcome.refused,
-            ticks=len(stop.ticks), ticks_differing=outcome.ticks_differing,
-            first_tick=outcome.first_tick, run=recorded.run)
-        summary.add(comparison)
-        yield comparison
-    if not started:
-        raise BagError(f'{recording.source}: no stop on {recording.topics.hall} to replay')
