@@ -81,9 +81,10 @@ def _refuse(what: str):
 def fast_tier_guard(request, monkeypatch):
     """Under --fast, starting a process or a DDS participant fails the test."""
     if request.config.getoption('--fast'):
-        monkeypatch.setattr(subprocess.Popen, '__init__', _refuse('starts a process'))
+        # __new__, not __init__: no half-made object is left for its __del__ to trip on.
+        monkeypatch.setattr(subprocess.Popen, '__new__', _refuse('starts a process'))
         monkeypatch.setattr(os, 'fork', _refuse('forks a process'))
-        monkeypatch.setattr(multiprocessing.pool.Pool, '__init__',
+        monkeypatch.setattr(multiprocessing.pool.Pool, '__new__',
                             _refuse('starts a process pool'))
         from rclpy.context import Context
         monkeypatch.setattr(Context, 'init', _refuse('starts a DDS participant (rclpy.init)'))

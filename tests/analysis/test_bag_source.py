@@ -76,6 +76,7 @@ def test_two_drives_in_one_bag_need_a_namespace(rated_3hall, tmp_path):
     assert run_from_bag(tmp_path / 'left').source.endswith('left')
 
 
+@pytest.mark.ros
 def test_the_compare_command(rated_3hall, tmp_path):
     import subprocess
     import sys

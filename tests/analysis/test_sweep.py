@@ -8,6 +8,8 @@ import pytest
 
 from bldc_sim_pkg.analysis import sweep
 
+pytestmark = pytest.mark.ros        # every test starts processes
+
 
 def test_rated_speed_light_load_hurts_rated_load_helps():
     results = sweep.run_local(sweep.grid([167.55], [0.5, 2.0]), workers=2)

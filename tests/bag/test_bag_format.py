@@ -149,6 +149,7 @@ def bad_inputs(tmp_path: Path) -> dict[str, Path]:
     return cases
 
 
+@pytest.mark.ros
 def test_every_command_rejects_bad_input_with_one_line(tmp_path):
     for case, path in bad_inputs(tmp_path).items():
         for command in (['info'], ['check'], ['export', '/js'], ['play'], ['reindex']):
@@ -162,6 +163,7 @@ def test_every_command_rejects_bad_input_with_one_line(tmp_path):
             assert 'Traceback' not in result.stderr
 
 
+@pytest.mark.ros
 def test_bad_flags_and_existing_output_are_refused(tmp_path):
     good = tmp_path / 'good'
     write_bag(good, n=5)
@@ -195,6 +197,7 @@ def test_bad_flags_and_existing_output_are_refused(tmp_path):
     assert not (tmp_path / 'z').exists()
 
 
+@pytest.mark.ros
 @pytest.mark.parametrize('args', [
     ['--compression-mode', 'file'],
     ['--compression-mode', 'message', '--compression-format', 'zstd'],
@@ -226,6 +229,7 @@ def test_record_flags_as_ros2_bag_spells_them():
     assert record.STORAGE_PRESETS[opts.storage_preset_profile] == ('zstd', 4 << 20)
 
 
+@pytest.mark.ros
 @pytest.mark.parametrize('command', ['record', 'play', 'info', 'export', 'check', 'reindex'])
 def test_every_command_has_help(command):
     result = run_bag(command, '--help')
@@ -235,6 +239,7 @@ def test_every_command_has_help(command):
     assert top.returncode == 0 and f'bldc_bag {command}' in top.stdout
 
 
+@pytest.mark.ros
 def test_reindex_leaves_a_sound_bag_alone(tmp_path):
     good = tmp_path / 'good'
     write_bag(good, n=5)
@@ -244,6 +249,7 @@ def test_reindex_leaves_a_sound_bag_alone(tmp_path):
     assert {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in good.iterdir()} == before
 
 
+@pytest.mark.ros
 def test_export_telemetry_one_row_per_sample(tmp_path):
     bag = tmp_path / 'bag'
     write_bag(bag, n=10)

@@ -16,6 +16,8 @@ import pytest
 from bag_oracles import mcap_ros2_messages, rosbags_messages
 from ros_isolation import Processes, ros_env, use_isolated_ros_domain  # noqa: E402
 
+pytestmark = pytest.mark.ros        # every test starts processes
+
 BAG_CMD = str(Path(sys.executable).parent / 'bldc_bag')
 T0 = 1000 * 10**9                  # bag time of the source bags' first message
 STEP = 20 * 10**6                  # 20 ms between messages of one topic

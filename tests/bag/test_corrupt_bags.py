@@ -50,6 +50,8 @@ from bldc_sim_pkg.bag.metadata import (
 )
 from bldc_sim_pkg.cli.bag import main as bag_main
 
+pytestmark = pytest.mark.slow          # seconds of CPU per test: make test only
+
 BIN = Path(sys.executable).parent
 REFERENCE = Path(__file__).resolve().parents[2] / 'bags' / 'rated_3hall'
 TIMEOUT = 60.0               # s: a command that takes longer has hung (it takes well under 1 s)
@@ -355,6 +357,7 @@ FULL = ('bitflip-chunk', 'truncate-random', 'footer', 'appended', 'relaid',
                                          # (play runs on all)
 
 
+@pytest.mark.ros
 def test_every_command_as_a_process(cases, tmp_path):
     chosen = one_of_each_class(cases)
     chosen += [c for c in cases if c.cls == 'log-time' and c not in chosen]
@@ -403,6 +406,7 @@ def test_play_max_span_0_lifts_the_limit_and_bad_values_are_refused(cases):
     assert '--max-span 0 plays it anyway' in refused.stderr
 
 
+@pytest.mark.ros
 def test_compare_on_a_damaged_reference_bag(tmp_path):
     copy = tmp_path / 'reference' / REFERENCE.name
     shutil.copytree(REFERENCE, copy)

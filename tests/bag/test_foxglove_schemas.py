@@ -145,6 +145,7 @@ def test_the_reference_bags_decode_in_a_ros2_reader(name):
         assert decoded.seq == wire.decode_stop(raw).seq
 
 
+@pytest.mark.ros
 def test_a_recording_of_every_topic_decodes_in_a_ros2_reader(tmp_path):
     bag = tmp_path / 'all_topics'
     with Processes() as procs:

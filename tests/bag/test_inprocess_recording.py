@@ -12,7 +12,10 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 from node_harness import LAUNCH, Output, Processes, use_isolated_ros_domain  # noqa: E402
+
+pytestmark = pytest.mark.ros        # every test starts processes
 
 CPU_HOG = [sys.executable, str(Path(__file__).resolve().parents[1] / 'cpu_hog.py'), '--']
 BAG = [sys.executable, '-m', 'bldc_sim_pkg.cli.bag']

@@ -237,6 +237,7 @@ def real_loss(bag: Path, report: dict) -> dict[str, int]:
     return lost
 
 
+@pytest.mark.ros
 def test_healthy_recordings_of_the_running_drive_pass_check(ros, procs, tmp_path):
     """RECORDINGS recordings of every topic of one running drive, in sequence: each passes
     check as the part of its run it is (--partial-ok; without it check says where it starts
@@ -294,6 +295,7 @@ def test_healthy_recordings_of_the_running_drive_pass_check(ros, procs, tmp_path
     assert healthy == RECORDINGS, said
 
 
+@pytest.mark.ros
 def test_a_deliberate_loss_fails_check(ros, procs, tmp_path):
     """A best-effort publisher of depth 1 bursts while the recorder (depth 1) is stopped:
     sequence gaps that are real. check fails and the count is what the bag's own sequence
@@ -343,6 +345,7 @@ def test_a_deliberate_loss_fails_check(ros, procs, tmp_path):
     assert f'Lossless:     no ({lost} lost while recording)' in info.stdout, info.stdout
 
 
+@pytest.mark.ros
 def test_a_restarted_publisher_is_no_loss(ros, procs, tmp_path):
     """A publisher replaced by a new one (its sequence numbers start again at 1) beside a
     topic with one publisher: check passes; the first topic had two publishers, its loss is
@@ -445,6 +448,7 @@ def player(procs: Processes, bag: Path, *args: str) -> tuple[subprocess.Popen, O
     return child, Output(child)
 
 
+@pytest.mark.ros
 def test_play_at_rate_1_into_a_subscriber_that_keeps_up_delivers_everything(procs, tmp_path):
     n = 4000
     bag = play_bag(tmp_path / 'normal', n, 2000.0)
@@ -457,6 +461,7 @@ def test_play_at_rate_1_into_a_subscriber_that_keeps_up_delivers_everything(proc
     assert f'published {n} messages' in play_out.text()
 
 
+@pytest.mark.ros
 def test_play_into_a_subscriber_that_stops_acknowledging_delivers_or_counts(procs, tmp_path):
     """The subscriber stops itself (SIGSTOP: no acknowledgements) after 100 messages, and
     stays stopped until the player, 5000 messages ahead, has waited longer than --ack-timeout
@@ -494,6 +499,7 @@ def test_play_into_a_subscriber_that_stops_acknowledging_delivers_or_counts(proc
         assert n - lost - int(unconfirmed.group(1)) <= got <= n - lost, (got, lost, text)
 
 
+@pytest.mark.ros
 def test_play_faster_than_recorded_into_a_slow_subscriber_is_not_silent(procs, tmp_path):
     """A keep-last 10 subscriber that takes a message every 2 ms, played 10x faster than a
     1 kHz recording: it drops most on its own side, where no publisher sees it; the player
@@ -511,6 +517,7 @@ def test_play_faster_than_recorded_into_a_slow_subscriber_is_not_silent(procs, t
     assert got < n                          # the case this test is about did happen
 
 
+@pytest.mark.ros
 def test_play_says_once_that_best_effort_delivery_is_not_confirmed(procs, tmp_path):
     from rclpy.serialization import serialize_message
     from std_msgs.msg import UInt32

@@ -17,6 +17,8 @@ import pytest
 from bag_oracles import mcap_ros2_messages, rosbags_messages, same
 from ros_isolation import Processes, ros_env, use_isolated_ros_domain  # noqa: E402
 
+pytestmark = pytest.mark.ros        # every test starts processes
+
 BAG_CMD = str(Path(sys.executable).parent / 'bldc_bag')
 N = 120
 

@@ -31,6 +31,8 @@ from bldc_sim_pkg.cli.bag import main as bag_main
 from bldc_sim_pkg.replay import InProcessCommutator, Recording, Summary, compare
 from bldc_sim_pkg.replay import starting_values as start_values
 
+pytestmark = pytest.mark.slow          # seconds of CPU per test: make test only
+
 PY = sys.executable
 BAG_CMD = str(Path(PY).parent / 'bldc_bag')
 PLANT = [PY, '-m', 'bldc_sim_pkg.nodes.plant_node']
@@ -300,6 +302,7 @@ def test_the_current_ticks_travel_in_the_current_mode_recordings(recorded):
 
 
 # -- over DDS ------------------------------------------------------------------------------------
+@pytest.mark.ros
 @pytest.mark.parametrize('ns', ['v6', 'c3'])
 def test_a_running_commutator_node_answers_the_recording_identically(recorded, ns):
     bag, sent = recorded
@@ -314,6 +317,7 @@ def test_a_running_commutator_node_answers_the_recording_identically(recorded, n
     assert 'warning' not in err, err
 
 
+@pytest.mark.ros
 def test_no_commutator_to_answer_is_one_line_and_exit_2(recorded):
     bag, _ = recorded
     done = subprocess.run([BAG_CMD, 'replay', str(bag), '--namespace', 'v3', '--node',

@@ -232,6 +232,7 @@ def test_replay_refuses_what_it_cannot_read(tmp_path, case, words):
 
 
 # -- every command on each case -----------------------------------------------------------------
+@pytest.mark.slow
 def test_every_command_on_each_case(tmp_path):
     """The probe's cases (a recording started late, one that ended early, two drives mixed, a
     description 20,000 levels deep, no replies) through every command that reads a bag: each
@@ -278,6 +279,7 @@ def test_every_command_on_each_case(tmp_path):
 
 
 # -- over DDS ------------------------------------------------------------------------------------
+@pytest.mark.ros
 def test_two_drives_on_one_domain_recorded_together_are_refused(tmp_path):
     """Two plants and two commutators in one namespace on one domain (a leftover run, or
     another drive): the recorder counts two publishers on hall and on gates, and check,
@@ -306,6 +308,7 @@ def test_two_drives_on_one_domain_recorded_together_are_refused(tmp_path):
     assert 'publishers' in one_line(run(bag_main, 'replay', str(bag)), 'bldc_bag replay')
 
 
+@pytest.mark.ros
 def test_record_says_when_it_records_and_what_it_waits_for(tmp_path):
     """A topic named that is not there yet: after a second the recorder says it waits for it;
     once its publisher (a running drive) is matched, that it records it, naming it; what it

@@ -6,6 +6,8 @@ import sys
 
 import pytest
 
+pytestmark = pytest.mark.ros        # every test starts processes
+
 BLDC_BASE = [sys.executable, '-m', 'bldc_sim_pkg.cli.base']
 
 

@@ -12,6 +12,8 @@ from bldc_sim_pkg.analysis.metrics import per_period_peak_to_peak
 from bldc_sim_pkg.base import GRAVITY, BaseParams, BaseRun, RunOptions, default_drive
 from bldc_sim_pkg.plant import SAMPLE_COLUMNS
 
+pytestmark = pytest.mark.slow          # seconds of CPU per test: make test only
+
 SECONDS = 10.0
 CMD_PERIOD = 0.1
 COLUMNS = [SAMPLE_COLUMNS.index(n) for n in ('t', 'torque', 'theta_e')]

@@ -74,6 +74,7 @@ def test_the_default_chassis_is_the_box_the_yaw_inertia_was_taken_from():
     assert chassis_length(BaseParams()) == pytest.approx(0.7, abs=0.005)
 
 
+@pytest.mark.ros
 def test_bldc_base_writes_the_urdf(tmp_path):
     path = tmp_path / 'base.urdf'
     done = subprocess.run([*BLDC_BASE, '--urdf', str(path)], capture_output=True, text=True,

@@ -15,6 +15,8 @@ import time
 import pytest
 from node_harness import Listener, Output, Processes, ros_env  # noqa: E402
 
+pytestmark = pytest.mark.ros        # every test starts processes
+
 BASE_NODE = [sys.executable, '-m', 'bldc_sim_pkg.nodes.base_node']
 # A publisher of another cmd_vel type, in a process of its own (one DDS participant cannot
 # hold two types on one topic): it publishes nothing, being there is what the base must see.

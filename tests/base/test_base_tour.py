@@ -63,6 +63,7 @@ def check(argv: list[str], text: str) -> bool:
     raise AssertionError(f'the base tour test does not know what {argv} promises: add it')
 
 
+@pytest.mark.ros
 def test_the_base_tour(tmp_path):
     shells = parse_tour(base_block((ROOT / 'README.md').read_text()))
     base, teleop, looks = shells

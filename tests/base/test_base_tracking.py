@@ -7,6 +7,8 @@ rest."""
 import pytest
 from base_tracking import TOLERANCE, track
 
+pytestmark = pytest.mark.slow          # seconds of CPU per test: make test only
+
 
 @pytest.mark.parametrize('v, w, entry', [
     (0.05, 0.0, (0.0, 0.0)),           # 5 % of the motors' rated speed

@@ -23,6 +23,8 @@ import pytest
 from bag_oracles import rosbags_messages  # noqa: E402
 from node_harness import Listener, Output, Processes, ros_env  # noqa: E402
 
+pytestmark = pytest.mark.ros        # every test starts processes
+
 BASE_NODE = [sys.executable, '-m', 'bldc_sim_pkg.nodes.base_node']
 BIN = Path(sys.executable).parent
 SIDE = 2.0                                   # m

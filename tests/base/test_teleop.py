@@ -84,6 +84,7 @@ def drive(ros, procs, argv, kind, expected):
         listener.close()
 
 
+@pytest.mark.ros
 def test_the_keys_give_teleop_twist_keyboard_s_commands_stamped(ros):
     from geometry_msgs.msg import TwistStamped
     expected = [('i', 0.5, 0.0, 0.0), ('q', 0.55, 0.0, 0.0), ('j', 0.0, 1.1, 0.0),
@@ -96,6 +97,7 @@ def test_the_keys_give_teleop_twist_keyboard_s_commands_stamped(ros):
     assert 'currently:\tspeed 0.55\tturn 1.1 ' in term.text       # after q
 
 
+@pytest.mark.ros
 def test_unstamped_sends_twist(ros):
     from geometry_msgs.msg import Twist
     expected = [(',', -1.0, 0.0, 0.0), ('l', 0.0, -2.0, 0.0), ('z', 0.0, -1.8, 0.0)]
@@ -115,6 +117,7 @@ def test_the_keyboard_state_machine_is_teleop_twist_keyboard_s():
     assert set(MOVE_BINDINGS) == set('uiojlm,.UIOJLM<>tb')          # k: stop, as any other
 
 
+@pytest.mark.ros
 def test_without_a_terminal_it_is_one_line_and_exit_code_2():
     done = subprocess.run(TELEOP, stdin=subprocess.DEVNULL, capture_output=True, text=True,
                           timeout=60, env=ros_env())

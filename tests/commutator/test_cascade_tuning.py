@@ -21,6 +21,8 @@ from bldc_commutator_pkg.control.speed_loop import design_speed_gains, speed_est
 from bldc_sim_pkg.cosim.closed_loop import ClosedLoop
 from bldc_sim_pkg.plant import load_params
 
+pytestmark = pytest.mark.slow          # seconds of CPU per test: make test only
+
 RUN_S = 2.4
 
 

@@ -3,6 +3,10 @@
 import subprocess
 import sys
 
+import pytest
+
+pytestmark = pytest.mark.ros        # every test starts processes
+
 
 def test_importing_the_commutator_loads_neither_numba_nor_the_simulator():
     # A fresh interpreter: this test process has loaded both already.

@@ -108,6 +108,7 @@ def test_every_type_round_trips_through_rclpys_serialisation(msgtype):
         assert back == msg or same(codec.decode(serialize_message(back)), msg)
 
 
+@pytest.mark.ros
 @pytest.mark.parametrize('msgtype', OURS + ['tf2_msgs/msg/TFMessage'])
 def test_every_type_hash_is_what_rosidl_hash_and_rosbags_compute(msgtype, tmp_path):
     pkg, _, name = msgtype.split('/')

@@ -8,6 +8,10 @@ import os
 import subprocess
 import sys
 
+import pytest
+
+pytestmark = pytest.mark.ros        # every test starts processes
+
 PROBE = ('from bldc_sim_pkg.plant import Plant, load_params; '
          'Plant(load_params()).advance(1e-3); print("built")')
 
