@@ -36,7 +36,6 @@ from __future__ import annotations
 import math
 import numbers
 import operator
-from collections import deque
 from collections.abc import Mapping
 from dataclasses import asdict, fields
 from types import MappingProxyType
@@ -74,6 +73,7 @@ from .params import (
     ParameterError,
     SpeedLoopParams,
 )
+from .snapshot import Snapshots
 from .speed_estimator import SpeedEstimator
 from .speed_loop import SpeedLoop
 from .state_checks import finite, require, time_or_never
@@ -160,6 +160,7 @@ class Commutator:
         self._sector_rad = math.radians(tables.sector_width_deg(p.hall_count))
         self._set_up_tables(p.pwm_scheme)
         self._regulated = self.current_params.regulated
+        self._snapshots: Snapshots | None = None      # made at the first snapshot()
         if self._regulated:
             self._set_up_current_loop(feedback)
         elif feedback is not None:
@@ -535,40 +536,41 @@ class Commutator:
             raise ParameterError(f'duty_max {loop.duty_max} is below the open-loop duty {duty}')
 
     # -- prediction: what update() would answer, without changing the state ----------------
+    # What its updates change, and what they never do (control/snapshot.py); the current-
+    # regulated modes add the *_REGULATED ones.
+    RUNNING = ('_t', '_tick_origin', '_tick_index', '_next_tick', '_tick_due', '_duties_key',
+               '_duties', '_last_edge')
+    RUNNING_REGULATED = ('_torque_command', '_reference', '_feedback_value', '_applied',
+                         '_tick_count', '_current_ticks', '_saturated_ticks', '_commutations',
+                         '_saturated_commutations', '_legs_before', '_last_commutation',
+                         '_window_open', '_window_saturated', '_window_released')
+    RUNNING_CONTAINERS: tuple[str, ...] = ()
+    RUNNING_CONTAINERS_REGULATED = ('_window_released',)
+    SETTINGS = ('params', 'loop_params', 'current_params', 'layout', 'tracker', 'estimator',
+                'loop', 'interlock', 'follow', '_sector_width_rad', '_period', '_sector_rad',
+                '_templates', '_pickers', '_regulated', '_snapshots')
+    SETTINGS_REGULATED = ('_speed_every', '_cascade', 'current_loop', 'torque_estimate',
+                          '_two_ke', 'feedback', '_legs')
+
     def snapshot(self) -> object:
-        """The mutable state (this object's and its tracker's, estimator's, speed loop's,
-        interlock's and current loop's) for `restore`: the attribute dicts, with the live
-        objects given fresh copies of their containers so that updates after the snapshot
-        leave it untouched. A few microseconds (copy.deepcopy costs over 100 us)."""
-        layout = self._snapshot_layout
-        if layout is None or layout[0][0] is not self.loop or layout[1][0] is not self.tracker:
-            layout = self._snapshot_layout = self._layout()
-        saved = []
-        for part, containers in layout:
-            state = part.__dict__
-            saved.append((part, state.copy()))
-            for name in containers:
-                state[name] = state[name].copy()
-        return saved
+        """The running state of this commutator and of its tracker, estimator, speed loop,
+        interlock, follow watch and current loop, by the names each declares
+        (control/snapshot.py), for `restore`."""
+        if self._snapshots is None:
+            regulated = self._regulated
+            own = (self, self.RUNNING + (self.RUNNING_REGULATED if regulated else ()),
+                   self.RUNNING_CONTAINERS
+                   + (self.RUNNING_CONTAINERS_REGULATED if regulated else ()))
+            parts: list[Any] = [self.loop, self.tracker, self.estimator, self.interlock,
+                                self.follow] + ([self.current_loop] if regulated else [])
+            self._snapshots = Snapshots([own, *((part, part.RUNNING, part.RUNNING_CONTAINERS)
+                                                for part in parts)])
+        return self._snapshots.take()
 
-    _snapshot_layout: list[tuple[object, tuple[str, ...]]] | None = None
-    _CONSTANT = frozenset({'_templates', '_pickers', 'codes', '_legs', '_snapshot_layout'})
-
-    def _layout(self) -> list[tuple[object, tuple[str, ...]]]:
-        """The parts a snapshot saves and, of each, the containers updated in place."""
-        parts: list[object] = [self.loop, self.tracker, self, self.estimator, self.interlock,
-                               self.follow]
-        if self._regulated:
-            parts.append(self.current_loop)
-        return [(part, tuple(name for name, value in vars(part).items()
-                             if isinstance(value, (list, dict, set, deque))
-                             and name not in self._CONSTANT)) for part in parts]
-
-    def restore(self, snapshot: object) -> None:
+    def restore(self, saved: object) -> None:
         """Back to the state `snapshot()` took; a snapshot is restored at most once."""
-        for part, state in snapshot:                     # type: ignore[attr-defined]
-            part.__dict__.clear()
-            part.__dict__.update(state)
+        assert self._snapshots is not None
+        self._snapshots.put_back(saved)              # type: ignore[arg-type]
 
     def predict(self, t: float, hall_code: int) -> CommutatorOutput | None:
         """What update(t, hall_code) would return now, with the state left as it was.

@@ -47,6 +47,11 @@ class CurrentLoop:
     `saturated` is True after a step whose unclamped output reached duty_max (the full bus).
     """
 
+    # What its updates change, and what they never do (control/snapshot.py).
+    RUNNING = ('integral', 'duty', 'saturated', '_t')
+    RUNNING_CONTAINERS: tuple[str, ...] = ()
+    SETTINGS = ('kp', 'ki', 'duty_max')
+
     def __init__(self, kp: float, ki: float, duty_max: float) -> None:
         self.kp = kp
         self.ki = ki

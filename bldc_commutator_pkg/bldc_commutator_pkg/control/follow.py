@@ -32,6 +32,11 @@ CURRENT_LIMIT = 'current at current_limit'  # the cascade speed loop's reference
 class FollowWatch:
     """Which limit binds since when (times in the commutator's seconds)."""
 
+    # What its updates change, and what they never do (control/snapshot.py).
+    RUNNING = ('limit', 'since')
+    RUNNING_CONTAINERS: tuple[str, ...] = ()
+    SETTINGS = ('pole_pairs',)
+
     def __init__(self, pole_pairs: int) -> None:
         self.pole_pairs = pole_pairs
         self.reset()

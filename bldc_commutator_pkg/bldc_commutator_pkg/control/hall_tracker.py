@@ -131,6 +131,16 @@ class HallTracker:
     faults without a clean electrical revolution before a wiring fault latches.
     """
 
+    # What its updates change, and what they never do (control/snapshot.py).
+    RUNNING = ('sector', 'turns', 'last_code', 'fault', 'recovery_at', 'recoveries',
+               'failed_sensor', 'faults', 'fault_counts', 'raw_code', 'deadline', '_map',
+               '_last_step', '_t_last_step', '_alternations', '_rocking_demand',
+               '_rocking_effort', '_synth_at', '_synth_step', '_t_edge', '_fault_run',
+               '_clean_steps')
+    RUNNING_CONTAINERS = ('faults', 'fault_counts', '_map')
+    SETTINGS = ('hall_count', 'inputs', 'recovery_hold', 'chatter_edges', 'retry_limit',
+                'codes', 'sectors', 'width', '_miswiring_travel')
+
     def __init__(self, *, hall_count: int, inputs: int, layout: HallLayout,
                  recovery_hold: float, chatter_edges: int, retry_limit: int):
         self.hall_count = hall_count

@@ -34,6 +34,11 @@ class InterlockState:
 
 
 class Interlock:
+    # What its updates change, and what they never do (control/snapshot.py).
+    RUNNING = ('_out', '_off_since', '_settled', '_pattern', 'conflicts')
+    RUNNING_CONTAINERS = ('_off_since',)
+    SETTINGS = ('dead_time',)
+
     def __init__(self, dead_time: float):
         if not (math.isfinite(dead_time) and dead_time >= 0.0):
             raise ValueError(f'dead_time must be a finite number of seconds >= 0, '

@@ -26,6 +26,11 @@ class SpeedEstimatorState:
 
 
 class SpeedEstimator:
+    # What its updates change, and what they never do (control/snapshot.py).
+    RUNNING = ('_history', '_steps', '_average')
+    RUNNING_CONTAINERS = ('_history', '_steps')
+    SETTINGS = ('edges', 'standstill_timeout', 'pole_pairs')
+
     def __init__(self, *, edges: int, standstill_timeout: float, pole_pairs: int):
         if edges < 1:
             raise ValueError(f'edges must be >= 1, got {edges!r}')

@@ -87,6 +87,11 @@ class SpeedLoop:
     params.gain_schedule_speed (the cascade loop: A per rad/s, A per rad, the current limit
     [A], its set-point ramp [rad/s^2], no schedule)."""
 
+    # What its updates change, and what they never do (control/snapshot.py).
+    RUNNING = ('target', 'reference', 'integral', 'open_loop_duty', 'duty', '_t', '_angle')
+    RUNNING_CONTAINERS: tuple[str, ...] = ()
+    SETTINGS = ('params', 'rate_limit', 'kp', 'ki', 'limit', 'schedule_speed')
+
     def __init__(self, params: SpeedLoopParams, *, kp: float | None = None,
                  ki: float | None = None, limit: float | None = None,
                  rate_limit: float | None = None,
