@@ -140,6 +140,7 @@ class Probe:
     enable_ok: dict[str, bool] = field(default_factory=dict)
     off_after_ms: dict[str, float] = field(default_factory=dict)  # gates -> sim ms, mark to off
     exit_codes: list[int] = field(default_factory=list)          # the drive's, on SIGINT
+    logs: list[str] = field(default_factory=list)                # the drive's output, each
 
     @property
     def slowest_answer_s(self) -> float:
@@ -193,6 +194,7 @@ def _probe(listener, caller, target: Target, rate: float, lead: float) -> Probe:
     get_parameters = caller.node.create_client(GetParameters, f'{param_node}/get_parameters')
     with Processes() as procs:
         drive = [procs.start(argv) for argv in target.commands]
+        logs = [Output(child) for child in drive]       # read as it comes: no pipe fills up
         for client in (*enables.values(), get_parameters):
             assert client.wait_for_service(timeout_sec=60), f'{client.srv_name}: no service'
         listener.wait(lambda: all(w.count for w in watches), timeout=60,
@@ -237,7 +239,10 @@ def _probe(listener, caller, target: Target, rate: float, lead: float) -> Probe:
             parts = line.split()
             if len(parts) == 3 and parts[0] in {s.split(':')[0] for s in target.floods}:
                 result.flood_hz[parts[0]] = int(parts[1]) / max(float(parts[2]), 1e-9)
-        result.exit_codes = [procs.stop(child) for child in drive]
+        # The last started first, as a launcher stops them: a plant left waiting for a
+        # commutator that a loaded machine takes seconds to shut down would end at its watchdog.
+        result.exit_codes = [procs.stop(child) for child in reversed(drive)][::-1]
+        result.logs = [log.text() for log in logs]
     for w in watches:
         node.destroy_subscription(w.subscription)
     return result

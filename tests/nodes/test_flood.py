@@ -40,4 +40,5 @@ def test_a_command_flood_never_starves_enable_or_the_parameters(listener, target
             f'{service}: enable false unanswered or refused: {got.line()}'
     for output, ms in got.off_after_ms.items():
         assert math.isfinite(ms), f'{output} not off for good: {got.line()}'
-    assert got.exit_codes == [0] * len(got.exit_codes), got.exit_codes
+    assert got.exit_codes == [0] * len(got.exit_codes), (
+        got.exit_codes, '\n'.join(log[-3000:] for log in got.logs))
