@@ -39,7 +39,7 @@ import numpy as np
 from bldc_commutator_pkg.control.drive import COMMUTATOR_PARAMETER_SPECS, CommutatorDrive
 from bldc_commutator_pkg.interface.wire import ERROR, OK, WARN
 
-from ..cosim.lockstep import LockstepPlant, run_in_process
+from ..cosim.lockstep_plant import LockstepPlant, run_in_process
 from ..cosim.realtime import LatencyStats
 from ..plant import SAMPLE_COLUMNS, Plant, PlantError, PlantOptions, PlantParams, load_params
 from .kinematics import CommandLimiter, Odometry, wheel_speeds

@@ -3,7 +3,7 @@ in-process driver (LockstepPlant, run_in_process), the closed loop of the analys
 (ClosedLoop), real-time pacing (RealtimePlant) and the plant node's run (PlantRun)."""
 
 from .closed_loop import ClosedLoop, HallHarness, Trace, torque_figures
-from .lockstep import LockstepPlant, run_in_process
+from .lockstep_plant import LockstepPlant, run_in_process
 from .realtime import LatencyStats, RealtimePlant
 
 __all__ = ['ClosedLoop', 'HallHarness', 'LatencyStats', 'LockstepPlant', 'RealtimePlant',

@@ -1,11 +1,11 @@
 """Plant and commutator in one process, Hall-driven: the analysis's closed loop.
 
-The lock-step loop of the nodes (cosim.lockstep: the plant stops at every Hall edge and at the
-commutator's wake time, which is its next control tick, dead-time release, synthesised edge or
-recovery deadline, or a fault the harness injects), with the commutator called directly and
-times unrounded, so the commutator sees each edge at its exact time. In the current and torque
-modes every update carries the measured phase currents, which the current loop reads at its
-ticks (the wake times, so the plant stops there).
+The lock-step loop of the nodes (cosim.lockstep_plant: the plant stops at every Hall edge and
+at the commutator's wake time, which is its next control tick, dead-time release, synthesised
+edge or recovery deadline, or a fault the harness injects), with the commutator called
+directly and times unrounded, so the commutator sees each edge at its exact time. In the
+current and torque modes every update carries the measured phase currents, which the current
+loop reads at its ticks (the wake times, so the plant stops there).
 
 With `quantise_time` every time that crosses between the two is passed through it (e.g. to
 integer nanoseconds, as DDS carries them), and the loop always makes progress: a wake time
@@ -32,7 +32,7 @@ from bldc_commutator_pkg.interface.lockstep import (
 from bldc_commutator_pkg.interface.wire import Reply
 
 from ..plant import Measurement, Plant, PlantOptions
-from .lockstep import LockstepPlant, run_in_process
+from .lockstep_plant import LockstepPlant, run_in_process
 
 
 @dataclass

@@ -38,7 +38,7 @@ from ..plant import (
     PlantError,
     PlantOptions,
 )
-from .lockstep import LockstepPlant
+from .lockstep_plant import LockstepPlant
 from .realtime import LatencyStats, RealtimePlant
 
 # The plant node's own parameters; the motor's are the plant's PARAM_SPECS, and hall_count,

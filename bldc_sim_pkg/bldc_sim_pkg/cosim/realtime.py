@@ -18,7 +18,7 @@ from bldc_commutator_pkg.interface.lockstep import PlantStop
 from bldc_commutator_pkg.interface.wire import NO_WAKE, ns_to_s, stop_ns
 
 from ..plant import Measurement, Plant
-from .lockstep import OFF
+from .lockstep_plant import OFF
 
 
 class LatencyStats:
