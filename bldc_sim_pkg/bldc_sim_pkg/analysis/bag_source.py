@@ -29,7 +29,7 @@ from bldc_commutator_pkg.interface.wire import (
 )
 
 from ..bag import BagError, open_bag
-from ..bag.drive import DIAGNOSTICS, DriveRun, drive_runs, last_statuses
+from ..bag.drive_runs import DIAGNOSTICS, DriveRun, drive_runs, last_statuses
 from .runs import Run, RunError
 
 TELEMETRY = 'telemetry'

@@ -22,7 +22,7 @@ from typing import Any
 
 from mcap.records import Channel
 
-from .drive import PARTIAL_HINT, DriveRun, drive_runs
+from .drive_runs import PARTIAL_HINT, DriveRun, drive_runs
 from .errors import BagError
 from .metadata import (
     DROPPED_KEY,

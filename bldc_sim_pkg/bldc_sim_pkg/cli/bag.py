@@ -31,7 +31,7 @@ from bldc_commutator_pkg.interface.wire import TELEMETRY_TOPIC, TELEMETRY_TYPE, 
 
 from ..argtypes import OneLineParser
 from ..bag import BagError, open_bag, reindex_bag
-from ..bag.drive import DriveRun
+from ..bag.drive_runs import DriveRun
 from ..bag.errors import one_line
 from ..bag.metadata import BagLoss, bag_loss
 from ..bag.reader import Bag, BagInfo, check, count_problems, drive_problems

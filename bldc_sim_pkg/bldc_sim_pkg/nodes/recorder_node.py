@@ -51,7 +51,7 @@ from std_srvs.srv import Trigger
 from bldc_commutator_pkg.node.spin import Taker
 
 from ..bag import BagError, BagWriter
-from ..bag.drive import LOCKSTEP_TOPICS
+from ..bag.drive_runs import LOCKSTEP_TOPICS
 from ..bag.metadata import UNKNOWN_LOSS, dump_counts
 from ..bag.qos import INFINITE, default_qos
 from ..bag.reader import LOSS_KEY, LOSSLESS_KEY

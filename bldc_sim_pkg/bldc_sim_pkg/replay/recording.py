@@ -40,7 +40,7 @@ from bldc_commutator_pkg.interface.wire import (
     WireError,
 )
 
-from ..bag.drive import GATES_TYPES, HALL_TYPES, DriveRun, drive_namespaces, drive_runs
+from ..bag.drive_runs import GATES_TYPES, HALL_TYPES, DriveRun, drive_namespaces, drive_runs
 from ..bag.errors import BagError
 from ..bag.reader import Bag, open_bag
 from .answer import Answer, state_bytes

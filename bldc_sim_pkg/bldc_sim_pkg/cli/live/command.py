@@ -157,7 +157,7 @@ def main(argv: Sequence[str] | None = None) -> int:
               + f'; per channel the first message of every {1e3 / args.max_rate:g} ms of sim '
               'time (telemetry: also every Hall edge)', flush=True)
     try:
-        from .node import serve
+        from .subscriptions import serve
         result = serve(PROG, ros_args, server, context, demand, args.max_rate,
                        CpuShare(args.max_cpu / 100.0), log.throttle, stopped, started)
     finally:
