@@ -52,12 +52,13 @@ def in_process(duration: float = DURATION) -> dict[str, np.ndarray]:
     return np.column_stack([samples[name] for name in TELEMETRY_COLUMNS]).astype(float)
 
 
-def plant_run(procs: Processes, listener: Listener, topics: dict, tag: str) -> None:
+def plant_run(procs: Processes, listener: Listener, topics: dict, tag: str,
+              env: dict[str, str] | None = None) -> None:
     for box in topics.values():
         box.clear()
     plant = procs.start(PLANT + ['--ros-args', '-p', f'duration:={DURATION}',
                                  '-p', 'hall_readers:=2', '-p', 'telemetry_readers:=1',
-                                 '-r', f'__node:=plant_{tag}'])
+                                 '-r', f'__node:=plant_{tag}'], env=env)
     out = Output(plant)
     assert plant.wait(timeout=60) == 0, out.text()
     out.wait_for('finished')
@@ -81,6 +82,11 @@ def recorded(ros):
     runs = []
     with Processes() as procs:
         commutator = procs.start(COMMUTATOR + ['--ros-args', '-p', f'speed_setpoint:={SPEED}'])
+        # The plant waits for its hall readers only: a gates reader the commutator has not
+        # matched yet would miss the first replies (a loaded machine discovers slowly).
+        listener.wait(lambda: listener.node.count_publishers('gates') > 0, timeout=60,
+                      what="the commutator's gates")
+        time.sleep(1.0)
         for tag in ('a', 'b'):
             plant_run(procs, listener, topics, tag)
             runs.append({k: list(v) for k, v in topics.items()})

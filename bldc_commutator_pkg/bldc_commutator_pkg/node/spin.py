@@ -16,7 +16,10 @@
 - `DriveNode.work(budget)` lets a node run a burst of its own (the composed lock-step loop, a
   base's wheels) between the turns, for at most WORK_BURST_S;
 - an exception in a callback (a message, a timer, a service) is logged in one line and counted
-  (`callback_errors` in the node's diagnostics): one bad message never ends a node.
+  (`callback_errors` in the node's diagnostics): one bad message never ends a node;
+- rclpy's internals this takes (its wait set, the entities' take calls) are reached through
+  rcl_access.py alone; where they are not there (or BLDC_SPIN=executor), the same nodes spin
+  on rclpy's public SingleThreadedExecutor instead, without the safety order.
 """
 
 from __future__ import annotations
@@ -31,8 +34,8 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import rclpy
-from rclpy._rclpy_pybind11 import WaitSet
 from rclpy.duration import Duration
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.service import Service
 from rclpy.signals import SignalHandlerOptions
@@ -42,6 +45,7 @@ from rclpy.timer import Timer
 from ..command_line import node_arguments
 from ..interface.specs import ParameterError
 from ..interface.wire import ERROR, WARN
+from . import rcl_access
 from .discovery import keep_discovery_local
 
 DRAIN_LIMIT = 1000       # messages taken from a lock-step subscription per turn
@@ -167,10 +171,11 @@ class Taker:
     def __init__(self, taken: Sequence[tuple[Subscription, Callable[..., None]]], context: Any,
                  *, with_info: bool = False,
                  on_error: Callable[[Exception], None] | None = None) -> None:
+        rcl_access.require_internals('this node')
         self.taken = list(taken)
         self.with_info = with_info
         self.on_error = on_error
-        self.wait_set = (WaitSet(len(self.taken), 0, 0, 0, 0, 0, context.handle)
+        self.wait_set = (rcl_access.new_wait_set(context, len(self.taken))
                          if self.taken else None)
 
     def take(self, timeout: float) -> int:
@@ -180,14 +185,13 @@ class Taker:
         if wait_set is None:
             time.sleep(max(timeout, 0.0))          # rcl refuses to wait on an empty set
             return 0
-        wait_set.clear_entities()
-        for sub, _ in self.taken:
-            wait_set.add_subscription(sub.handle)
-        wait_set.wait(int(max(timeout, 0.0) * 1e9))
-        ready = wait_set.get_ready_entities('subscription')
+        subs = [sub for sub, _ in self.taken]
+        rcl_access.wait(wait_set, timeout, subs)
         taken = 0
-        for sub, handler in self.taken:
-            if sub.handle.pointer in ready:
+        for (sub, handler), ready in zip(self.taken,
+                                         rcl_access.ready_subscriptions(wait_set, subs),
+                                         strict=True):
+            if ready:
                 taken += take_ready(sub, handler, DRAIN_LIMIT, self.with_info, self.on_error)
         return taken
 
@@ -196,10 +200,10 @@ def take_ready(sub: Subscription, handler: Callable[..., None], limit: int, with
                on_error: Callable[[Exception], None] | None) -> int:
     """Up to `limit` messages of `sub` handed to `handler` (with their info if `with_info`);
     the number taken. A handler's exception goes to `on_error` (raised without one)."""
-    take, cls, raw = sub.handle.take_message, sub.msg_type, sub.raw
+    take = rcl_access.message_taker(sub)
     taken = 0
     for _ in range(limit):
-        got = take(cls, raw)
+        got = take()
         if got is None:
             break
         try:
@@ -237,21 +241,22 @@ class Turns:
     def _entities(self) -> tuple[list, list, list, list]:
         """(lock-step takes, the other subscriptions, services, timers), each with what
         serves it and its node; made again when a node's entities change."""
-        key = tuple((*map(id, n._subscriptions), 0, *map(id, n._services), 0,
-                     *map(id, n._timers), len(n.takes)) for n in self.nodes)
+        held = [(node, *rcl_access.entities(node)) for node in self.nodes]
+        key = tuple((*map(id, subs), 0, *map(id, srvs), 0, *map(id, tmrs), len(n.takes))
+                    for n, subs, srvs, tmrs in held)
         if key == self._key:
             return self._cached
         lockstep, others, services, timers = [], [], [], []
-        for node in self.nodes:
+        for node, subs, srvs, tmrs in held:
             takes = {id(sub): handler for sub, handler in node.takes}
-            for sub in node._subscriptions:
+            for sub in subs:
                 if id(sub) in takes:
                     lockstep.append((sub, takes[id(sub)], DRAIN_LIMIT, False, node))
                 else:
-                    with_info = sub._callback_type is Subscription.CallbackType.WithMessageInfo
-                    others.append((sub, sub.callback, TAKE_BUDGET, with_info, node))
-            services += [(srv, node) for srv in node._services]
-            timers += [(timer, node) for timer in node._timers]
+                    others.append((sub, sub.callback, TAKE_BUDGET,
+                                   rcl_access.takes_message_info(sub), node))
+            services += [(srv, node) for srv in srvs]
+            timers += [(timer, node) for timer in tmrs]
         self._key = key
         self._cached = lockstep, others, services, timers
         return self._cached
@@ -284,18 +289,12 @@ class Turns:
             time.sleep(timeout)                 # rcl refuses to wait on an empty set
             return
         if sizes != self._sizes:
-            self.wait_set = WaitSet(sizes[0], 0, sizes[2], 0, sizes[1], 0, self.context.handle)
+            self.wait_set = rcl_access.new_wait_set(self.context, sizes[0], timers=sizes[2],
+                                                    services=sizes[1])
             self._sizes = sizes
-        wait_set = self.wait_set
-        wait_set.clear_entities()
-        for sub, *_ in subs:
-            wait_set.add_subscription(sub.handle)
-        for srv, _ in services:
-            wait_set.add_service(srv.handle)
-        for timer, _ in timers:
-            if not timer.is_canceled():
-                wait_set.add_timer(timer.handle)
-        wait_set.wait(int(timeout * 1e9))
+        rcl_access.wait(self.wait_set, timeout, (sub for sub, *_ in subs),
+                        (srv for srv, _ in services),
+                        (timer for timer, _ in timers if not timer.is_canceled()))
 
 
 def _serve(srv: Service, node: DriveNode) -> None:
@@ -303,9 +302,8 @@ def _serve(srv: Service, node: DriveNode) -> None:
     and its request answered all the same (with the response's defaults). (No `with
     srv.handle`: the spin's one thread destroys nothing while it serves.)"""
     srv_type: Any = srv.srv_type
-    take = srv.handle.service_take_request
     for _ in range(SERVICE_BUDGET):
-        request, header = take(srv_type.Request)
+        request, header = rcl_access.take_request(srv)
         if header is None:
             return
         try:
@@ -318,32 +316,61 @@ def _serve(srv: Service, node: DriveNode) -> None:
 
 def _call(timer: Timer, node: DriveNode) -> None:
     """The timer's callback, if it is due (a cancelled one never is)."""
-    handle = timer.handle
-    if not handle.is_timer_ready():
-        return
     try:
-        handle.call_timer()
+        if not rcl_access.timer_ready_then_call(timer):
+            return
         timer.callback()
     except Exception as exc:
         node.failed(exc)
 
 
 def spin(nodes: Sequence[DriveNode], stopped: threading.Event) -> None:
-    """Spin until every node that can finish has (`done`), or until `stopped`."""
+    """Spin until every node that can finish has (`done`), or until `stopped`: with Turns,
+    or on rclpy's public executor where rclpy's internals are not there (rcl_access)."""
+    if not rcl_access.INTERNALS:
+        spin_with_executor(nodes, stopped)
+        return
     turns = Turns(nodes)
-    finishers = [n for n in nodes if n.can_finish]
-    while not stopped.is_set() and rclpy.ok() and not (finishers
-                                                       and all(n.done for n in finishers)):
-        due = MAX_WAIT_S                # seconds until a node's own work is due again
-        for node in nodes:
+    while _going(nodes, stopped):
+        turns.turn(_work(nodes))
+
+
+def spin_with_executor(nodes: Sequence[DriveNode], stopped: threading.Event) -> None:
+    """The same loop on rclpy's SingleThreadedExecutor: every callback served, in its order
+    (one ready entity a turn, so a flood can delay a service); a callback that raises is said
+    and counted against the first node, and the spin goes on."""
+    executor = SingleThreadedExecutor(context=nodes[0].context)
+    for node in nodes:
+        executor.add_node(node)
+    try:
+        while _going(nodes, stopped):
             try:
-                wait = node.work(WORK_BURST_S)
+                executor.spin_once(timeout_sec=_work(nodes))
             except Exception as exc:
-                node.failed(exc)
-                wait = None
-            if wait is not None:
-                due = min(due, wait)
-        turns.turn(max(due, 0.0))
+                nodes[0].failed(exc)
+    finally:
+        executor.shutdown(timeout_sec=0)
+
+
+def _going(nodes: Sequence[DriveNode], stopped: threading.Event) -> bool:
+    finishers = [n for n in nodes if n.can_finish]
+    return (not stopped.is_set() and rclpy.ok()
+            and not (finishers and all(n.done for n in finishers)))
+
+
+def _work(nodes: Sequence[DriveNode]) -> float:
+    """A burst of each node's own work; the seconds until one is due again (at most
+    MAX_WAIT_S)."""
+    due = MAX_WAIT_S
+    for node in nodes:
+        try:
+            wait = node.work(WORK_BURST_S)
+        except Exception as exc:
+            node.failed(exc)
+            wait = None
+        if wait is not None:
+            due = min(due, wait)
+    return max(due, 0.0)
 
 
 def main(prog: str, build: Callable[[], Sequence[DriveNode]], args: list[str] | None = None

@@ -159,6 +159,11 @@ def topic_name_problem(name: str) -> str:
 def main(args: list[str] | None = None) -> int:
     ours, ros_args = split_ros_args(sys.argv[1:] if args is None else list(args))
     opts = parse_args(ours)                                   # exits 2 on a bad flag
+    from bldc_commutator_pkg.node.rcl_access import internals_missing  # rclpy: now
+    missing = internals_missing(PROG)
+    if missing is not None:
+        print(f'{PROG}: error: {missing}', file=sys.stderr)
+        return 1
     compression, chunk_size = STORAGE_PRESETS[opts.storage_preset_profile]
     try:
         writer = BagWriter(opts.output or default_bag_dir(), compression=compression,

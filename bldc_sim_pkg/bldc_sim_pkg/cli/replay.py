@@ -311,7 +311,12 @@ def main(argv: list[str]) -> int:
 
 def _connect(recording: Recording, values: dict[str, Any], timeout: float,
              ros_args: list[str]) -> Any:
+    from bldc_commutator_pkg.node.rcl_access import internals_missing  # rclpy: now
+
     from ..nodes.replay_node import NodeAnswerer
+    missing = internals_missing(f'{PROG} --node')
+    if missing is not None:
+        raise BagError(missing)
     try:
         node = NodeAnswerer(recording.topics, timeout=timeout, ros_args=ros_args, prog=PROG,
                             hall_count=values["hall_count"])

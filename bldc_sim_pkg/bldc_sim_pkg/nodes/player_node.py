@@ -29,13 +29,14 @@ import sys
 import time
 from collections.abc import Callable
 
-from rclpy._rclpy_pybind11 import RCLError
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
+
+from bldc_commutator_pkg.node.rcl_access import RCLError
 
 from ..bag import BagError
 from ..bag.reader import Bag
