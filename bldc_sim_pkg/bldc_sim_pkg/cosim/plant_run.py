@@ -1,10 +1,12 @@
-"""The plant node's run without ROS: the plant and its driver (lock-step or real time), the
-run's state, the watchdog and re-sends, the periodic outputs, timing and the status report.
+"""The plant node's run without ROS: what a lock-step run (lockstep_run.py) and a real-time
+run (realtime_run.py) share: the parameters, the run's state, starting, the periodic outputs,
+gates refused, faults, the end, timing and the status report.
 
-The node (nodes/plant_node.py) declares the parameters, moves messages between DDS and this
-class, and runs its timers; it hands what this class produces to an `Outputs` (its
-publishers). A composed process hands the stops to a commutator in the same process instead
-(`local`): no DDS between them.
+The node (nodes/plant_node.py) declares the parameters, moves messages between DDS and the
+run, and runs its timers; it hands what the run produces to an `Outputs` (its publishers). A
+composed process hands the stops to a commutator in the same process instead (`local`): no
+DDS between them, and both modes run the lock-step loop (real time paces it to the wall
+clock).
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
+from enum import StrEnum
 from typing import Any, Protocol
 
 import numpy as np
@@ -35,11 +38,10 @@ from ..plant import (
     SAMPLE_COLUMNS,
     Measurement,
     Plant,
-    PlantError,
     PlantOptions,
 )
 from .lockstep_plant import LockstepPlant
-from .realtime import LatencyStats, RealtimePlant
+from .realtime import RealtimePlant
 
 # The plant node's own parameters; the motor's are the plant's PARAM_SPECS, and hall_count,
 # pwm and sample_rate_hz the plant's options (declared read-only: chosen at start-up).
@@ -98,7 +100,6 @@ DESCRIBED_OPTIONS = ('hall_count', 'mode', 'pwm', 'sample_rate_hz', 'commutation
 # the writer, and a reliable volatile reader drops what comes in between: a recorder counted
 # among hall_readers got none of a run's first two stops (on a loaded machine).
 READER_SETTLE_S = 0.5
-OVERRUN_S = 1e-3         # composed real time: a stop this far behind the wall clock is late
 TELEMETRY_INDEX = [SAMPLE_COLUMNS.index(name) for name in TELEMETRY_COLUMNS]
 
 
@@ -116,28 +117,35 @@ class Outputs(Protocol):
     def log(self, level: str, text: str) -> None: ...
 
 
-class PlantRun:
-    """One run of the plant node. opts: the node's parameters (PLANT_RUN_SPECS and NODE_OPTIONS);
-    local: a commutator in this process, StopMessage -> Reply (None: no reply due)."""
+class RunState(StrEnum):
+    """Where a plant run is (its diagnostics print the value)."""
 
-    def __init__(self, plant: Plant, opts: dict[str, Any], outputs: Outputs, *,
-                 local: Callable[[StopMessage], Reply | None] | None = None) -> None:
+    WAITING = 'waiting'       # for its readers (the commutator, counted recorders)
+    RUNNING = 'running'
+    FINISHED = 'finished'     # the duration is over
+    FAULT = 'fault'           # the bridge is off for good: a watchdog, a refused reply, a trip
+
+
+Local = Callable[[StopMessage], Reply | None]
+
+
+def make_plant(params: Any, opts: dict[str, Any]) -> Plant:
+    return Plant(params, PlantOptions(hall_count=opts['hall_count'], pwm=opts['pwm'],
+                                      sample_rate_hz=opts['sample_rate_hz']))
+
+
+class PlantRun:
+    """One run of the plant node. opts: the node's parameters (PLANT_RUN_SPECS and
+    NODE_OPTIONS)."""
+
+    driver: LockstepPlant | RealtimePlant
+    local: Local | None = None           # composed: the commutator in this process
+
+    def __init__(self, plant: Plant, opts: dict[str, Any], outputs: Outputs) -> None:
         self.plant = plant
         self.opts = opts
         self.out = outputs
-        self.local = local
-        self.lockstep: LockstepPlant | None = None
-        self.realtime: RealtimePlant | None = None
-        self.driver: LockstepPlant | RealtimePlant
-        # Composed, real time is the lock-step loop paced to the wall clock: exact, with the
-        # robot-facing topics at the wall clock's rate.
-        self.paced = opts['mode'] == 'realtime' and local is not None
-        if opts['mode'] == 'lockstep' or self.paced:
-            self.driver = self.lockstep = LockstepPlant(plant, opts['commutation_delay'])
-        else:
-            self.driver = self.realtime = RealtimePlant(
-                plant, max_step=opts['realtime_step'] * opts['rate'])
-        self.state = 'waiting'                 # waiting, running, finished, fault
+        self.state = RunState.WAITING
         self.fault = ''
         self.stops = 0
         self.refused_gates = 0
@@ -149,25 +157,17 @@ class PlantRun:
         self._next_state = 0.0
         self._next_telemetry = opts['telemetry_period']
         self.plant_s = self.publish_s = self.wait_s = 0.0
-        self.round_trips = LatencyStats()     # wall s from sending a stop to its reply
-        self.pacing = LatencyStats()          # composed real time: wall s behind the clock
-        self.overruns = 0                     # stops more than OVERRUN_S behind it
         self.wall0: float | None = None
         self.wall_end: float | None = None
         self._waiting_since = time.monotonic()
         self._ready_since: float | None = None   # since when the readers were all there
 
-    @classmethod
-    def make_plant(cls, params: Any, opts: dict[str, Any]) -> Plant:
-        return Plant(params, PlantOptions(hall_count=opts['hall_count'], pwm=opts['pwm'],
-                                          sample_rate_hz=opts['sample_rate_hz']))
-
     @property
     def ends_process(self) -> bool:
         """Whether the process is done: the run finished, or ended at a fault and
         exit_on_fault says to end then."""
-        return self.state == 'finished' or (self.state == 'fault'
-                                            and bool(self.opts['exit_on_fault']))
+        return self.state is RunState.FINISHED or (self.state is RunState.FAULT
+                                                   and bool(self.opts['exit_on_fault']))
 
     @property
     def t_end(self) -> float:
@@ -184,7 +184,7 @@ class PlantRun:
         (hall_readers above 1, or telemetry_readers) once they stayed there READER_SETTLE_S;
         a fault if the commutator did not come within wait_for_commutator. True once the run
         no longer waits."""
-        if self.state != 'waiting':
+        if self.state is not RunState.WAITING:
             return True
         now = time.monotonic()
         if not ready:
@@ -199,7 +199,7 @@ class PlantRun:
                 self._ready_since = now
             if now - self._ready_since < READER_SETTLE_S:
                 return False
-        self.state = 'running'
+        self.state = RunState.RUNNING
         self.wall0 = time.perf_counter()
         self.out.log(OK, f'{self.opts["mode"]} run, {self.opts["hall_count"]} Halls, '
                      f'{"until stopped" if math.isinf(self.t_end) else f"{self.t_end:g} s sim"}')
@@ -210,12 +210,14 @@ class PlantRun:
     def _send(self, stop: PlantStop) -> None:
         t0 = time.perf_counter()
         self._periodic(self.driver.measurement)
-        if self.lockstep is not None:       # from here: a reply may come before publish returns
-            self.lockstep.side.sent_at = time.perf_counter()
+        self._sending()
         self.out.stop(stop)
         self.awaited = stop
         self.stops += 1
         self.publish_s += time.perf_counter() - t0
+
+    def _sending(self) -> None:
+        """Just before a stop is handed to the outputs."""
 
     def _periodic(self, m: Measurement) -> None:
         """/clock, joint_states, phase_currents and telemetry when their period is due (at
@@ -240,26 +242,14 @@ class PlantRun:
             self.out.telemetry(rows[:, TELEMETRY_INDEX])
 
     def receive_gates(self, msg: GatesMessage, now: float) -> None:
-        """A gates message: in real time applied at once; in lock-step the reply to the stop
-        awaited (the run goes on to the next stop that waits), or ignored."""
+        """A gates message (the run's to apply: `_apply`), ignored unless running."""
         self.last_gates_at = now
         self.commutators_seen(None)
-        if self.state != 'running':
-            return
-        if self.realtime is not None:
-            self._guarded(self.realtime.apply, msg.duties, msg.seq, msg.wake)
-            return
-        assert self.lockstep is not None
-        if self._guarded(self.lockstep.receive_gates, msg):
-            self._replied(now)
+        if self.state is RunState.RUNNING:
+            self._apply(msg, now)
 
-    def _replied(self, now: float) -> None:
-        """The awaited reply was applied: on to the next stop that waits."""
-        assert self.lockstep is not None
-        waited = now - self.lockstep.side.sent_at
-        self.wait_s += waited
-        self.round_trips.add(waited)
-        self.run_on()
+    def _apply(self, msg: GatesMessage, now: float) -> None:
+        raise NotImplementedError
 
     def _guarded(self, apply: Callable[..., Any], *args: Any) -> Any:
         """apply(*args) (a reply taken); a fault with the bridge off if the reply is unsafe
@@ -272,115 +262,26 @@ class PlantRun:
             self.set_fault(f'gate command refused: {exc}')
         return None
 
-    def run_on(self) -> PlantStop | None:
-        """On through the stops a prediction or the shadow answers, to the next stop that
-        waits for a reply (sent, and returned) or the end of the run (None)."""
-        lockstep = self.lockstep
-        assert lockstep is not None
-        mismatches = lockstep.side.shadow_mismatches
-        try:
-            while True:
-                t0 = time.perf_counter()
-                stop = lockstep.next_stop(self.t_end)
-                self.plant_s += time.perf_counter() - t0
-                if stop is None:
-                    self.finish()
-                    return None
-                if not stop.awaited:          # travels with the next stop that waits
-                    self._periodic(lockstep.measurement)
-                    self.stops += stop.predicted
-                    continue
-                self._send(stop)
-                return stop
-        except PlantError as exc:
-            self.set_fault(str(exc))
-            return None
-        finally:
-            if lockstep.side.shadow_mismatches > mismatches:
-                self.out.log(ERROR, 'the shadow commutator replied unlike the commutator; '
-                                    'dropped until its state comes again')
-
     def work(self, budget: float = 0.02) -> float | None:
-        """Composed: stops answered by the commutator in this process, for up to `budget`
-        wall seconds; None once the run no longer goes on, else the wall seconds until the
-        next stop is due (0: at once; paced to the wall clock x rate in real time, where the
-        lag behind it is measured at every stop: `pacing`)."""
-        lockstep, local = self.lockstep, self.local
-        if self.state != 'running' or lockstep is None or local is None:
-            return None
-        end = time.perf_counter() + budget
-        while self.state == 'running':
-            now = time.perf_counter()
-            if self.paced and self.wall0 is not None:
-                rate = self.opts['rate']
-                ahead = self.plant.t - (now - self.wall0) * rate   # sim s ahead of the clock
-                if ahead > 0.0:
-                    return ahead / rate
-                self.pacing.add(-ahead / rate)
-                if -ahead / rate > OVERRUN_S:
-                    self.overruns += 1
-            if now >= end:
-                return 0.0
-            stop = self.awaited
-            if stop is None or lockstep.awaiting != stop.seq:
-                return None
-            reply = local(stop.message())
-            if reply is None:                 # refused (the commutator said why)
-                return None
-            if self._guarded(lockstep.take_reply, stop.seq, reply):
-                self.run_on()
+        """Composed: a burst of the run's own work (lockstep_run.py); None: none."""
         return None
 
-    # -- real time -----------------------------------------------------------------------
     def pace(self) -> None:
-        """Real time: advance to rate x the wall time since the start, sending the stops."""
-        realtime = self.realtime
-        if self.state != 'running' or realtime is None or self.wall0 is None:
-            return
-        t0 = time.perf_counter()
-        target = min(self.t_end, (t0 - self.wall0) * self.opts['rate'])
-        try:
-            stops = realtime.advance_to(target)
-        except PlantError as exc:
-            self.set_fault(str(exc))
-            return
-        self.plant_s += time.perf_counter() - t0
-        for stop in stops:
-            self._send(stop)
-        if self.plant.t >= self.t_end:
-            self.finish()
+        """Real time: advance with the wall clock (realtime_run.py)."""
 
     def set_rate(self, rate: float) -> None:
-        """Real time: go on from where sim time is, at the new rate."""
-        if self.wall0 is not None and self.realtime is not None:
-            self.wall0 = time.perf_counter() - self.plant.t / rate
         self.opts['rate'] = rate
 
     # -- watchdog, faults and the end ------------------------------------------------------
     def check_watchdog(self) -> bool:
-        """A fault if the reply (lock-step) or the gates (real time) stay away too long;
-        True if the awaited stop should be sent again now. Composed, the commutator is in this
-        process: nothing to watch."""
-        if self.state != 'running' or self.local is not None:
-            return False
-        now = time.perf_counter()
-        timeout = self.opts['watchdog_timeout']
-        lockstep = self.lockstep
-        if lockstep is not None and lockstep.awaiting is not None:
-            if now - lockstep.side.sent_at > timeout:
-                self.set_fault(f'watchdog: no reply to stop {lockstep.awaiting} '
-                               f'(t = {self.plant.t:.9f} s) within {timeout:g} s')
-                return False
-            return lockstep.side.resend_due(now, self.opts['resend_period'])
-        if self.realtime is not None and self.last_gates_at is not None \
-                and now - self.last_gates_at > timeout:
-            self.set_fault(f'watchdog: no gates message within {timeout:g} s')
+        """A fault if the commutator stays away too long; True if the awaited stop should be
+        sent again now."""
         return False
 
     def commutators_seen(self, count: int | None) -> None:
         """After a fault: a commutator that appears (more gates publishers than at the fault, or
         a gates message: count None) is told, once, that this run is over."""
-        if self.state != 'fault' or self._told_fault:
+        if self.state is not RunState.FAULT or self._told_fault:
             return
         if count is not None and (self._publishers_at_fault is None
                                   or count <= self._publishers_at_fault):
@@ -401,41 +302,35 @@ class PlantRun:
 
     def set_fault(self, text: str) -> None:
         self.driver.bridge_off()
-        self.state, self.fault = 'fault', text
+        self.state, self.fault = RunState.FAULT, text
         self.wall_end = time.perf_counter()
         self.out.log(ERROR, f'{text}: bridge off')
         self.out.status()
 
     def finish(self) -> None:
-        self.state = 'finished'
+        self.state = RunState.FINISHED
         self.wall_end = time.perf_counter()
         self.out.state(self.plant.measurement())
         self.send_telemetry()
         self.out.status()
         tm = self.timing()
-        lockstep = self.lockstep
-        shadow = (f'; {lockstep.side.local_ticks} current-loop ticks run here on the shadow'
-                  if lockstep is not None and lockstep.side.local_ticks else '')
-        if self.realtime is not None:
-            lat = self.realtime.latency.summary()
-            shadow += ((f'; Hall edge to applied gates: median {1e6 * lat["median"]:.0f} us, '
-                        f'p99 {1e6 * lat["p99"]:.0f} us' if lat['count'] else
-                        '; Hall edge to applied gates: no reply to a Hall edge came')
-                       + f', {self.realtime.late} late replies')
-        if self.paced:
-            lag = self.pacing.summary()
-            shadow += (f'; paced to the wall clock: lag median {1e6 * lag["median"]:.0f} us, '
-                       f'p99 {1e6 * lag["p99"]:.0f} us, max {1e6 * lag["max"]:.0f} us, '
-                       f'{self.overruns} stops over {1e3 * OVERRUN_S:g} ms late')
         self.out.log(OK, f'finished: {self.plant.t:g} s sim in {tm["wall"]:.3f} s wall (RTF '
                      f'{tm["rtf"]:.3g}), {self.stops} stops, {self.stops - self.predicted} '
                      f'round trips; per stop: plant {tm["plant_us"]:.0f} us, publish '
                      f'{tm["publish_us"]:.0f} us, waiting for the reply {tm["wait_us"]:.0f} us'
-                     + shadow)
+                     + self._finish_text())
+
+    def _finish_text(self) -> str:
+        """What the finish line adds for this kind of run."""
+        return ''
 
     @property
     def predicted(self) -> int:
-        return self.lockstep.side.predicted_stops if self.lockstep is not None else 0
+        return 0
+
+    def _side(self) -> Any:
+        """The protocol's plant side, where the run has one."""
+        return None
 
     def timing(self) -> dict[str, float]:
         wall_end = self.wall_end or time.perf_counter()
@@ -448,11 +343,12 @@ class PlantRun:
 
     def diagnostics(self) -> tuple[str, str, dict[str, str]]:
         """(level, message, key-value pairs) of the run now."""
-        level = ERROR if self.plant.fault else {'fault': ERROR, 'waiting': WARN}.get(
-            self.state, OK)
+        level = ERROR if self.plant.fault else {RunState.FAULT: ERROR,
+                                                RunState.WAITING: WARN}.get(self.state, OK)
         tm = self.timing()
-        side = self.lockstep.side if self.lockstep is not None else None
-        pairs = {'state': self.state, 'mode': self.opts['mode'], 'fault': self.fault or 'none',
+        side = self._side()
+        pairs = {'state': str(self.state), 'mode': self.opts['mode'],
+                 'fault': self.fault or 'none',
                  'sim_time [s]': f'{self.plant.t:.9f}', 'wall_time [s]': f'{tm["wall"]:.6f}',
                  'stops': str(self.stops),
                  'rtf': f'{tm["rtf"]:.4g}', 'round_trips_per_s': f'{tm["round_trips_per_s"]:.4g}',
@@ -467,26 +363,14 @@ class PlantRun:
                  'shadow_mismatches': str(side.shadow_mismatches if side else 0),
                  'bridge_on': str(self.driver.bridge_on).lower(),
                  'plant_fault': self.plant.fault or 'none'}
-        if self.lockstep is not None and self.local is None:
-            trips = self.round_trips.summary()
-            pairs.update({'round_trip_median [us]': f'{1e6 * trips["median"]:.4g}',
-                          'round_trip_p99 [us]': f'{1e6 * trips["p99"]:.4g}'})
-        if self.paced:
-            lag = self.pacing.summary()
-            pairs.update({'pacing_lag_median [us]': f'{1e6 * lag["median"]:.4g}',
-                          'pacing_lag_p99 [us]': f'{1e6 * lag["p99"]:.4g}',
-                          'pacing_lag_max [us]': f'{1e6 * lag["max"]:.4g}',
-                          'overruns': str(self.overruns)})
-        if self.realtime is not None:
-            lat = self.realtime.latency.summary()
-            pairs.update({'latency_count': str(lat['count']),
-                          'latency_median [us]': f'{1e6 * lat["median"]:.4g}',
-                          'latency_p99 [us]': f'{1e6 * lat["p99"]:.4g}',
-                          'latency_max [us]': f'{1e6 * lat["max"]:.4g}',
-                          'late_answers': str(self.realtime.late)})
+        pairs.update(self._diagnostic_pairs())
         message = self.fault or (f'{self.state}, bridge tripped: {self.plant.fault}'
-                                 if self.plant.fault else self.state)
+                                 if self.plant.fault else str(self.state))
         return level, message, pairs
+
+    def _diagnostic_pairs(self) -> dict[str, str]:
+        """What the status adds for this kind of run."""
+        return {}
 
     def stamp_ns(self) -> int:
         return stop_ns(self.plant.t)

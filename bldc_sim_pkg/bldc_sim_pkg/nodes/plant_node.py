@@ -64,7 +64,9 @@ from bldc_commutator_pkg.node.spin import DriveNode, wait_until_acked
 from bldc_commutator_pkg.node.spin import main as run_main
 from bldc_interfaces.msg import GateCommand, HallStop, PhaseCurrents, Telemetry
 
-from ..cosim.plant_run import NODE_OPTIONS, PLANT_RUN_SPECS, PlantRun
+from ..cosim.lockstep_run import LockstepRun
+from ..cosim.plant_run import NODE_OPTIONS, PLANT_RUN_SPECS, Local, Outputs, PlantRun, make_plant
+from ..cosim.realtime_run import RealtimeRun
 from ..plant import PARAM_SPECS, Measurement, load_params
 from ..plant.params import SPECS_BY_NAME
 
@@ -73,6 +75,15 @@ CLOCK = codec('rosgraph_msgs/msg/Clock')
 JOINT_STATE = codec('sensor_msgs/msg/JointState')
 PLANT_PARAMETER_SPECS = {**SPECS_BY_NAME, **{s.name: s for s in NODE_OPTIONS}, **PLANT_RUN_SPECS}
 
+
+
+def make_run(plant: Any, opts: dict[str, Any], outputs: Outputs, *,
+             local: Local | None = None) -> PlantRun:
+    """The run `mode` asks for; composed (`local`), always the lock-step loop (real time paces
+    it to the wall clock)."""
+    if opts['mode'] == 'lockstep' or local is not None:
+        return LockstepRun(plant, opts, outputs, local=local)
+    return RealtimeRun(plant, opts, outputs)
 
 class PlantNode(DriveNode):
     def __init__(self, *, local=None, local_gates_readers: Callable[[], int] | None = None,
@@ -85,7 +96,7 @@ class PlantNode(DriveNode):
         base = load_params(opts['motor_file'] or None)
         motor = ros_params.declare(self, PARAM_SPECS, defaults=base.as_dict())
         params = base.replace(source='ROS parameter', **motor)
-        self.run = PlantRun(PlantRun.make_plant(params, opts), opts, self, local=local)
+        self.run = make_run(make_plant(params, opts), opts, self, local=local)
         self.local = local
         self._local_gates_readers = local_gates_readers
         self._hall_count = opts['hall_count']
