@@ -103,8 +103,8 @@ def modules_table() -> str:
 
 def generated_tables() -> dict[str, str]:
     """Every generated table by name."""
+    from bldc_sim_pkg.plant.options import option_table_markdown
     from bldc_sim_pkg.plant.params import parameter_table_markdown
-    from bldc_sim_pkg.plant.plant import option_table_markdown
     makers: dict[str, Callable[[], str]] = {
         'plant_params': parameter_table_markdown,
         'plant_options': option_table_markdown,

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from bldc_sim_pkg.plant import SAMPLE_COLUMNS, Plant, PlantOptions, ShootThroughError, load_params
-from bldc_sim_pkg.plant.plant import MAX_SAMPLE_RATE_HZ, OPTION_SPECS
+from bldc_sim_pkg.plant.options import MAX_SAMPLE_RATE_HZ, OPTION_SPECS
 
 
 def test_advance_into_the_past_is_refused_naming_both_times():

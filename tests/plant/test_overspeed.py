@@ -3,7 +3,8 @@
 import pytest
 
 from bldc_sim_pkg.plant import Plant, PlantOptions, load_params
-from bldc_sim_pkg.plant.plant import OverspeedError, PlantError, no_load_speed
+from bldc_sim_pkg.plant.model import no_load_speed
+from bldc_sim_pkg.plant.plant import OverspeedError, PlantError
 
 
 @pytest.mark.parametrize('direction', [1, -1])

@@ -59,8 +59,8 @@ def test_bad_option_is_refused_by_name(option, value):
 
 
 def test_every_load_mode_has_an_engine_code():
+    from bldc_sim_pkg.plant.model import LOAD_CODES
     from bldc_sim_pkg.plant.params import LOAD_MODES
-    from bldc_sim_pkg.plant.plant import LOAD_CODES
     assert set(LOAD_CODES) == set(LOAD_MODES)
     assert len(set(LOAD_CODES.values())) == len(LOAD_CODES)
 

@@ -10,46 +10,29 @@ exactly and restarts from the same state.
 
 from __future__ import annotations
 
-import dataclasses
 import math
-from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Iterable
 from typing import Any, NamedTuple
 
 import numpy as np
 
-from bldc_commutator_pkg.interface.specs import (
-    Spec,
-    by_name,
-    default_field,
-    markdown_table,
-    validate_dataclass,
-)
-
 from . import engine as eng
 from . import engine_call
 from .bridge import checked_duties
-from .bus import BUS_STEP_PER_TIME_CONSTANT
-from .emf import PHASE_SHIFT, TWO_PI, shape_values, trapezoid_breakpoints
-from .hall_sensors import HALL_COUNTS, code_from_levels, levels, rising_angles
-from .loads import LOADS, LOADS_BY_NAME
-from .mechanics import cogging_amplitudes, cogging_order, cogging_potential
+from .loads import LOADS_BY_NAME
+from .mechanics import cogging_potential
+from .model import (
+    build_segments,
+    engine_model,
+    engine_tables,
+    initial_mechanical_mode,
+    no_load_speed,
+    segment_index_at,
+)
+from .options import PlantOptions
 from .params import SPECS_BY_NAME, PlantParams
 from .saturation import magnetic_energy
 
-PWM_MODES = ('averaged', 'switching')
-LOAD_CODES = {load.name: load.code for load in LOADS}
-MERGE_RAD = 1e-9          # angle boundaries closer than this are one boundary
-# Default RK4 step: at most 8% of the electrical time constant (local error ~1e-8 relative,
-# see tests/plant/test_convergence.py) and 200 us; output samples are interpolated, not stepped.
-AUTO_MAX_STEP = 200e-6
-AUTO_STEP_PER_TIME_CONSTANT = 0.08
-# Above this the buffers of one RK4 step alone (200 us) would hold thousands of rows, and
-# nothing downstream resolves more: 10 MHz samples a 20 kHz carrier 500 times per period.
-MAX_SAMPLE_RATE_HZ = 10e6
-# Default over-speed limit, in multiples of the no-load speed Ud / (2 ke): beyond it the motor
-# is being driven by its load, far outside what the drive controls.
-OVERSPEED_PER_NO_LOAD_SPEED = 3.0
 INITIAL_SAMPLE_ROWS = 4096      # buffers start here and double when full
 INITIAL_EDGE_ROWS = 1024
 
@@ -60,74 +43,6 @@ class PlantError(RuntimeError):
 
 class OverspeedError(PlantError):
     """The rotor exceeded PlantOptions.max_speed: the load drives the motor."""
-
-
-# How the plant is simulated, one Spec per PlantOptions field (gate_table, a mapping, is
-# checked by _gate_duties_by_code); the ROS plant node declares hall_count, pwm and
-# sample_rate_hz from these. All are chosen when the plant is built (read-only).
-OPTION_SPECS: tuple[Spec, ...] = tuple(dataclasses.replace(spec, read_only=True) for spec in (
-    Spec('hall_count', '-', 'Hall sensors: 3, or 6 (a second set 30 deg el. later); 6, as the '
-         "commutator's hall_count", kind=int, default=6, choices=HALL_COUNTS),
-    Spec('pwm', '-', 'bridge model: averaged (duty-weighted leg voltages) or switching '
-         '(a carrier)', kind=str, default='averaged', choices=PWM_MODES),
-    Spec('carrier_hz', 'Hz', 'PWM carrier (switching mode)', default=20e3, low=0.0,
-         low_open=True),
-    Spec('sample_rate_hz', 'Hz', 'output sample rate', default=20e3, low=0.0, low_open=True,
-         high=MAX_SAMPLE_RATE_HZ),
-    Spec('control_rate_hz', 'Hz', 'advance() also returns at ticks of this rate; none: no ticks',
-         default=None, low=0.0, low_open=True, optional=True),
-    Spec('stop_at_hall_edges', '-', 'advance() returns at every Hall edge', kind=bool,
-         default=True),
-    Spec('max_step', 's', 'longest RK4 step; none: min(200 us, 0.08 L/R)', default=None,
-         low=0.0, low_open=True, optional=True),
-    Spec('event_tolerance', 's', 'event location accuracy', default=1e-12, low=0.0,
-         low_open=True),
-    Spec('max_speed', 'rad/s', 'over-speed limit on abs(omega_m) (OverspeedError; not checked in '
-         'fixed_speed mode); none: 3 x the no-load speed Ud / (2 ke)', default=None, low=0.0,
-         low_open=True, optional=True),
-))
-OPTION_SPECS_BY_NAME = by_name(OPTION_SPECS)
-
-
-@dataclass(frozen=True)
-class PlantOptions:
-    """How the plant is simulated (the physics is in PlantParams); see OPTION_SPECS."""
-
-    hall_count: int = default_field(OPTION_SPECS_BY_NAME['hall_count'])
-    pwm: str = default_field(OPTION_SPECS_BY_NAME['pwm'])
-    carrier_hz: float = default_field(OPTION_SPECS_BY_NAME['carrier_hz'])
-    sample_rate_hz: float = default_field(OPTION_SPECS_BY_NAME['sample_rate_hz'])
-    control_rate_hz: float | None = default_field(OPTION_SPECS_BY_NAME['control_rate_hz'])
-    stop_at_hall_edges: bool = default_field(OPTION_SPECS_BY_NAME['stop_at_hall_edges'])
-    max_step: float | None = default_field(OPTION_SPECS_BY_NAME['max_step'])
-    event_tolerance: float = default_field(OPTION_SPECS_BY_NAME['event_tolerance'])
-    # Hall code -> six duties (Q1..Q6), applied inside the engine at every Hall edge, as a
-    # gate driver with a commutation table does; for batch runs without a controller in the loop.
-    gate_table: Mapping[int, Sequence[float]] | None = None
-    max_speed: float | None = default_field(OPTION_SPECS_BY_NAME['max_speed'])
-
-    def __post_init__(self) -> None:
-        validate_dataclass(self, {**OPTION_SPECS_BY_NAME, 'gate_table': _ANY}, 'PlantOptions')
-
-
-GATE_TABLE_ROW = ('| `gate_table` | - | none | Hall code -> six duties | applied inside the '
-                  'engine at every Hall edge (a gate driver with a commutation table): batch '
-                  'runs without a controller in the loop |')
-
-
-def option_table_markdown() -> str:
-    """docs/plant-model.md's options table, from OPTION_SPECS (gate_table is not a Spec)."""
-    return markdown_table(OPTION_SPECS) + '\n' + GATE_TABLE_ROW
-
-
-class _AnySpec:
-    """gate_table's stand-in: checked against the Hall codes when the plant is built."""
-
-    def check(self, value: object, source: str = '') -> object:
-        return value
-
-
-_ANY: Any = _AnySpec()
 
 
 class Measurement(NamedTuple):
@@ -154,140 +69,6 @@ STATUS_T_STOP, STATUS_HALL_EDGE = eng.STATUS_T_STOP, eng.STATUS_HALL_EDGE
 _new_measurement = tuple.__new__
 EDGE_COLUMNS = eng.EDGE_COLUMNS
 AngleSegments = eng.Segments
-
-
-def segment_index_at(segments: eng.Segments, theta_e: float) -> int:
-    """Unbounded segment index containing theta_e (segments repeat every 2pi)."""
-    turns = math.floor(theta_e / TWO_PI)
-    j = int(np.searchsorted(segments.angle, theta_e - TWO_PI * turns, side='right')) - 1
-    return j + turns * len(segments.angle)
-
-
-def build_segments(params: PlantParams, hall_count: int) -> eng.Segments:
-    rising = rising_angles(params.hall_offsets_deg, hall_count)
-    sensor = np.tile(np.arange(hall_count), 2)
-    hall_angles = np.mod(np.concatenate([rising, rising + math.pi]), TWO_PI)
-    flat = math.radians(params.flat_top_deg)
-    kinks = np.empty(0)
-    if params.emf_shape == 'trapezoidal':
-        kinks = np.mod(trapezoid_breakpoints(flat)[None, :] + PHASE_SHIFT * np.arange(3)[:, None],
-                       TWO_PI).ravel()
-    angles = np.sort(np.concatenate([hall_angles, kinks]))
-    boundaries = [angles[0]]
-    for a in angles[1:]:
-        if a - boundaries[-1] > MERGE_RAD:
-            boundaries.append(a)
-    if TWO_PI - boundaries[-1] + boundaries[0] <= MERGE_RAD:
-        boundaries.pop()
-    angle = np.array(boundaries)
-    m = len(angle)
-    mask = np.zeros(m, dtype=np.int64)
-    for a, s in zip(hall_angles, sensor, strict=True):
-        gap = np.abs((angle - a + math.pi) % TWO_PI - math.pi)
-        mask[int(np.argmin(gap))] |= 1 << int(s)
-    ends = np.append(angle[1:], angle[0] + TWO_PI)
-    middle = 0.5 * (angle + ends)
-    code = code_from_levels(levels(middle, rising))
-    f0 = shape_values(angle, params.emf_shape, flat)
-    f1 = shape_values(ends, params.emf_shape, flat)
-    slope = (f1 - f0) / (ends - angle)[:, None]
-    return eng.Segments(*(np.ascontiguousarray(a) for a in
-                          (angle, code.astype(np.int64), f0, slope, mask)))
-
-
-def no_load_speed(params: PlantParams) -> float:
-    """Mechanical speed where the line back-EMF 2E equals the bus voltage [rad/s]."""
-    return params.bus_voltage / (2.0 * params.ke)
-
-
-def engine_model(params: PlantParams, options: PlantOptions,
-                 segments: eng.Segments) -> eng.Model:
-    load = LOADS_BY_NAME[params.load_mode]
-    max_speed = options.max_speed or OVERSPEED_PER_NO_LOAD_SPEED * no_load_speed(params)
-    electrical_step = float(options.max_step or min(
-        AUTO_MAX_STEP, AUTO_STEP_PER_TIME_CONSTANT * params.inductance / params.resistance))
-    max_step = electrical_step
-    if params.bus_model != 'ideal':      # R_s C is stiff for RK4 beyond 2.8 of it (bus.py)
-        max_step = min(max_step, BUS_STEP_PER_TIME_CONSTANT * params.source_resistance
-                       * params.bus_capacitance)
-    return eng.Model(
-        resistance=float(params.resistance), ke=float(params.ke),
-        pole_pairs=float(params.pole_pairs), friction=float(params.friction),
-        bus_voltage=float(params.bus_voltage), diode_drop=float(params.diode_drop),
-        switch_resistance=float(params.switch_resistance),
-        inv_inductance=1.0 / params.inductance, inv_inertia=1.0 / params.inertia,
-        sinusoidal=params.emf_shape == 'sinusoidal', load_code=int(load.code),
-        speed_imposed=bool(load.speed_imposed),
-        load_step_torque=float(params.load_step_torque),
-        load_step_time=float(params.load_step_time),
-        fan_coefficient=float(params.fan_coefficient),
-        switching=options.pwm == 'switching', carrier_period=1.0 / options.carrier_hz,
-        sample_interval=1.0 / options.sample_rate_hz,
-        max_step=max_step,
-        event_tolerance=float(options.event_tolerance),
-        stop_at_hall_edges=bool(options.stop_at_hall_edges), hall_count=int(options.hall_count),
-        gate_table=options.gate_table is not None, max_speed=float(max_speed),
-        **fidelity_model(params, load.speed_imposed),
-        **saturation_model(params, electrical_step))
-
-
-def fidelity_model(params: PlantParams, speed_imposed: bool) -> dict[str, Any]:
-    """The Model fields of the fidelity options (mechanics.py, thermal.py, bus.py)."""
-    a1, a2, a3, a4 = cogging_amplitudes(params)
-    return dict(
-        coulomb=(params.coulomb_torque > 0.0 or params.breakaway_torque > 0.0)
-        and not speed_imposed,
-        coulomb_torque=float(params.coulomb_torque),
-        breakaway_torque=float(params.breakaway_torque),
-        cogging=any(a != 0.0 for a in (a1, a2, a3, a4)),
-        cogging_order=float(cogging_order(params.slots, params.pole_pairs)),
-        cogging_a1=a1, cogging_a2=a2, cogging_a3=a3, cogging_a4=a4,
-        cogging_offset=math.radians(params.cogging_angle_deg),
-        temperature_dependent=(params.temp_coeff_resistance != 0.0
-                               or params.temp_coeff_ke != 0.0),
-        thermal=params.thermal_resistance > 0.0,
-        temp_coeff_resistance=float(params.temp_coeff_resistance),
-        temp_coeff_ke=float(params.temp_coeff_ke),
-        reference_temperature=float(params.reference_temperature),
-        ambient_temperature=float(params.ambient_temperature),
-        inv_thermal_resistance=(1.0 / params.thermal_resistance
-                                if params.thermal_resistance > 0.0 else 0.0),
-        inv_thermal_capacitance=1.0 / params.thermal_capacitance,
-        bus_dynamic=params.bus_model != 'ideal', bus_diode=params.bus_model == 'diode_source',
-        source_resistance=float(params.source_resistance),
-        inv_source_resistance=1.0 / params.source_resistance,
-        inv_bus_capacitance=1.0 / params.bus_capacitance,
-        overvoltage=params.overvoltage_limit > 0.0 and params.bus_model != 'ideal',
-        overvoltage_limit=float(params.overvoltage_limit),
-        overcurrent=params.overcurrent_limit > 0.0,
-        overcurrent_limit=float(params.overcurrent_limit))
-
-
-def saturation_model(params: PlantParams, electrical_step: float) -> dict[str, Any]:
-    """The Model fields of inductance saturation (saturation.py), zeros when it is off;
-    electrical_step: the RK4 step for the linear circuit (max_step, or 0.08 L/R)."""
-    isat = params.saturation_current
-    if isat == 0.0:
-        return dict(saturation_coefficient=0.0, saturation_step=0.0, saturation_time_scale=0.0)
-    return dict(saturation_coefficient=isat ** -2, saturation_step=electrical_step,
-                saturation_time_scale=params.inductance / (params.resistance * isat))
-
-
-def initial_mechanical_mode(model: eng.Model, speed: float) -> int:
-    """Coulomb friction: sliding in the direction of the initial speed, stuck at rest."""
-    if not model.coulomb:
-        return eng.MECH_FREE
-    if speed == 0.0:
-        return eng.MECH_STUCK
-    return eng.MECH_FORWARD if speed > 0.0 else eng.MECH_BACKWARD
-
-
-def engine_tables(params: PlantParams, options: PlantOptions,
-                  segments: eng.Segments) -> eng.Tables:
-    event_times = sorted(float(getattr(params, name))
-                         for name in LOADS_BY_NAME[params.load_mode].time_events)
-    return eng.Tables(load_event_times=np.array(event_times, dtype=np.float64),
-                      gate_duties=_gate_duties_by_code(options.gate_table, segments.code))
 
 
 class Plant:
@@ -559,26 +340,6 @@ class Plant:
         return {'source': y[eng.Y_E_SOURCE], 'source_resistance': y[eng.Y_E_RSOURCE],
                 'capacitor': 0.5 * self.params.bus_capacitance
                 * (y[eng.Y_VBUS] - v0) * (y[eng.Y_VBUS] + v0)}
-
-
-def _gate_duties_by_code(gate_table: Mapping[int, Sequence[float]] | None,
-                         codes: np.ndarray) -> np.ndarray:
-    """Gate table -> (64, 6) duties in engine order, indexed by Hall code."""
-    lut = np.zeros((64, 6))
-    if gate_table is None:
-        return lut
-    missing = sorted(set(int(c) for c in codes) - set(int(c) for c in gate_table))
-    if missing:
-        raise ValueError(f'option gate_table has no entry for Hall code(s) {missing}, '
-                         'which these sensors produce')
-    for code, duties in gate_table.items():
-        if not 0 <= int(code) < 64:
-            raise ValueError(f'option gate_table: Hall code {code!r} out of range 0..63')
-        try:
-            lut[int(code)] = checked_duties(duties, 0.0)
-        except ValueError as exc:
-            raise ValueError(f'option gate_table, code {code}: {exc}') from None
-    return lut
 
 
 def _grown(buffer: np.ndarray) -> np.ndarray:
