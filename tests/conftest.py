@@ -92,9 +92,12 @@ def fast_tier_guard(request, monkeypatch):
 
 
 @pytest.fixture(scope='module')
-def ros():
+def ros(request):
     """rclpy of this test process, in a ROS domain of the module's own (discovery on this
     host): the tests' own publishers, subscribers and service clients."""
+    if request.config.getoption('--fast'):        # module-scoped: set up before the guard
+        pytest.fail('this test uses the ros fixture (a DDS participant) under --fast: mark its '
+                    'module pytestmark = pytest.mark.ros', pytrace=False)
     use_isolated_ros_domain()
     import rclpy
     rclpy.init()

@@ -1,6 +1,7 @@
 """The fast tier holds what it says: under `pytest --fast` (make check) a test that starts a
-process, a process pool or a DDS participant fails, naming the mark it lacks; without --fast
-the same test runs. The probe runs as a pytest of its own with this suite's conftest."""
+process, a process pool or a DDS participant (itself or through the ros fixture) fails, naming
+the mark it lacks; without --fast the same test runs. The probe runs as a pytest of its own
+with this suite's conftest."""
 
 import subprocess
 import sys
@@ -32,6 +33,10 @@ def test_starts_a_participant():
     rclpy.shutdown()
 
 
+def test_uses_the_ros_fixture(ros):
+    assert ros.ok()
+
+
 def test_plain():
     assert sum(range(4)) == 6
 '''
@@ -48,12 +53,13 @@ def run_probe(tmp_path: Path, *flags: str) -> str:
 
 def test_under_fast_a_test_that_starts_a_process_fails_naming_the_mark(tmp_path):
     out = run_probe(tmp_path, '--fast')
-    assert '3 failed, 1 passed' in out, out
+    assert '3 failed, 1 passed, 1 error' in out, out   # the ros fixture's failure: an error
     for what in ('starts a process', 'starts a process pool', 'starts a DDS participant'):
         assert f'this test {what} ' in out, out
-    assert out.count('mark its module pytestmark = pytest.mark.ros') >= 3, out
+    assert 'this test uses the ros fixture' in out, out
+    assert out.count('mark its module pytestmark = pytest.mark.ros') >= 4, out
 
 
 def test_without_fast_the_same_tests_run(tmp_path):
     out = run_probe(tmp_path)
-    assert '4 passed' in out, out
+    assert '5 passed' in out, out
