@@ -132,12 +132,13 @@ def is_loopback(host: str) -> bool:
 def main(argv: Sequence[str] | None = None) -> int:
     ours, ros_args = split_ros_args(sys.argv[1:] if argv is None else list(argv))
     args = parse_args(ours)                           # exits 2 on a bad flag
-    from bldc_commutator_pkg.node.rcl_access import internals_missing  # rclpy: now
+    lower_priority(args.nice)                         # first: every thread inherits it
+    # rclpy's extension only now, after lower_priority: the threads it starts inherit it.
+    from bldc_commutator_pkg.node.rcl_access import internals_missing
     missing = internals_missing(PROG)
     if missing is not None:
         print(f'{PROG}: error: {missing}', file=sys.stderr)
         return 1
-    lower_priority(args.nice)                         # first: every thread inherits it
     log = server_log.install(PROG)                    # before the server can say anything
     # the SDK (a 50 MB extension) and rclpy load once the arguments are known to be good
     from .server import Demand, start_server
