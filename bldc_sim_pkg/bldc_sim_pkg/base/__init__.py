@@ -16,10 +16,10 @@ from .run import (
     WHEEL_DRIVE_DEFAULTS,
     WHEELS,
     BaseRun,
+    BaseRunState,
     BaseState,
     NoOutputs,
     Outputs,
-    RunState,
     WheelState,
     default_drive,
 )
@@ -27,6 +27,6 @@ from .run import (
 __all__ = ['BASE_NODE_SPECS', 'BASE_SPECS', 'GRAVITY', 'RUN_SPECS', 'WHEELS',
            'WHEEL_DRIVE_DEFAULTS',
            'BaseParams', 'BaseRun', 'BaseState', 'CommandLimiter', 'NoOutputs', 'Odometry',
-           'Outputs', 'ReflectedLoad', 'RunOptions', 'RunState', 'WheelState', 'body_twist',
+           'Outputs', 'ReflectedLoad', 'RunOptions', 'BaseRunState', 'WheelState', 'body_twist',
            'default_drive', 'hall_covariances', 'reflect', 'wheel_plant_params', 'wheel_speeds',
            'wheel_torques', 'yaw_quaternion']

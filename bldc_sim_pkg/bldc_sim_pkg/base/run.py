@@ -72,7 +72,7 @@ def default_drive(**values: Any) -> CommutatorDrive:
     return CommutatorDrive(chosen, local=True)
 
 
-class RunState(StrEnum):
+class BaseRunState(StrEnum):
     """Where a base run is: its diagnostics print the value."""
 
     IDLE = 'idle'             # waiting for cmd_vel (or holding after a timeout)
@@ -191,7 +191,7 @@ class BaseRun:
         self.odometry = Odometry()
         self.chunks = 0
         self.t = 0.0
-        self.state = RunState.IDLE
+        self.state = BaseRunState.IDLE
         self.reason = 'waiting for cmd_vel'
         self.command_v = self.command_w = 0.0     # the cmd_vel in force
         self.command_at: float | None = None      # sim time it came
@@ -225,7 +225,7 @@ class BaseRun:
                 and math.isfinite(v) and math.isfinite(w)):
             self.refused_commands += 1
             return f'cmd_vel ({v!r}, {w!r}) refused: linear.x and angular.z must be finite'
-        if self.state in (RunState.STOPPED, RunState.FAULT, RunState.FINISHED) or self.torque_mode:
+        if self.state is BaseRunState.STOPPED or not self.running or self.torque_mode:
             self.refused_commands += 1
             return f'cmd_vel refused: {self.reason}'
         at = self.t if not stamp else min(float(stamp), self.t)
@@ -236,8 +236,8 @@ class BaseRun:
         self.command_v, self.command_w = float(v), float(w)
         self.command_at = at
         self.commands += 1
-        if self.state is not RunState.RUNNING:
-            self.state, self.reason = RunState.RUNNING, 'following cmd_vel'
+        if self.state is not BaseRunState.RUNNING:
+            self.state, self.reason = BaseRunState.RUNNING, 'following cmd_vel'
         return None
 
     def _supervise(self) -> tuple[float, float]:
@@ -246,28 +246,29 @@ class BaseRun:
         if off:
             reason = '; '.join(f'{name} gates off ({why})' for name, why in off) + \
                 ': base stopped'
-            if self.state is not RunState.STOPPED or reason != self.reason:
-                if self.state is not RunState.STOPPED:
+            if self.state is not BaseRunState.STOPPED or reason != self.reason:
+                if self.state is not BaseRunState.STOPPED:
                     self.stops += 1
-                self.state, self.reason = RunState.STOPPED, reason
+                self.state, self.reason = BaseRunState.STOPPED, reason
                 self.command_at = None
                 self.out.log(WARN, f't = {self.t:.3f} s: {reason}; cmd_vel refused until both '
                                    'wheels\' gates are on')
                 self.out.status()
             return 0.0, 0.0
-        if self.state is RunState.STOPPED:
-            self.state, self.reason = RunState.IDLE, 'both wheels\' gates on: waiting for cmd_vel'
+        if self.state is BaseRunState.STOPPED:
+            self.state = BaseRunState.IDLE
+            self.reason = "both wheels' gates on: waiting for cmd_vel"
             self.out.log(OK, f't = {self.t:.3f} s: {self.reason}')
             self.out.status()
-        if (self.state is RunState.RUNNING and self.command_at is not None
+        if (self.state is BaseRunState.RUNNING and self.command_at is not None
                 and self.t - self.command_at > self.base.cmd_vel_timeout + EPS_S):
             self.timeouts += 1
-            self.state = RunState.IDLE
+            self.state = BaseRunState.IDLE
             self.reason = (f'cmd_vel timeout: none for {self.base.cmd_vel_timeout:g} s: '
                            'stopped')
             self.out.log(WARN, f't = {self.t:.3f} s: {self.reason}')
             self.out.status()
-        if self.state is RunState.RUNNING:
+        if self.state is BaseRunState.RUNNING:
             return self.command_v, self.command_w
         return 0.0, 0.0
 
@@ -288,7 +289,7 @@ class BaseRun:
     # -- the loop -----------------------------------------------------------------------------
     @property
     def running(self) -> bool:
-        return self.state not in (RunState.FAULT, RunState.FINISHED)
+        return self.state not in (BaseRunState.FAULT, BaseRunState.FINISHED)
 
     @property
     def t_end(self) -> float:
@@ -406,14 +407,14 @@ class BaseRun:
     def _fault(self, name: str, exc: Exception) -> None:
         for wheel in self.wheels:
             wheel.lockstep.bridge_off()
-        self.state = RunState.FAULT
+        self.state = BaseRunState.FAULT
         self.reason = f'{name}: {exc}: both bridges off'
         self.wall_end = time.perf_counter()
         self.out.log(ERROR, self.reason)
         self.out.status()
 
     def _finish(self) -> None:
-        self.state, self.reason = RunState.FINISHED, f'finished at {self.t:g} s'
+        self.state, self.reason = BaseRunState.FINISHED, f'finished at {self.t:g} s'
         self.wall_end = time.perf_counter()
         wall = self.wall_seconds()
         odo = self.odometry
@@ -431,7 +432,7 @@ class BaseRun:
     def diagnostics(self) -> tuple[str, str, dict[str, str]]:
         """(level, message, key-value pairs) of the base now. The wheels' torque p-p is over
         the samples since the last call."""
-        level = {RunState.FAULT: ERROR, RunState.STOPPED: WARN}.get(self.state, OK)
+        level = {BaseRunState.FAULT: ERROR, BaseRunState.STOPPED: WARN}.get(self.state, OK)
         odo = self.odometry
         wall = self.wall_seconds()
         pairs = {

@@ -51,9 +51,9 @@ from ..base import (
     WHEELS,
     BaseParams,
     BaseRun,
+    BaseRunState,
     BaseState,
     RunOptions,
-    RunState,
     hall_covariances,
     yaw_quaternion,
 )
@@ -140,11 +140,11 @@ class BaseNode(DriveNode):
     @property
     def done(self) -> bool:                  # type: ignore[override]
         """A finished run ends the process; a faulted one idles until stopped."""
-        return self.run.state is RunState.FINISHED
+        return self.run.state is BaseRunState.FINISHED
 
     @property
     def exit_code(self) -> int:              # type: ignore[override]
-        return 1 if self.run.state is RunState.FAULT else 0
+        return 1 if self.run.state is BaseRunState.FAULT else 0
 
     def _describe_wheels(self) -> None:
         """The wheels' descriptions, where the base's set-points changed them."""
